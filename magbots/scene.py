@@ -1,0 +1,267 @@
+"""Scenes: one TOML file each under ``envs/`` (or any path a user gives).
+
+A scene holds the structure, the arena, the field, the effects it needs and the solver
+preset. ``load_scene(name_or_path)`` validates everything and reports a bad file as one
+line naming the file, the key, the value and what is allowed.
+
+Schema (units in the key names; mm and mT at this user-facing surface, SI inside):
+
+    name = "eight-cell"                 # optional, defaults to the file stem
+    description = "..."
+    [structure]
+    cells = 8                           # number of cells
+    joints = "A-A-A-A-A-A-A"            # kinds, or one letter for all
+    sides = "-/+/-/+/-/+/-"             # film side per joint, or one sign for all
+    magnetization = "alternating"       # or a list of "+x" "-x" "+z" "-z" "none"
+    closed = false                      # a ring (built in a later version)
+    gap_mm = 2.0                        # optional S-joint gap override
+    fold_stiffness_Nm_per_rad = ...     # optional overrides of the joint model
+    block_stiffness_Nm_per_rad = ...
+    [structure.cell]                    # the cell all cells share
+    material = "magnetic-pdms-20"
+    length_mm = 15.0; width_mm = 7.0; thickness_mm = 2.0
+    [structure.film]
+    material = "ecoflex-00-30"; thickness_mm = 0.3
+    [arena]
+    support = "free"                    # "free" (planar x, z, pitch) or "clamped" (left end)
+    substrate_friction = 0.5            # with the "substrate" effect
+    [field]
+    axes = ["z"]                        # field components the model carries: x, z
+    coil_limit_mT = 200.0
+    [effects]
+    names = ["magnetic-torque", "gravity", "substrate"]
+    [solver]
+    preset = "balanced"
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from magbots.design import (
+    Cell,
+    Film,
+    Joint,
+    Structure,
+    parse_kinds,
+    parse_magnetization,
+    parse_sides,
+)
+from magbots.errors import InputError, SceneError
+from magbots.presets import PRESETS
+
+SCENES_DIR = Path(__file__).resolve().parent / "envs"
+
+#: Every effect a scene may name (SPEC.md section 3). The builder adds only these.
+KNOWN_EFFECTS: dict[str, str] = {
+    "magnetic-torque": "tau = m x B on every magnetic segment (site force couples)",
+    "gravity": "gravity -9.81 m/s^2 along -z",
+    "substrate": "a floor plane at z = 0 with friction; segments touch it",
+    "cell-contact": "contact between non-adjacent cell segments",
+}
+
+#: Field axes a model can carry (1D structures live in the x-z plane).
+FIELD_AXES = ("x", "z")
+
+
+@dataclass(frozen=True)
+class Arena:
+    support: Literal["free", "clamped"] = "free"
+    substrate_friction: float = 0.5
+    #: Contact stiffness as MuJoCo's solref time constant (s): small because the robots are
+    #: millimetre-sized (the default 0.02 s lets a cell sink ~0.4 mm under its own weight).
+    contact_timeconst_s: float = 2e-3
+
+
+@dataclass(frozen=True)
+class FieldSpec:
+    axes: tuple[str, ...] = ("z",)
+    coil_limit_mT: float = 200.0
+
+
+@dataclass(frozen=True)
+class Scene:
+    name: str
+    description: str
+    structure: Structure
+    arena: Arena = field(default_factory=Arena)
+    field: FieldSpec = field(default_factory=FieldSpec)
+    effects: frozenset[str] = frozenset({"magnetic-torque"})
+    preset: str = "balanced"
+    source: Path | None = None
+
+    def has(self, effect: str) -> bool:
+        return effect in self.effects
+
+
+class _Table:
+    """A TOML table that knows its file and key path, for one-line errors."""
+
+    def __init__(self, data: dict[str, Any], path: str, file: str):
+        self.data, self.path, self.file = data, path, file
+
+    def key(self, k: str) -> str:
+        return f"{self.path}.{k}" if self.path else k
+
+    def fail(self, k: str, value: object, allowed: str) -> SceneError:
+        return SceneError(f"{self.file}: {self.key(k)} = {value!r} is invalid; allowed: {allowed}")
+
+    def check_keys(self, allowed: set[str]) -> None:
+        for k in self.data:
+            if k not in allowed:
+                raise self.fail(k, self.data[k], "one of the keys " + ", ".join(sorted(allowed)))
+
+    def sub(self, k: str) -> _Table:
+        v = self.data.get(k, {})
+        if not isinstance(v, dict):
+            raise self.fail(k, v, "a table")
+        return _Table(v, self.key(k), self.file)
+
+    def get(self, k: str, default: Any, kind: type | tuple[type, ...]) -> Any:
+        v = self.data.get(k, default)
+        if kind is float and isinstance(v, int) and not isinstance(v, bool):
+            v = float(v)
+        if not isinstance(v, kind) or isinstance(v, bool) and kind is not bool:
+            name = kind.__name__ if isinstance(kind, type) else "/".join(t.__name__ for t in kind)
+            raise self.fail(k, v, f"a {name}")
+        return v
+
+    def number(self, k: str, default: float | None, lo: float = 0.0, lo_open: bool = True,
+               hi: float = math.inf) -> float | None:
+        if k not in self.data and default is None:
+            return None
+        v = self.get(k, default, float)
+        ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and v <= hi
+        if not ok:
+            bound = f"> {lo}" if lo_open else f">= {lo}"
+            raise self.fail(k, v, f"a finite number {bound}" + (f" and <= {hi}" if hi < math.inf else ""))
+        return v
+
+
+def _structure(t: _Table) -> Structure:
+    t.check_keys({"cells", "joints", "sides", "magnetization", "closed", "gap_mm",
+                  "fold_stiffness_Nm_per_rad", "block_stiffness_Nm_per_rad", "cell", "film"})
+    n = t.get("cells", None, int)
+    if n is None or not 1 <= n <= 64:
+        raise t.fail("cells", n, "an integer 1..64")
+    closed = t.get("closed", False, bool)
+    n_joints = n if closed else n - 1
+    ct, ft = t.sub("cell"), t.sub("film")
+    ct.check_keys({"material", "length_mm", "width_mm", "thickness_mm"})
+    ft.check_keys({"material", "thickness_mm"})
+    try:
+        kinds = parse_kinds(t.get("joints", "A", str), n_joints) if n_joints else []
+        sides = parse_sides(t.get("sides", "+", str), n_joints) if n_joints else []
+        mag = parse_magnetization(t.get("magnetization", "alternating", (str, list)), n)
+        material = ct.get("material", "magnetic-pdms-20", str)
+        cells = tuple(
+            Cell(
+                material=material,
+                length_m=ct.number("length_mm", 15.0) * 1e-3,
+                width_m=ct.number("width_mm", 7.0) * 1e-3,
+                thickness_m=ct.number("thickness_mm", 2.0) * 1e-3,
+                magnetization=m,
+            )
+            for m in mag
+        )
+        film = Film(
+            material=ft.get("material", "ecoflex-00-30", str),
+            thickness_m=ft.number("thickness_mm", 0.3) * 1e-3,
+        )
+        gap = t.number("gap_mm", None)
+        fold = t.number("fold_stiffness_Nm_per_rad", None)
+        block = t.number("block_stiffness_Nm_per_rad", None)
+        joints = tuple(
+            Joint(kind=k, side=s, gap_m=(gap * 1e-3 if (gap and k == "S") else None),
+                  fold_stiffness_Nm_per_rad=fold, block_stiffness_Nm_per_rad=block)
+            for k, s in zip(kinds, sides, strict=True)
+        )
+        return Structure(cells=cells, joints=joints, film=film, closed=closed)
+    except InputError as e:
+        raise SceneError(f"{t.file}: {t.path}.{e.field} = {e.value!r} is invalid; allowed: {e.allowed}") from None
+
+
+def scene_from_dict(raw: dict[str, Any], file: str = "<scene>", default_name: str = "scene") -> Scene:
+    top = _Table(raw, "", file)
+    top.check_keys({"name", "description", "structure", "arena", "field", "effects", "solver"})
+    structure = _structure(top.sub("structure"))
+
+    at = top.sub("arena")
+    at.check_keys({"support", "substrate_friction", "contact_timeconst_s"})
+    support = at.get("support", "free", str)
+    if support not in ("free", "clamped"):
+        raise at.fail("support", support, '"free" or "clamped"')
+    arena = Arena(
+        support=support,  # type: ignore[arg-type]
+        substrate_friction=at.number("substrate_friction", 0.5, lo=0.0, lo_open=False, hi=10.0),
+        contact_timeconst_s=at.number("contact_timeconst_s", 2e-3, hi=0.1),
+    )
+
+    fl = top.sub("field")
+    fl.check_keys({"axes", "coil_limit_mT"})
+    axes = fl.get("axes", ["z"], list)
+    if not axes or any(a not in FIELD_AXES for a in axes) or len(set(axes)) != len(axes):
+        raise fl.fail("axes", axes, 'a non-empty list of distinct "x", "z"')
+    field_spec = FieldSpec(axes=tuple(axes), coil_limit_mT=fl.number("coil_limit_mT", 200.0, hi=1000.0))
+
+    et = top.sub("effects")
+    et.check_keys({"names"})
+    names = et.get("names", ["magnetic-torque"], list)
+    for n in names:
+        if n not in KNOWN_EFFECTS:
+            raise et.fail("names", n, "effects among " + ", ".join(KNOWN_EFFECTS))
+    if "magnetic-torque" not in names:
+        raise et.fail("names", names, 'a list that includes "magnetic-torque" (every scene has it)')
+    if "substrate" in names and support == "clamped":
+        raise et.fail("names", names, 'no "substrate" for a clamped structure')
+
+    st = top.sub("solver")
+    st.check_keys({"preset"})
+    preset = st.get("preset", "balanced", str)
+    if preset not in PRESETS:
+        raise st.fail("preset", preset, ", ".join(PRESETS))
+
+    return Scene(
+        name=top.get("name", default_name, str),
+        description=top.get("description", "", str),
+        structure=structure,
+        arena=arena,
+        field=field_spec,
+        effects=frozenset(names),
+        preset=preset,
+    )
+
+
+def scene_names() -> list[str]:
+    """Names of the scenes shipped under ``envs/``."""
+    return sorted(p.stem for p in SCENES_DIR.glob("*.toml"))
+
+
+def resolve_scene_path(name_or_path: str | Path) -> Path:
+    """A shipped scene name, or a path to a user's TOML file."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        if not p.is_file():
+            raise SceneError(f"scene file {str(p)!r} does not exist")
+        return p
+    shipped = SCENES_DIR / f"{name_or_path}.toml"
+    if not shipped.is_file():
+        raise SceneError(
+            f"unknown scene {str(name_or_path)!r}; allowed: {', '.join(scene_names())} or a path to a .toml file"
+        )
+    return shipped
+
+
+def load_scene(name_or_path: str | Path) -> Scene:
+    path = resolve_scene_path(name_or_path)
+    try:
+        with path.open("rb") as f:
+            raw = tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError(f"{path}: malformed TOML: {e}") from None
+    scene = scene_from_dict(raw, file=str(path), default_name=path.stem)
+    return Scene(**{**scene.__dict__, "source": path})

@@ -1,0 +1,177 @@
+"""Quasi-static equilibrium at a fixed field, and field sweeps.
+
+Method: dynamic relaxation in MuJoCo itself (so contact, friction and the one-sided joint
+stops are exactly the model's): the structure is stepped with the ``discrete`` integrator
+(unconditionally stable for stiff joint springs and stops) and heavy, statics-only joint
+damping until it stops moving.
+
+Convergence criterion (stated, and reported with the result):
+- without contact: the largest generalized force imbalance excluding damping,
+      r = qfrc_actuator + qfrc_spring - qfrc_bias + qfrc_constraint,
+  relative to the largest load on any dof (magnetic, spring or gravity), is below the
+  preset's ``static_tolerance`` and no dof moves more than that (rad or m) per step;
+- with contact (substrate, cell contact): MuJoCo's soft constraints leave a force residual
+  of order (1 - impedance) of the load and a slow creep, so instead no hinge angle may
+  move more than ``static_shape_tolerance_rad`` over each of two successive windows of
+  ``SHAPE_WINDOW`` steps. The force residual is still reported.
+A solve that reaches ``static_max_steps`` first returns ``converged = False``; MuJoCo
+warnings and non-finite state are reported, never
+hidden. A sweep warm-starts each field from the previous equilibrium (so a sweep up and a
+sweep down can differ: hysteresis, snap-through).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from magbots.build.model import BuiltModel
+from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
+
+#: Relaxation damping time: each hinge gets b = k * STATIC_DAMPING_TIME_S. Near-critical for
+#: the slow modes of the chains here (measured: fewest steps to converge on the eight-cell).
+STATIC_DAMPING_TIME_S = 1e-2
+#: Root slides get damping proportional to the total mass (1/s).
+STATIC_ROOT_DAMPING_PER_S = 200.0
+CHECK_EVERY = 10
+SHAPE_WINDOW = 100
+
+
+@dataclass
+class StaticResult:
+    field_T: np.ndarray
+    converged: bool
+    steps: int
+    residual: float
+    warnings: list[str] = field(default_factory=list)
+    wall_s: float = 0.0
+
+
+class StaticSolver:
+    """Relaxes one BuiltModel; keeps its own MjData so sweeps warm-start."""
+
+    def __init__(self, built: BuiltModel):
+        self.built = built
+        # Statics runs on its own copy of the model: dynamics damping and timestep stay intact.
+        self.model = _static_model(built)
+        self.data = mujoco.MjData(self.model)
+        self.has_contact = built.scene.has("substrate") or built.scene.has("cell-contact")
+        self.hinge_qpos = self.model.jnt_qposadr[self.model.dof_jntid[built.hinge_dofs]]
+        mujoco.mj_forward(self.model, self.data)
+
+    def reset(self) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        mujoco.mj_forward(self.model, self.data)
+
+    def solve(self, field_T: np.ndarray, tolerance: float | None = None,
+              max_steps: int | None = None) -> StaticResult:
+        t0 = time.perf_counter()
+        preset = self.built.preset
+        max_steps = preset.static_max_steps if max_steps is None else max_steps
+        m, d = self.model, self.data
+        self.built.set_field(d, np.asarray(field_T, dtype=float))
+        reset_warnings(d)
+        d.qvel[:] = 0.0
+        if self.has_contact:
+            tol = preset.static_shape_tolerance_rad if tolerance is None else tolerance
+            converged, steps = self._relax_to_stationary_shape(tol, max_steps)
+        else:
+            tol = preset.static_tolerance if tolerance is None else tolerance
+            converged, steps = self._relax_to_force_balance(tol, max_steps)
+        mujoco.mj_forward(m, d)
+        residual = force_residual(d) if state_is_finite(d) else math.inf
+        warnings = collect_warnings(d)
+        if not state_is_finite(d):
+            converged = False
+            warnings.append(f"non-finite state after {steps} relaxation steps")
+        elif not converged:
+            warnings.append(f"static solve did not converge in {steps} steps (tolerance {tol:.1e}, "
+                            f"force residual {residual:.2e})")
+        return StaticResult(np.asarray(field_T, dtype=float), converged, steps, residual, warnings,
+                            time.perf_counter() - t0)
+
+    def _relax_to_force_balance(self, tol: float, max_steps: int) -> tuple[bool, int]:
+        m, d = self.model, self.data
+        steps = 0
+        while steps < max_steps:
+            for _ in range(CHECK_EVERY):
+                mujoco.mj_step(m, d)
+            steps += CHECK_EVERY
+            if not state_is_finite(d):
+                return False, steps
+            mujoco.mj_forward(m, d)
+            if force_residual(d) < tol and float(np.max(np.abs(d.qvel), initial=0.0)) * m.opt.timestep < tol:
+                return True, steps
+        return False, steps
+
+    def _relax_to_stationary_shape(self, tol: float, max_steps: int) -> tuple[bool, int]:
+        """With contact, MuJoCo's soft constraints leave a residual of order (1 - d) of
+        the load and a slow creep, so the force balance cannot reach machine precision:
+        converge instead when, over two successive windows of SHAPE_WINDOW steps, no
+        hinge angle moves more than tol (rad)."""
+        m, d = self.model, self.data
+        steps, calm = 0, 0
+        previous = d.qpos[self.hinge_qpos].copy()
+        while steps < max_steps:
+            for _ in range(SHAPE_WINDOW):
+                mujoco.mj_step(m, d)
+            steps += SHAPE_WINDOW
+            if not state_is_finite(d):
+                return False, steps
+            current = d.qpos[self.hinge_qpos]
+            change = float(np.max(np.abs(current - previous), initial=0.0))
+            previous = current.copy()
+            calm = calm + 1 if change < tol else 0
+            if calm >= 2:
+                return True, steps
+        return False, steps
+
+    def sweep(self, fields_T: Sequence[np.ndarray],
+              on_point: Callable[[StaticResult], None] | None = None) -> list[StaticResult]:
+        out = []
+        for f in fields_T:
+            r = self.solve(f)
+            out.append(r)
+            if on_point:
+                on_point(r)
+        return out
+
+
+def force_residual(data: mujoco.MjData) -> float:
+    """max |net generalized force excluding damping| / max load magnitude."""
+    r = data.qfrc_actuator + data.qfrc_spring - data.qfrc_bias + data.qfrc_constraint
+    scale = max(float(np.max(np.abs(data.qfrc_actuator), initial=0.0)),
+                float(np.max(np.abs(data.qfrc_spring), initial=0.0)),
+                float(np.max(np.abs(data.qfrc_bias), initial=0.0)))
+    if scale == 0.0:
+        return 0.0
+    return float(np.max(np.abs(r))) / scale
+
+
+def _static_model(built: BuiltModel) -> mujoco.MjModel:
+    model = copy.copy(built.model)  # MjModel copies deeply
+    preset = built.preset
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_DISCRETE
+    dt = preset.static_timestep_s
+    if built.scene.has("substrate") or built.scene.has("cell-contact"):
+        dt = min(dt, built.scene.arena.contact_timeconst_s / 2.0)
+    else:
+        dt = 10.0 * dt  # no contact to resolve: the discrete integrator takes large steps
+    model.opt.timestep = dt
+    for s in built.cell_springs + built.film_springs:
+        model.dof_damping[s.index] = s.stiffness_Nm_per_rad * STATIC_DAMPING_TIME_S
+    total_mass = float(np.sum(model.body_mass))
+    softest = min((s.stiffness_Nm_per_rad for s in built.film_springs + built.cell_springs), default=1e-4)
+    for dof in built.root_dofs:
+        if model.jnt_type[model.dof_jntid[dof]] == mujoco.mjtJoint.mjJNT_SLIDE:
+            model.dof_damping[dof] = total_mass * STATIC_ROOT_DAMPING_PER_S  # N s/m
+        else:  # the whole body's pitch: damped like the softest hinge, so it is not the slow mode
+            model.dof_damping[dof] = softest * STATIC_DAMPING_TIME_S
+    return model
+
