@@ -92,9 +92,13 @@ def joint_modes(built: BuiltModel, data: mujoco.MjData) -> list[str]:
 def shape_name(modes: list[str]) -> str:
     """A name for the whole shape from the joints' modes (SPEC.md section 2 vocabulary)."""
     signs = [m.split("-")[0] for m in modes if m != "flat"]
+    if not modes:
+        return "single cell"
     if not signs:
         return "flat"
     if all(s == signs[0] for s in signs):
+        if all("fold" in m for m in modes if m != "flat"):
+            return "V" if signs[0] == "valley" else "inverted V"
         return "arc" if signs[0] == "valley" else "arch"
     alternating = all(a != b for a, b in zip(signs, signs[1:], strict=False))
     folds = ["fold" in m for m in modes]

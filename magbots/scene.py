@@ -14,17 +14,21 @@ Schema (units in the key names; mm and mT at this user-facing surface, SI inside
     sides = "-/+/-/+/-/+/-"             # film side per joint, or one sign for all
     magnetization = "alternating"       # or a list of "+x" "-x" "+z" "-z" "none"
     closed = false                      # a ring (built in a later version)
-    gap_mm = 2.0                        # optional S-joint gap override
-    fold_stiffness_Nm_per_rad = ...     # optional overrides of the joint model
-    block_stiffness_Nm_per_rad = ...
+    gap_mm = 2.0                        # optional S-joint gap override (or one per joint)
+    fold_stiffness_Nm_per_rad = ...     # optional overrides of the joint model (a number,
+    block_stiffness_Nm_per_rad = ...    #   or a list: one per joint)
     [structure.cell]                    # the cell all cells share
     material = "magnetic-pdms-20"
+    materials = ["pdms-15", ...]        # optional: one material per cell instead
     length_mm = 15.0; width_mm = 7.0; thickness_mm = 2.0
     [structure.film]
     material = "ecoflex-00-30"; thickness_mm = 0.3
     [arena]
     support = "free"                    # "free" (planar x, z, pitch) or "clamped" (left end)
     substrate_friction = 0.5            # with the "substrate" effect
+    fluid_density_kg_per_m3 = 1000.0    # with "fluid" / "buoyancy" (water at 20 C)
+    fluid_viscosity_Pa_s = 1.0e-3       # with "fluid"
+    fluid_blunt_drag = 0.5              # optional: the ellipsoid model's blunt drag coefficient
     [field]
     axes = ["z"]                        # field components the model carries: x, z
     coil_limit_mT = 200.0
@@ -62,6 +66,8 @@ KNOWN_EFFECTS: dict[str, str] = {
     "gravity": "gravity -9.81 m/s^2 along -z",
     "substrate": "a floor plane at z = 0 with friction; segments touch it",
     "cell-contact": "contact between non-adjacent cell segments",
+    "fluid": "quadratic and viscous drag, lift and added-mass terms of a fluid (MuJoCo ellipsoid model)",
+    "buoyancy": "Archimedes' force rho_fluid V g on every body, at its centre (gravcomp); needs gravity",
 }
 
 #: Field axes a model can carry (1D structures live in the x-z plane).
@@ -75,6 +81,13 @@ class Arena:
     #: Contact stiffness as MuJoCo's solref time constant (s): small because the robots are
     #: millimetre-sized (the default 0.02 s lets a cell sink ~0.4 mm under its own weight).
     contact_timeconst_s: float = 2e-3
+    #: With the "fluid" and "buoyancy" effects: the fluid's density (kg/m^3) and dynamic
+    #: viscosity (Pa s); defaults are water at 20 C.
+    fluid_density_kg_per_m3: float = 1000.0
+    fluid_viscosity_Pa_s: float = 1.0e-3
+    #: With "fluid": the ellipsoid model's blunt drag coefficient (None: magbots.build.fluid's
+    #: calibrated default).
+    fluid_blunt_drag: float | None = None
 
 
 @dataclass(frozen=True)
@@ -151,38 +164,57 @@ def _structure(t: _Table) -> Structure:
     closed = t.get("closed", False, bool)
     n_joints = n if closed else n - 1
     ct, ft = t.sub("cell"), t.sub("film")
-    ct.check_keys({"material", "length_mm", "width_mm", "thickness_mm"})
+    ct.check_keys({"material", "materials", "length_mm", "width_mm", "thickness_mm"})
     ft.check_keys({"material", "thickness_mm"})
     try:
         kinds = parse_kinds(t.get("joints", "A", str), n_joints) if n_joints else []
         sides = parse_sides(t.get("sides", "+", str), n_joints) if n_joints else []
         mag = parse_magnetization(t.get("magnetization", "alternating", (str, list)), n)
         material = ct.get("material", "magnetic-pdms-20", str)
+        materials = [material] * n
+        if "materials" in ct.data:  # per-cell override, e.g. the swimmer's non-magnetic feet
+            materials = ct.get("materials", None, list)
+            if len(materials) != n or not all(isinstance(x, str) for x in materials):
+                raise ct.fail("materials", materials, f"a list of {n} material names, one per cell")
         cells = tuple(
             Cell(
-                material=material,
+                material=mat,
                 length_m=ct.number("length_mm", 15.0) * 1e-3,
                 width_m=ct.number("width_mm", 7.0) * 1e-3,
                 thickness_m=ct.number("thickness_mm", 2.0) * 1e-3,
                 magnetization=m,
             )
-            for m in mag
+            for m, mat in zip(mag, materials, strict=True)
         )
         film = Film(
             material=ft.get("material", "ecoflex-00-30", str),
             thickness_m=ft.number("thickness_mm", 0.3) * 1e-3,
         )
-        gap = t.number("gap_mm", None)
-        fold = t.number("fold_stiffness_Nm_per_rad", None)
-        block = t.number("block_stiffness_Nm_per_rad", None)
+        gaps = _per_joint(t, "gap_mm", n_joints)
+        folds = _per_joint(t, "fold_stiffness_Nm_per_rad", n_joints)
+        blocks = _per_joint(t, "block_stiffness_Nm_per_rad", n_joints)
         joints = tuple(
             Joint(kind=k, side=s, gap_m=(gap * 1e-3 if (gap and k == "S") else None),
                   fold_stiffness_Nm_per_rad=fold, block_stiffness_Nm_per_rad=block)
-            for k, s in zip(kinds, sides, strict=True)
+            for k, s, gap, fold, block in zip(kinds, sides, gaps, folds, blocks, strict=True)
         )
         return Structure(cells=cells, joints=joints, film=film, closed=closed)
     except InputError as e:
         raise SceneError(f"{t.file}: {t.path}.{e.field} = {e.value!r} is invalid; allowed: {e.allowed}") from None
+
+
+def _per_joint(t: _Table, key: str, n_joints: int) -> list[float | None]:
+    """``key`` (``gap_mm``, ``fold_stiffness_Nm_per_rad``, ``block_stiffness_Nm_per_rad``):
+    one number for every joint, or a list with one entry per joint, e.g. the swimmer's soft
+    leg joints beside its middle joint (a gap entry at an A joint is ignored)."""
+    v = t.data.get(key)
+    if isinstance(v, list):
+        ok = len(v) == n_joints and all(
+            isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x > 0 for x in v)
+        if not ok:
+            raise t.fail(key, v, f"a number > 0 or a list of {n_joints} numbers > 0, one per joint")
+        return [float(x) for x in v]
+    return [t.number(key, None)] * n_joints
 
 
 def scene_from_dict(raw: dict[str, Any], file: str = "<scene>", default_name: str = "scene") -> Scene:
@@ -191,7 +223,8 @@ def scene_from_dict(raw: dict[str, Any], file: str = "<scene>", default_name: st
     structure = _structure(top.sub("structure"))
 
     at = top.sub("arena")
-    at.check_keys({"support", "substrate_friction", "contact_timeconst_s"})
+    at.check_keys({"support", "substrate_friction", "contact_timeconst_s", "fluid_density_kg_per_m3",
+                   "fluid_viscosity_Pa_s", "fluid_blunt_drag"})
     support = at.get("support", "free", str)
     if support not in ("free", "clamped"):
         raise at.fail("support", support, '"free" or "clamped"')
@@ -199,6 +232,9 @@ def scene_from_dict(raw: dict[str, Any], file: str = "<scene>", default_name: st
         support=support,  # type: ignore[arg-type]
         substrate_friction=at.number("substrate_friction", 0.5, lo=0.0, lo_open=False, hi=10.0),
         contact_timeconst_s=at.number("contact_timeconst_s", 2e-3, hi=0.1),
+        fluid_density_kg_per_m3=at.number("fluid_density_kg_per_m3", 1000.0, hi=2.0e4),
+        fluid_viscosity_Pa_s=at.number("fluid_viscosity_Pa_s", 1.0e-3, lo=0.0, lo_open=False, hi=1.0e3),
+        fluid_blunt_drag=at.number("fluid_blunt_drag", None, hi=100.0),
     )
 
     fl = top.sub("field")
@@ -218,6 +254,8 @@ def scene_from_dict(raw: dict[str, Any], file: str = "<scene>", default_name: st
         raise et.fail("names", names, 'a list that includes "magnetic-torque" (every scene has it)')
     if "substrate" in names and support == "clamped":
         raise et.fail("names", names, 'no "substrate" for a clamped structure')
+    if "buoyancy" in names and "gravity" not in names:
+        raise et.fail("names", names, 'a list with "gravity" wherever "buoyancy" is named')
 
     st = top.sub("solver")
     st.check_keys({"preset"})

@@ -164,14 +164,23 @@ def _static_model(built: BuiltModel) -> mujoco.MjModel:
     else:
         dt = 10.0 * dt  # no contact to resolve: the discrete integrator takes large steps
     model.opt.timestep = dt
+    # Critical damping of each hinge against the inertia it carries (the diagonal of the
+    # joint-space mass matrix at the reference pose): b = 2 sqrt(k M_ii). Stiffness-only
+    # damping (b = k t) leaves soft hinges carrying heavy cells underdamped for seconds.
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    mass_matrix = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, mass_matrix)
+    inertia = np.diag(mass_matrix).copy()
     for s in built.cell_springs + built.film_springs:
-        model.dof_damping[s.index] = s.stiffness_Nm_per_rad * STATIC_DAMPING_TIME_S
+        k = s.stiffness_Nm_per_rad
+        model.dof_damping[s.index] = max(k * STATIC_DAMPING_TIME_S, 2.0 * math.sqrt(k * inertia[s.index]))
     total_mass = float(np.sum(model.body_mass))
     softest = min((s.stiffness_Nm_per_rad for s in built.film_springs + built.cell_springs), default=1e-4)
     for dof in built.root_dofs:
         if model.jnt_type[model.dof_jntid[dof]] == mujoco.mjtJoint.mjJNT_SLIDE:
             model.dof_damping[dof] = total_mass * STATIC_ROOT_DAMPING_PER_S  # N s/m
-        else:  # the whole body's pitch: damped like the softest hinge, so it is not the slow mode
-            model.dof_damping[dof] = softest * STATIC_DAMPING_TIME_S
+        else:  # the whole body's pitch, damped like the softest hinge so it is not the slow mode
+            model.dof_damping[dof] = 2.0 * math.sqrt(softest * inertia[dof])
     return model
 

@@ -1,0 +1,5 @@
+import sys
+
+from magbots.cli import main
+
+sys.exit(main())

@@ -1,0 +1,249 @@
+"""Scene -> MjSpec -> MjModel. The chain and its joints are built here; each effect adds
+itself from its own module, and only when the scene names it (SPEC.md section 3)."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from magbots.build import buoyancy, cell_contact, fluid, gravity, magnetic, substrate
+from magbots.build import joint_model
+from magbots.build.joint_model import ResolvedJoint, resolve_joint
+from magbots.build.model import BuiltModel, Segment, Spring
+from magbots.design import Cell, Structure
+from magbots.errors import InputError
+from magbots.materials import get_material
+from magbots.presets import Preset, get_preset
+from magbots.scene import Scene
+
+HINGE_AXIS = (0.0, -1.0, 0.0)  # positive angle = counter-clockwise seen from -y (distal end up)
+
+_INTEGRATORS = {
+    "discrete": mujoco.mjtIntegrator.mjINT_DISCRETE,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    "Euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "RK4": mujoco.mjtIntegrator.mjINT_RK4,
+}
+_SOLVERS = {"Newton": mujoco.mjtSolver.mjSOL_NEWTON, "CG": mujoco.mjtSolver.mjSOL_CG,
+            "PGS": mujoco.mjtSolver.mjSOL_PGS}
+
+
+def segment_lengths(cell_length_m: float, n: int) -> np.ndarray:
+    """n segments with half-length first and last ones: hinges at spacing L / (n - 1),
+    which converges at second order (MUJOCO4.md)."""
+    ds = cell_length_m / (n - 1)
+    lengths = np.full(n, ds)
+    lengths[0] = lengths[-1] = ds / 2.0
+    return lengths
+
+
+def cell_bending_stiffness(cell: Cell, structure: Structure) -> float:
+    """EI of a cell of this structure (bilayer with the structure's film), N m^2."""
+    return joint_model.cell_bending_stiffness(cell, structure.film)
+
+
+def _configure_options(spec: mujoco.MjSpec, preset: Preset) -> None:
+    opt = spec.option
+    opt.timestep = preset.timestep_s
+    opt.integrator = _INTEGRATORS[preset.integrator]
+    opt.solver = _SOLVERS[preset.solver]
+    opt.iterations = preset.iterations
+    opt.gravity = [0.0, 0.0, 0.0]  # the gravity effect sets it
+    # MuJoCo would silently reset diverged state to qpos0; we detect and report instead.
+    opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+
+
+def build(scene: Scene, preset: Preset | str | None = None) -> BuiltModel:
+    """Compile a scene. ``preset`` overrides the scene's own solver preset."""
+    if preset is None:
+        preset = scene.preset
+    if isinstance(preset, str):
+        preset = get_preset(preset)
+    structure = scene.structure
+    if structure.closed:
+        raise InputError("structure.closed", True, "false: closed rings are not built in this version")
+
+    spec = mujoco.MjSpec()
+    spec.modelname = scene.name
+    spec.compiler.degree = False
+    spec.compiler.autolimits = True
+    _configure_options(spec, preset)
+    spec.visual.global_.offwidth = 1920
+    spec.visual.global_.offheight = 1080
+
+    resolved = [
+        resolve_joint(j, structure.cells[i], structure.cells[i + 1], structure.film)
+        for i, j in enumerate(structure.joints)
+    ]
+    chain = _Chain(spec, scene, preset, resolved)
+    chain.build()
+
+    if scene.has("gravity"):
+        gravity.add(spec)
+    if scene.has("substrate"):
+        substrate.add(spec, scene.arena)
+    if scene.has("cell-contact"):
+        cell_contact.add(chain.segment_geoms)
+    added_mass = fluid.add(spec, chain.segment_geoms, scene.arena, preset.segments_per_cell) \
+        if scene.has("fluid") else {}
+    if scene.has("gravity") and (scene.has("buoyancy") or any(added_mass.values())):
+        buoyancy.add(spec, chain.solid_masses(), scene.arena, added_mass, buoyant=scene.has("buoyancy"))
+    if not (scene.has("substrate") or scene.has("cell-contact")):
+        spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    field_names = magnetic.add(spec, chain.magnetic_segments, scene.field.axes)
+
+    model = spec.compile()
+    segments = [
+        Segment(model.body(name).id, cell, length, moment)
+        for name, cell, length, moment in chain.segment_records
+    ]
+    cell_springs = [Spring(int(model.joint(n).dofadr[0]), k) for n, k in chain.cell_hinges]
+    by_joint = lambda item: int(item[0][1:].split("_")[0])  # noqa: E731 ("j3_film" -> 3)
+    film_springs = [Spring(int(model.joint(n).dofadr[0]), k)
+                    for n, k in sorted(chain.film_hinges, key=by_joint)]
+    stops = [Spring(model.tendon(n).id, k, r) for n, k, r in sorted(chain.stops, key=by_joint)]
+    field_actuators = {
+        axis: np.array([model.actuator(n).id for n in names], dtype=int)
+        for axis, names in field_names.items()
+    }
+    root_dofs = np.array([int(model.joint(n).dofadr[0]) for n in chain.root_joints], dtype=int)
+    return BuiltModel(scene, preset, spec, model, segments, cell_springs, film_springs, stops,
+                      field_actuators, root_dofs)
+
+
+class _Chain:
+    """Adds the segment bodies, cell hinges, film hinges and joint stops of an open chain."""
+
+    def __init__(self, spec: mujoco.MjSpec, scene: Scene, preset: Preset,
+                 joints: list[ResolvedJoint]):
+        self.spec, self.scene, self.preset, self.joints = spec, scene, preset, joints
+        self.segment_records: list[tuple[str, int, float, np.ndarray]] = []
+        self.segment_geoms: list[mujoco.MjsGeom] = []
+        self.magnetic_segments: list[magnetic.MagneticSegment] = []
+        self.cell_hinges: list[tuple[str, float]] = []
+        self.film_hinges: list[tuple[str, float]] = []
+        self.stops: list[tuple[str, float, tuple[float, float]]] = []
+        self.root_joints: list[str] = []
+
+    def build(self) -> None:
+        """Bodies are nested from a root in the middle of the chain (the left end if the
+        structure is clamped) towards both ends: half the tree depth of a chain rooted at
+        one end, which makes MuJoCo's factorizations of the (dense) chain mass matrix and
+        constraint Jacobians about 4x cheaper on the eight-cell chain."""
+        structure = self.scene.structure
+        n = self.preset.segments_per_cell
+        starts = self._segment_starts()
+        order = [(ci, si) for ci in range(structure.n_cells) for si in range(n)]
+        root_index = 0 if self.scene.arena.support == "clamped" else (structure.n_cells // 2) * n
+        z0 = structure.cells[0].thickness_m / 2.0 if self.scene.has("substrate") else 0.0
+        ci, si = order[root_index]
+        root = self.spec.worldbody.add_body(name=f"c{ci}s{si}", pos=[starts[ci][si], 0.0, z0])
+        self._add_root(root)
+        self._add_segment(root, ci, si)
+        for direction in (+1, -1):
+            parent, (pci, psi) = root, order[root_index]
+            k = root_index + direction
+            while 0 <= k < len(order):
+                ci, si = order[k]
+                body = parent.add_body(name=f"c{ci}s{si}", pos=[starts[ci][si] - starts[pci][psi], 0.0, 0.0])
+                left, right = ((pci, psi), (ci, si)) if direction > 0 else ((ci, si), (pci, psi))
+                self._add_link(body, left, right, child_is_right=direction > 0)
+                self._add_segment(body, ci, si)
+                parent, (pci, psi) = body, (ci, si)
+                k += direction
+        self.segment_records.sort(key=lambda r: (r[1], int(r[0].split("s")[1])))
+
+    def solid_masses(self) -> list[tuple[str, str, float]]:
+        """(body name, material, mass kg) of every segment's solid box."""
+        out = []
+        for name, ci, length, _ in self.segment_records:
+            cell = self.scene.structure.cells[ci]
+            density = get_material(cell.material).density_kg_per_m3
+            out.append((name, cell.material, density * length * cell.width_m * cell.thickness_m))
+        return out
+
+    def _segment_starts(self) -> list[list[float]]:
+        """World x of each segment's proximal (left) end in the flat chain, left end at 0."""
+        out, x = [], 0.0
+        for ci, cell in enumerate(self.scene.structure.cells):
+            row = []
+            for length in segment_lengths(cell.length_m, self.preset.segments_per_cell):
+                row.append(x)
+                x += float(length)
+            out.append(row)
+            if ci < len(self.joints):
+                x += self.joints[ci].gap_m
+        return out
+
+    def _add_link(self, child: mujoco.MjsBody, left: tuple[int, int], right: tuple[int, int],
+                  child_is_right: bool) -> None:
+        """The hinge between segments `left` and `right` (cell, segment), on the child body.
+        Angles keep one convention on both branches: positive = top side concave."""
+        axis = list(HINGE_AXIS) if child_is_right else [-a for a in HINGE_AXIS]
+        (lc, ls), (rc, _) = left, right
+        left_length = float(segment_lengths(self.scene.structure.cells[lc].length_m,
+                                            self.preset.segments_per_cell)[ls])
+        if lc == rc:  # bending hinge inside a cell
+            cell = self.scene.structure.cells[lc]
+            ds = cell.length_m / (self.preset.segments_per_cell - 1)
+            k = cell_bending_stiffness(cell, self.scene.structure) / ds
+            name = f"c{rc}s{right[1]}_bend"
+            pos = [0.0, 0.0, 0.0] if child_is_right else [left_length, 0.0, 0.0]
+            child.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis, pos=pos,
+                            stiffness=[k, 0.0, 0.0])
+            self.cell_hinges.append((name, k))
+            return
+        ji = lc
+        rj = self.joints[ji]
+        x = -rj.gap_m / 2.0 if child_is_right else left_length + rj.gap_m / 2.0
+        name = f"j{ji}_film"
+        child.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis,
+                        pos=[x, 0.0, rj.hinge_z_m], stiffness=[rj.fold_stiffness_Nm_per_rad, 0.0, 0.0])
+        self.film_hinges.append((name, rj.fold_stiffness_Nm_per_rad))
+        stop = self.spec.add_tendon(name=f"j{ji}_stop")
+        stop.wrap_joint(name, 1.0)
+        stop.stiffness[0] = rj.block_stiffness_Nm_per_rad
+        stop.springlength[:] = list(rj.free_range_rad)
+        self.stops.append((stop.name, rj.block_stiffness_Nm_per_rad, rj.free_range_rad))
+
+    def _add_root(self, body: mujoco.MjsBody) -> None:
+        if self.scene.arena.support == "clamped":
+            return
+        for name, jtype, axis in (
+            ("root_x", mujoco.mjtJoint.mjJNT_SLIDE, [1.0, 0.0, 0.0]),
+            ("root_z", mujoco.mjtJoint.mjJNT_SLIDE, [0.0, 0.0, 1.0]),
+            ("root_pitch", mujoco.mjtJoint.mjJNT_HINGE, list(HINGE_AXIS)),
+        ):
+            body.add_joint(name=name, type=jtype, axis=axis)
+            self.root_joints.append(name)
+
+    def _add_segment(self, body: mujoco.MjsBody, ci: int, si: int) -> None:
+        cell = self.scene.structure.cells[ci]
+        length = float(segment_lengths(cell.length_m, self.preset.segments_per_cell)[si])
+        name = f"c{ci}s{si}"
+        density = get_material(cell.material).density_kg_per_m3
+        geom = body.add_geom(
+            name=f"{name}_geom",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[length / 2.0, cell.width_m / 2.0, cell.thickness_m / 2.0],
+            pos=[length / 2.0, 0.0, 0.0],
+            density=density,
+            contype=0,
+            conaffinity=0,
+            rgba=_cell_color(cell),
+        )
+        self.segment_geoms.append(geom)
+        moment = np.zeros(3)
+        if cell.magnetization is not None:
+            mx, mz = cell.magnetization
+            magnitude = cell.magnetization_A_per_m * length * cell.width_m * cell.thickness_m
+            moment = magnitude * np.array([mx, 0.0, mz])
+            self.magnetic_segments.append(magnetic.MagneticSegment(body, name, length, moment))
+        self.segment_records.append((name, ci, length, moment))
+
+
+def _cell_color(cell: Cell) -> list[float]:
+    if cell.magnetization is None:
+        return [0.85, 0.85, 0.8, 1.0]
+    return [0.8, 0.25, 0.2, 1.0] if cell.magnetization[0] + cell.magnetization[1] > 0 else [0.2, 0.35, 0.8, 1.0]

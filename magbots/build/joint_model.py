@@ -1,0 +1,97 @@
+"""Resolve a Joint of the description into hinge geometry and stiffness (assets/joints.toml)."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from functools import cache
+
+from magbots.design import Cell, Film, Joint
+from magbots.materials import ASSETS_DIR, get_material
+from magbots.theory import bilayer_bending_stiffness
+
+JOINTS_FILE = ASSETS_DIR / "joints.toml"
+
+
+@cache
+def joint_defaults() -> dict:
+    with JOINTS_FILE.open("rb") as f:
+        return tomllib.load(f)
+
+
+@dataclass(frozen=True)
+class ResolvedJoint:
+    """What the builder needs for one film joint.
+
+    Attributes:
+        gap_m: distance between the two cells (0 for A).
+        hinge_z_m: height of the hinge above the cells' centerline (the film face for A,
+            the film mid-plane for S), signed by the film side.
+        fold_stiffness_Nm_per_rad: hinge spring (film).
+        block_stiffness_Nm_per_rad: spring beyond the free range (cells).
+        free_range_rad: (lo, hi) joint angles between which only the film resists.
+    """
+
+    gap_m: float
+    hinge_z_m: float
+    fold_stiffness_Nm_per_rad: float
+    block_stiffness_Nm_per_rad: float
+    free_range_rad: tuple[float, float]
+
+
+def film_bending_stiffness(film: Film, width_m: float, span_m: float) -> float:
+    """k = E_f W T_f^3 / (12 span): the film bending as a beam over the gap (N m/rad)."""
+    e_f = get_material(film.material).youngs_modulus_Pa
+    return e_f * width_m * film.thickness_m**3 / (12.0 * span_m)
+
+
+def cell_bending_stiffness(cell: Cell, film: Film) -> float:
+    """EI of a cell with the film bonded on one face (bilayer beam, E = 3G), N m^2."""
+    e_c = get_material(cell.material).youngs_modulus_Pa
+    e_f = get_material(film.material).youngs_modulus_Pa
+    return bilayer_bending_stiffness(e_c, cell.thickness_m, e_f, film.thickness_m, cell.width_m)
+
+
+def block_stiffness(left: Cell, right: Cell, film: Film) -> float:
+    """Beyond a joint's free range the cells press on each other and bend (the neutral axis
+    moves to their mid-plane): the joint then acts like the cell material itself over a
+    length of about one cell thickness (Saint-Venant: contact stresses spread over ~T_c),
+    k = EI / T_c of the softer neighbour (N m/rad). Derived, not fitted: the eight-cell
+    bending references change by a few % when it is varied tenfold (README)."""
+    return min(cell_bending_stiffness(c, film) / c.thickness_m for c in (left, right))
+
+
+def resolve_joint(joint: Joint, left: Cell, right: Cell, film: Film) -> ResolvedJoint:
+    defaults = joint_defaults()
+    a, s = defaults["asymmetric"], defaults["symmetric"]
+    thickness = min(left.thickness_m, right.thickness_m)
+    width = min(left.width_m, right.width_m)
+    if joint.block_stiffness_Nm_per_rad is not None:
+        block = joint.block_stiffness_Nm_per_rad
+    elif a["block_stiffness_Nm_per_rad"] == "cell-bending":
+        block = block_stiffness(left, right, film)
+    else:
+        block = float(a["block_stiffness_Nm_per_rad"])
+    if joint.kind == "A":
+        fold = joint.fold_stiffness_Nm_per_rad or float(a["fold_stiffness_Nm_per_rad"])
+        easy = (0.0, math.pi)
+        return ResolvedJoint(0.0, joint.side * thickness / 2.0, fold, block, _signed(easy, joint.side))
+    gap = joint.gap_m or float(s["gap_m"])
+    if joint.fold_stiffness_Nm_per_rad is not None:
+        fold = joint.fold_stiffness_Nm_per_rad
+    elif s["fold_stiffness_Nm_per_rad"] == "film-bending":
+        fold = film_bending_stiffness(film, width, gap)
+    else:
+        fold = float(s["fold_stiffness_Nm_per_rad"])
+    t_f = film.thickness_m
+    inside = 2.0 * math.atan(gap / t_f)  # film on the concave side: near corners meet
+    outside = 2.0 * math.atan(gap / (2.0 * thickness + t_f))  # far corners meet
+    return ResolvedJoint(gap, joint.side * (thickness + t_f) / 2.0, fold, block,
+                         _signed((-outside, inside), joint.side))
+
+
+def _signed(rng: tuple[float, float], side: int) -> tuple[float, float]:
+    """A range written for a top film (+1); mirrored for a bottom film."""
+    lo, hi = rng
+    return (lo, hi) if side > 0 else (-hi, -lo)

@@ -1,0 +1,75 @@
+"""Effect "magnetic-torque": tau = m x B on every magnetic segment, inside the MuJoCo step.
+
+Each magnetic segment carries two sites at +/- l/2 along its magnetization and, per field
+axis, a pair of site actuators whose gear is written in the frame of a world site: a
+force couple of magnetic charges q = |m| / l, forces +q B and -q B. Its moment is
+(l e_m) x (q B) = m x B exactly, with e_m turning with the segment, and its net force is
+zero (a uniform field exerts no force). ctrl of every actuator of axis a is B_a in tesla.
+This runs inside every integrator stage with no Python per substep (MUJOCO4.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+FIELD_FRAME_SITE = "field_frame"
+_AXIS_VECTORS = {"x": np.array([1.0, 0.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
+
+
+@dataclass
+class MagneticSegment:
+    body: mujoco.MjsBody
+    name: str
+    length_m: float
+    moment_body_Am2: np.ndarray  # (3,) in the body frame
+
+
+def add(spec: mujoco.MjSpec, segments: list[MagneticSegment], axes: tuple[str, ...]) -> dict[str, list[str]]:
+    """Add the couples; returns actuator names per axis."""
+    spec.worldbody.add_site(name=FIELD_FRAME_SITE, pos=[0.0, 0.0, 0.0], size=[1e-4, 1e-4, 1e-4], group=5)
+    names: dict[str, list[str]] = {a: [] for a in axes}
+    for seg in segments:
+        magnitude = float(np.linalg.norm(seg.moment_body_Am2))
+        direction = seg.moment_body_Am2 / magnitude
+        lever = seg.length_m
+        center = np.array([seg.length_m / 2.0, 0.0, 0.0])
+        charge = magnitude / lever  # A m: force per tesla
+        for sign, tag in ((1.0, "n"), (-1.0, "s")):
+            seg.body.add_site(name=f"{seg.name}_{tag}", pos=(center + sign * lever / 2.0 * direction).tolist(),
+                              size=[2e-4, 2e-4, 2e-4], group=5)
+        for axis in axes:
+            for sign, tag in ((1.0, "n"), (-1.0, "s")):
+                name = f"{seg.name}_B{axis}_{tag}"
+                gear = np.zeros(6)
+                gear[:3] = sign * charge * _AXIS_VECTORS[axis]
+                spec.add_actuator(
+                    name=name,
+                    trntype=mujoco.mjtTrn.mjTRN_SITE,
+                    target=f"{seg.name}_{tag}",
+                    refsite=FIELD_FRAME_SITE,
+                    gear=gear.tolist(),
+                    ctrllimited=False,
+                )
+                names[axis].append(name)
+    return names
+
+
+def moments_world(built, data: mujoco.MjData) -> np.ndarray:
+    """Magnetic moments of all segments in the world frame, shape (n_segments, 3), A m^2."""
+    out = np.empty((len(built.segments), 3))
+    for i, seg in enumerate(built.segments):
+        out[i] = data.xmat[seg.body_id].reshape(3, 3) @ seg.moment_body_Am2
+    return out
+
+
+def torque(moment_Am2: np.ndarray, field_T: np.ndarray) -> np.ndarray:
+    """tau = m x B (N m); broadcasts over leading dimensions."""
+    return np.cross(moment_Am2, field_T)
+
+
+def magnetic_energy_J(moments_world_Am2: np.ndarray, field_T: np.ndarray) -> float:
+    """U = -sum m . B (J)."""
+    return float(-np.sum(moments_world_Am2 @ np.asarray(field_T, dtype=float)))

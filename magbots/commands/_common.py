@@ -1,0 +1,62 @@
+"""Argument types and output helpers shared by the subcommands."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any
+
+from magbots.presets import PRESETS
+
+#: The largest field any command accepts: the paper's coils stay under 200 mT; beyond 1 T
+#: the small-field hard-magnet model (rigid remanent magnetization) no longer holds.
+MAX_FIELD_MT = 1000.0
+
+
+def field_mT(text: str) -> float:
+    """argparse type: a finite field in mT within +/- MAX_FIELD_MT."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"field {text!r} is not a number; allowed: a finite value in mT "
+                                         f"within +/-{MAX_FIELD_MT:g}") from None
+    if not math.isfinite(value) or abs(value) > MAX_FIELD_MT:
+        raise argparse.ArgumentTypeError(f"field {value!r} mT is invalid; allowed: a finite value within "
+                                         f"+/-{MAX_FIELD_MT:g} mT")
+    return value
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer; allowed: an integer >= 1") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is invalid; allowed: an integer >= 1")
+    return value
+
+
+def positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number; allowed: a finite number > 0") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{value!r} is invalid; allowed: a finite number > 0")
+    return value
+
+
+def add_preset(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--preset", choices=sorted(PRESETS), default=None,
+                        help="solver preset (default: the scene's own)")
+
+
+def emit(obj: dict[str, Any], as_json: bool, human: str | None = None) -> None:
+    """Print a result: JSON (stable keys, a contract) or a human summary."""
+    if as_json:
+        json.dump(obj, sys.stdout, indent=2, allow_nan=False)
+        sys.stdout.write("\n")
+    else:
+        print(human if human is not None else json.dumps(obj, indent=2, allow_nan=False))

@@ -1,0 +1,48 @@
+"""`magbots static SCENE --field-mt B`: the quasi-static equilibrium at one field."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from magbots.build import build
+from magbots.commands._common import add_preset, emit, field_mT
+from magbots.reports import static_point
+from magbots.scene import load_scene
+from magbots.statics import StaticSolver
+
+NAME = "static"
+HELP = "quasi-static equilibrium of a scene at a fixed field (vertical, mT)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scene", help="a scene name (magbots scenes) or a path to a .toml file")
+    parser.add_argument("--field-mt", type=field_mT, required=True, help="field along +z in mT")
+    add_preset(parser)
+    parser.add_argument("--json", action="store_true", help="print the JSON result")
+
+
+def field_vector_T(field_mT_value: float) -> np.ndarray:
+    """The scenes' field convention: vertical (z), upward positive."""
+    return np.array([0.0, 0.0, field_mT_value * 1e-3])
+
+
+def human_summary(p: dict) -> str:
+    e = p["strain_energy_mJ"]
+    lines = [
+        f"{p['scene']} at {p['field_mT']:+.3g} mT: {p['mode']}, amplitude {p['amplitude_mm']:.3f} mm",
+        f"  strain energy {e['total']:.4f} mJ (film {e['film']:.4f}, cells {e['cells']:.4f}), "
+        f"magnetic {p['magnetic_energy_mJ']:.4f} mJ",
+        f"  converged: {p['converged']} in {p['relaxation_steps']} steps, {p['wall_s']:.2f} s",
+    ]
+    lines += [f"  warning: {w}" for w in p["warnings"]]
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    built = build(load_scene(args.scene), args.preset)
+    solver = StaticSolver(built)
+    point = static_point(built, solver, solver.solve(field_vector_T(args.field_mt)))
+    emit(point, args.json, None if args.json else human_summary(point))
+    return 0

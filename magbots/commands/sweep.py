@@ -1,0 +1,96 @@
+"""`magbots sweep SCENE --from-mt A --to-mt B --steps N`: equilibria along a field sweep,
+each warm-started from the previous one (so sweeping up and down can differ)."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from magbots.build import build
+from magbots.commands._common import add_preset, emit, field_mT, positive_int
+from magbots.commands.static import field_vector_T
+from magbots.io import atomic_path
+from magbots.reports import static_point
+from magbots.scene import load_scene
+from magbots.statics import StaticSolver
+
+NAME = "sweep"
+HELP = "quasi-static sweep of the field from A to B in N steps (N + 1 points), warm-started"
+
+CSV_COLUMNS = ("field_mT", "amplitude_mm", "film_mJ", "cells_mJ", "total_mJ", "magnetic_mJ", "mode",
+               "converged")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scene", help="a scene name or a path to a .toml file")
+    parser.add_argument("--from-mt", type=field_mT, required=True)
+    parser.add_argument("--to-mt", type=field_mT, required=True)
+    parser.add_argument("--steps", type=positive_int, required=True, help="number of field steps (>= 1)")
+    add_preset(parser)
+    parser.add_argument("--json", action="store_true", help="print {\"points\": [...]} as JSON")
+    parser.add_argument("--csv", metavar="F", help="write a CSV table")
+    parser.add_argument("--plot", metavar="F.png", help="write a plot of amplitude and energies")
+
+
+def sweep_points(scene_arg: str, start_mT: float, stop_mT: float, steps: int, preset: str | None,
+                 progress: bool = False) -> list[dict]:
+    built = build(load_scene(scene_arg), preset)
+    solver = StaticSolver(built)
+    fields = np.linspace(start_mT, stop_mT, steps + 1)
+    iterator = fields
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(fields, desc=f"sweep {built.scene.name}", unit="pt", file=sys.stderr)
+    return [static_point(built, solver, solver.solve(field_vector_T(float(b)))) for b in iterator]
+
+
+def write_csv(path: str, points: list[dict]) -> None:
+    with atomic_path(path) as tmp, tmp.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(CSV_COLUMNS)
+        for p in points:
+            e = p["strain_energy_mJ"]
+            w.writerow([p["field_mT"], p["amplitude_mm"], e["film"], e["cells"], e["total"],
+                        p["magnetic_energy_mJ"], p["mode"], p["converged"]])
+
+
+def write_plot(path: str, points: list[dict], title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    b = [p["field_mT"] for p in points]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    a1.plot(b, [p["amplitude_mm"] for p in points], "o-")
+    a1.set(xlabel="field (mT)", ylabel="amplitude (mm)", title=title)
+    for key, style in (("total", "k-"), ("film", "b--"), ("cells", "r:")):
+        a2.plot(b, [p["strain_energy_mJ"][key] for p in points], style, label=key)
+    a2.set(xlabel="field (mT)", ylabel="strain energy (mJ)")
+    a2.legend()
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
+
+
+def run(args: argparse.Namespace) -> int:
+    for out in (args.csv, args.plot):
+        if out and not Path(out).resolve().parent.is_dir():
+            raise FileNotFoundError(f"output folder of {out!r} does not exist")
+    points = sweep_points(args.scene, args.from_mt, args.to_mt, args.steps, args.preset,
+                          progress=sys.stderr.isatty())
+    if args.csv:
+        write_csv(args.csv, points)
+    if args.plot:
+        write_plot(args.plot, points, points[0]["scene"])
+    human = "\n".join(f"{p['field_mT']:+9.3f} mT  amplitude {p['amplitude_mm']:8.3f} mm  "
+                      f"strain {p['strain_energy_mJ']['total']:8.4f} mJ  {p['mode']}"
+                      f"{'' if p['converged'] else '  (not converged)'}" for p in points)
+    emit({"points": points}, args.json, human)
+    return 0

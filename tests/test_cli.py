@@ -1,0 +1,75 @@
+"""The CLI's JSON keys are a contract (README "CLI"): scripts parse them."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import mujoco
+
+from magbots.cli import main
+
+STATIC_KEYS = {"scene", "field_mT", "amplitude_mm", "shape_mm", "strain_energy_mJ", "magnetic_energy_mJ",
+               "converged", "warnings", "wall_s"}
+
+
+def run_json(capsys, argv):
+    assert main(argv) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_static_json_contract(capsys):
+    out = run_json(capsys, ["static", "two-cell-a", "--field-mt", "-5", "--preset", "fast", "--json"])
+    assert STATIC_KEYS <= set(out)
+    assert set(out["strain_energy_mJ"]) == {"film", "cells", "total"}
+    assert out["scene"] == "two-cell-a" and out["field_mT"] == -5.0 and out["converged"] is True
+    pts = out["shape_mm"]
+    assert len(pts) > 2 and all(len(p) == 2 for p in pts)
+    zs = [p[1] for p in pts]
+    assert abs(out["amplitude_mm"] - (max(zs) - min(zs))) < 1e-5
+    e = out["strain_energy_mJ"]
+    assert abs(e["total"] - e["film"] - e["cells"]) < 1e-12
+
+
+def test_sweep_json_csv_plot(capsys, tmp_path):
+    csv_path, png = tmp_path / "s.csv", tmp_path / "s.png"
+    out = run_json(capsys, ["sweep", "two-cell-s", "--from-mt", "0", "--to-mt", "6", "--steps", "2",
+                            "--preset", "fast", "--json", "--csv", str(csv_path), "--plot", str(png)])
+    assert [p["field_mT"] for p in out["points"]] == [0.0, 3.0, 6.0]
+    assert all(STATIC_KEYS <= set(p) for p in out["points"])
+    rows = list(csv.DictReader(csv_path.open()))
+    assert len(rows) == 3 and float(rows[2]["field_mT"]) == 6.0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temp files left
+
+
+def test_scenes_and_export(capsys, tmp_path):
+    out = run_json(capsys, ["scenes", "--json"])
+    names = {s["name"] for s in out["scenes"]}
+    assert {"cantilever", "eight-cell"} <= names
+    assert all(s["effects"] for s in out["scenes"])
+    xml = tmp_path / "e.xml"
+    assert main(["export", "eight-cell", "-o", str(xml)]) == 0
+    model = mujoco.MjModel.from_xml_path(str(xml))
+    mujoco.mj_step(model, mujoco.MjData(model))
+
+
+def test_bad_input_one_line_no_traceback(capsys, tmp_path):
+    cases = [
+        (["static", "nope", "--field-mt", "1"], "unknown scene 'nope'"),
+        (["static", "eight-cell", "--field-mt", "inf"], "allowed: a finite value"),
+        (["static", "eight-cell", "--field-mt", "2000"], "within +/-1000"),
+        (["static", "eight-cell", "--field-mt", "abc"], "not a number"),
+        (["sweep", "eight-cell", "--from-mt", "0", "--to-mt", "1", "--steps", "0"], "integer >= 1"),
+        (["sweep", "eight-cell", "--from-mt", "0", "--to-mt", "1", "--steps", "1", "--csv",
+          str(tmp_path / "missing" / "x.csv")], "does not exist"),
+    ]
+    for argv, fragment in cases:
+        try:
+            code = main(argv)
+        except SystemExit as e:  # argparse errors exit through parser.exit
+            code = e.code
+        err = capsys.readouterr().err.strip()
+        assert code != 0, argv
+        assert fragment in err, (argv, err)
+        assert len(err.splitlines()) == 1 and "Traceback" not in err, err

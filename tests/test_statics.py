@@ -1,0 +1,122 @@
+"""Quasi-static equilibria: the paper's 1D modes, the eight-cell calibration, convergence
+reporting, warm-started sweeps and non-finite state."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+
+import numpy as np
+import pytest
+
+from magbots import measure
+from magbots.build import build
+from magbots.calibration import REFERENCE, eight_cell_metrics
+from magbots.materials import ASSETS_DIR
+from magbots.scene import load_scene
+from magbots.statics import StaticSolver
+
+
+def solve(name: str, field_mT: float, preset: str = "fast"):
+    built = build(load_scene(name), preset)
+    solver = StaticSolver(built)
+    result = solver.solve(np.array([0.0, 0.0, field_mT * 1e-3]))
+    return built, solver, result
+
+
+@pytest.mark.parametrize(
+    "name, field_mT, shape, mechanisms",
+    [
+        ("four-cell-sss", 10.0, "M", ["fold", "fold", "fold"]),
+        ("four-cell-sss", -10.0, "W", ["fold", "fold", "fold"]),
+        ("four-cell-sas", 10.0, "M", ["fold", "fold", "fold"]),
+        ("four-cell-sas", -10.0, None, ["fold", "bend", "fold"]),  # the A joint is blocked
+        ("four-cell-asa", 10.0, "two arcs", ["bend", "fold", "bend"]),
+        ("four-cell-asa", -10.0, "W", ["fold", "fold", "fold"]),
+    ],
+)
+def test_four_cell_modes(name, field_mT, shape, mechanisms):
+    built, solver, result = solve(name, field_mT)
+    assert result.converged, result.warnings
+    modes = measure.joint_modes(built, solver.data)
+    assert [m.split("-")[1] for m in modes] == mechanisms
+    if shape:
+        assert measure.shape_name(modes) == shape
+
+
+def test_sss_is_a_near_mirror_image():
+    amp = {}
+    for b in (10.0, -10.0):
+        built, solver, result = solve("four-cell-sss", b)
+        amp[b] = measure.amplitude_m(measure.centerline(built, solver.data))
+    # M and W: both folded, amplitudes of the same order (gravity and the gap's asymmetric
+    # range make them differ; a bending mode would be several times smaller)
+    assert 0.4 < amp[10.0] / amp[-10.0] < 2.5
+
+
+def test_bending_needs_a_larger_field_than_folding():
+    built, s_fold, _ = solve("two-cell-a", -5.0)  # film on top: -B folds the A joint
+    fold_amp = measure.amplitude_m(measure.centerline(built, s_fold.data))
+    built, s_bend, _ = solve("two-cell-a", 5.0)
+    bend_amp = measure.amplitude_m(measure.centerline(built, s_bend.data))
+    assert fold_amp > 1.5 * bend_amp
+    assert measure.energies(built, s_bend.data).cells_J > measure.energies(built, s_bend.data).film_J
+
+
+@pytest.fixture(scope="module")
+def eight_cell():
+    return eight_cell_metrics(load_scene("eight-cell"), "balanced")
+
+
+def test_eight_cell_calibration_reproduces_its_recorded_fit(eight_cell):
+    """The fitted joint parameters in assets/joints.toml reproduce the numbers the fit
+    recorded (docs/calibration.json) and stay within the documented residuals of the paper."""
+    with (ASSETS_DIR / "joints.toml").open("rb") as f:
+        joints = tomllib.load(f)["asymmetric"]
+    record = json.loads((ASSETS_DIR.parent.parent / "docs" / "calibration.json").read_text())
+    assert joints["fold_stiffness_Nm_per_rad"] == pytest.approx(record["fold_stiffness_Nm_per_rad"], rel=1e-6)
+    assert joints["block_stiffness_Nm_per_rad"] == pytest.approx(record["block_stiffness_Nm_per_rad"], rel=1e-6)
+    for key in REFERENCE:
+        assert eight_cell[key] == pytest.approx(record["metrics"][key], rel=0.05), key
+    # the paper's qualitative facts
+    assert eight_cell["film_share_plus10"] > 0.5  # folding: most energy in the film
+    assert eight_cell["cells_share_minus10"] > 0.5  # bending: most energy in the cells
+    assert eight_cell["energy_minus150_mJ"] > 10 * eight_cell["energy_plus10_mJ"]
+    assert eight_cell["energy_plus10_mJ"] == pytest.approx(REFERENCE["energy_plus10_mJ"], rel=0.3)
+    assert all(eight_cell[f"converged_{b}"] for b in ("+10", "-10", "-150"))
+
+
+def test_eight_cell_modes():
+    built, solver, result = solve("eight-cell", 10.0)
+    modes = measure.joint_modes(built, solver.data)
+    assert all(m.endswith("fold") for m in modes) and measure.shape_name(modes) == "zigzag"
+    built, solver, result = solve("eight-cell", -10.0)
+    modes = measure.joint_modes(built, solver.data)
+    assert all(m.endswith("bend") for m in modes) and measure.shape_name(modes) == "sinusoid"
+
+
+def test_non_convergence_is_reported():
+    built = build(load_scene("eight-cell"), "fast")
+    result = StaticSolver(built).solve(np.array([0.0, 0.0, 0.01]), max_steps=200)
+    assert not result.converged
+    assert any("did not converge" in w for w in result.warnings)
+
+
+def test_non_finite_state_is_reported():
+    built = build(load_scene("two-cell-s"), "fast")
+    solver = StaticSolver(built)
+    solver.data.qpos[built.hinge_dofs[0]] = np.nan
+    result = solver.solve(np.array([0.0, 0.0, 0.01]))
+    assert not result.converged
+    assert any("non-finite" in w for w in result.warnings)
+
+
+def test_sweep_warm_starts_from_the_previous_equilibrium():
+    built = build(load_scene("two-cell-s"), "fast")
+    solver = StaticSolver(built)
+    fields = [np.array([0.0, 0.0, b * 1e-3]) for b in (0.0, 5.0, 10.0)]
+    results = solver.sweep(fields)
+    assert all(r.converged for r in results)
+    warm_steps = results[-1].steps
+    cold = StaticSolver(built).solve(fields[-1])
+    assert warm_steps <= cold.steps
