@@ -27,10 +27,10 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
+from magbots import measure
 from magbots.build import build
 from magbots.scene import Scene, load_scene
 from magbots.statics import StaticSolver
-from magbots import measure
 
 REFERENCE = {
     "energy_plus10_mJ": 0.35,
@@ -42,7 +42,9 @@ REFERENCE = {
 
 
 def with_fold_stiffness(scene: Scene, fold: float) -> Scene:
-    joints = tuple(dataclasses.replace(j, fold_stiffness_Nm_per_rad=fold) for j in scene.structure.joints)
+    joints = tuple(
+        dataclasses.replace(j, fold_stiffness_Nm_per_rad=fold) for j in scene.structure.joints
+    )
     return dataclasses.replace(scene, structure=dataclasses.replace(scene.structure, joints=joints))
 
 
@@ -99,25 +101,41 @@ def fit(preset: str = "balanced", bracket: tuple[float, float] = (1e-4, 5e-4)) -
 
     def g(log_k: float) -> float:
         energy, converged = folding_energy_mJ(base, 10.0**log_k, preset)
-        history.append({"fold_stiffness_Nm_per_rad": 10.0**log_k, "energy_plus10_mJ": energy,
-                        "converged": converged})
-        print(f"fold {10.0**log_k:.4e} N m/rad -> {energy:.4f} mJ (converged {converged})", flush=True)
+        history.append(
+            {
+                "fold_stiffness_Nm_per_rad": 10.0**log_k,
+                "energy_plus10_mJ": energy,
+                "converged": converged,
+            }
+        )
+        print(
+            f"fold {10.0**log_k:.4e} N m/rad -> {energy:.4f} mJ (converged {converged})", flush=True
+        )
         return math.log(energy / target)
 
     log_k = brentq(g, *np.log10(bracket), xtol=2e-3)
     fold = 10.0**log_k
     metrics = eight_cell_metrics(with_fold_stiffness(base, fold), preset)
     residuals = {k: metrics[k] / v - 1.0 for k, v in REFERENCE.items()}
-    return {"fold_stiffness_Nm_per_rad": fold, "fitted_to": "energy_plus10_mJ",
-            "objective_all_five": objective(metrics), "metrics": metrics, "reference": REFERENCE,
-            "relative_residuals": residuals, "history": history, "preset": preset}
+    return {
+        "fold_stiffness_Nm_per_rad": fold,
+        "fitted_to": "energy_plus10_mJ",
+        "objective_all_five": objective(metrics),
+        "metrics": metrics,
+        "reference": REFERENCE,
+        "relative_residuals": residuals,
+        "history": history,
+        "preset": preset,
+    }
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--preset", default="balanced")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--write", metavar="F.json", help="also write the record (docs/calibration.json)")
+    p.add_argument(
+        "--write", metavar="F.json", help="also write the record (docs/calibration.json)"
+    )
     args = p.parse_args()
     out = fit(args.preset)
     if args.write:

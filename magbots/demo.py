@@ -26,8 +26,14 @@ def field_schedule_mT(frames: int, waypoints: tuple[float, ...] = DEMO_FIELDS_MT
     return np.interp(s, np.arange(len(waypoints)), waypoints)
 
 
-def sweep_video(path: str | Path, scene: str = DEMO_SCENE, frames: int = 120, seconds: float = 6.0,
-                steps_per_frame: int = 60, preset: str | None = "fast") -> dict:
+def sweep_video(
+    path: str | Path,
+    scene: str = DEMO_SCENE,
+    frames: int = 120,
+    seconds: float = 6.0,
+    steps_per_frame: int = 60,
+    preset: str | None = "fast",
+) -> dict:
     built = build(load_scene(scene), preset)
     solver = StaticSolver(built)
     m, d = solver.model, solver.data
@@ -43,7 +49,17 @@ def sweep_video(path: str | Path, scene: str = DEMO_SCENE, frames: int = 120, se
         qpos.append(d.qpos.copy())
         field_frames.append(np.array([0.0, 0.0, b_mT * 1e-3]))
         texts.append(f"{built.scene.name}   B = {b_mT:+6.2f} mT")
-    out = render_trajectory(built.model, qpos, path, fps=max(1, round(frames / seconds)),
-                            field_frames_T=field_frames, texts=texts)
-    return {"video": str(out), "frames": frames, "scene": built.scene.name,
-            "warnings": collect_warnings(d)}
+    out = render_trajectory(
+        built.model,
+        qpos,
+        path,
+        fps=max(1, round(frames / seconds)),
+        field_frames_T=field_frames,
+        texts=texts,
+    )
+    return {
+        "video": str(out),
+        "frames": frames,
+        "scene": built.scene.name,
+        "warnings": collect_warnings(d),
+    }

@@ -80,7 +80,9 @@ class Cell:
 
     @property
     def magnetization_A_per_m(self) -> float:
-        return 0.0 if self.magnetization is None else get_material(self.material).magnetization_A_per_m
+        return (
+            0.0 if self.magnetization is None else get_material(self.material).magnetization_A_per_m
+        )
 
     @property
     def moment_Am2(self) -> float:

@@ -37,8 +37,11 @@ def reset_warnings(data: mujoco.MjData) -> None:
 
 def collect_warnings(data: mujoco.MjData) -> list[str]:
     """Every warning since the last reset, as readable lines."""
-    out = [f"MuJoCo warning {name}: {data.warning[i].number} time(s) (last info {data.warning[i].lastinfo})"
-           for i, name in _WARNING_NAMES.items() if data.warning[i].number > 0]
+    out = [
+        f"MuJoCo warning {name}: {data.warning[i].number} time(s) (last info {data.warning[i].lastinfo})"
+        for i, name in _WARNING_NAMES.items()
+        if data.warning[i].number > 0
+    ]
     out.extend(f"MuJoCo: {m}" for m in _messages)
     return out
 

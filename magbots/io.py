@@ -19,8 +19,9 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     target = Path(path)
     if target.parent and not target.parent.exists():
         raise FileNotFoundError(f"output folder {str(target.parent)!r} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix or target.suffix,
-                               dir=target.parent or Path("."))
+    fd, tmp = tempfile.mkstemp(
+        prefix=f".{target.name}.", suffix=suffix or target.suffix, dir=target.parent or Path(".")
+    )
     os.close(fd)
     tmp_path = Path(tmp)
     try:

@@ -11,6 +11,7 @@ centerline (SPEC.md section 2, item 1).
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import mujoco
@@ -54,8 +55,12 @@ def amplitude_m(shape_xz: np.ndarray) -> float:
 def energies(built: BuiltModel, data: mujoco.MjData) -> Energies:
     q = data.qpos
     dof_to_qpos = built.model.jnt_qposadr[built.model.dof_jntid]
-    film = sum(0.5 * s.stiffness_Nm_per_rad * q[dof_to_qpos[s.index]] ** 2 for s in built.film_springs)
-    cells = sum(0.5 * s.stiffness_Nm_per_rad * q[dof_to_qpos[s.index]] ** 2 for s in built.cell_springs)
+    film = sum(
+        0.5 * s.stiffness_Nm_per_rad * q[dof_to_qpos[s.index]] ** 2 for s in built.film_springs
+    )
+    cells = sum(
+        0.5 * s.stiffness_Nm_per_rad * q[dof_to_qpos[s.index]] ** 2 for s in built.cell_springs
+    )
     for s in built.stops:
         length = data.ten_length[s.index]
         lo, hi = s.free_range_rad
@@ -100,7 +105,7 @@ def shape_name(modes: list[str]) -> str:
         if all("fold" in m for m in modes if m != "flat"):
             return "V" if signs[0] == "valley" else "inverted V"
         return "arc" if signs[0] == "valley" else "arch"
-    alternating = all(a != b for a, b in zip(signs, signs[1:], strict=False))
+    alternating = all(a != b for a, b in itertools.pairwise(signs))
     folds = ["fold" in m for m in modes]
     if alternating and len(modes) == 3:
         base = "M" if signs[0] == "mountain" else "W"

@@ -37,10 +37,18 @@ def four_cell_table(preset: str = "balanced") -> list[dict]:
             solver = StaticSolver(built)
             for b in sorted((f for f in FIELDS_MT if f * sign > 0), key=abs):
                 p = static_point(built, solver, solver.solve(np.array([0.0, 0.0, b * 1e-3])))
-                rows.append({"scene": name, "field_mT": b, "mode": p["mode"],
-                             "joint_modes": "/".join(p["joint_modes"]), "amplitude_mm": p["amplitude_mm"],
-                             "strain_energy_mJ": p["strain_energy_mJ"]["total"], "converged": p["converged"],
-                             "wall_s": p["wall_s"]})
+                rows.append(
+                    {
+                        "scene": name,
+                        "field_mT": b,
+                        "mode": p["mode"],
+                        "joint_modes": "/".join(p["joint_modes"]),
+                        "amplitude_mm": p["amplitude_mm"],
+                        "strain_energy_mJ": p["strain_energy_mJ"]["total"],
+                        "converged": p["converged"],
+                        "wall_s": p["wall_s"],
+                    }
+                )
     rows.sort(key=lambda r: (r["scene"], r["field_mT"]))
     return rows
 
@@ -57,10 +65,18 @@ def plot_four_cell(rows: list[dict], path: Path) -> None:
         ax.plot([r["field_mT"] for r in rs], [r["amplitude_mm"] for r in rs], style, label=name)
         for r in rs:
             if abs(r["field_mT"]) in (10.0, 50.0):
-                ax.annotate(r["mode"], (r["field_mT"], r["amplitude_mm"]), fontsize=7,
-                            textcoords="offset points", xytext=(3, 4))
-    ax.set(xlabel="field B (mT, + up)", ylabel="deformation amplitude (mm)",
-           title="four-cell chains on a substrate (balanced preset)")
+                ax.annotate(
+                    r["mode"],
+                    (r["field_mT"], r["amplitude_mm"]),
+                    fontsize=7,
+                    textcoords="offset points",
+                    xytext=(3, 4),
+                )
+    ax.set(
+        xlabel="field B (mT, + up)",
+        ylabel="deformation amplitude (mm)",
+        title="four-cell chains on a substrate (balanced preset)",
+    )
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
@@ -85,16 +101,26 @@ def still_image(path: Path) -> None:
         if renderer is None:
             renderer = SceneRenderer(built.model, width=640, height=300)
             renderer.frame_data(data)
-        panels.append(renderer.render(data, field_T=np.array([0.0, 0.0, b * 1e-3]),
-                                      text=f"eight-cell at {b:+.0f} mT: {measure.shape_name(measure.joint_modes(built, data))}"))
+        panels.append(
+            renderer.render(
+                data,
+                field_T=np.array([0.0, 0.0, b * 1e-3]),
+                text=f"eight-cell at {b:+.0f} mT: {measure.shape_name(measure.joint_modes(built, data))}",
+            )
+        )
     with atomic_path(path) as tmp:
         iio.imwrite(tmp, np.concatenate(panels, axis=0), extension=".png")
 
 
 def static_timing(repeats: int = 3) -> dict[str, dict[str, float]]:
     out = {}
-    for name, field in (("cantilever", 10.0), ("two-cell-a", 10.0), ("four-cell-sas", 10.0),
-                        ("eight-cell", 10.0), ("eight-cell", -10.0)):
+    for name, field in (
+        ("cantilever", 10.0),
+        ("two-cell-a", 10.0),
+        ("four-cell-sas", 10.0),
+        ("eight-cell", 10.0),
+        ("eight-cell", -10.0),
+    ):
         for preset in ("fast", "balanced", "accurate"):
             built = build(load_scene(name), preset)
             walls = []
@@ -119,7 +145,10 @@ def main() -> None:
         w.writeheader()
         w.writerows(rows)
     plot_four_cell(rows, out / "four-cell.png")
-    record = {"paper": REFERENCE, "magbots_balanced": eight_cell_metrics(load_scene("eight-cell"), "balanced")}
+    record = {
+        "paper": REFERENCE,
+        "magbots_balanced": eight_cell_metrics(load_scene("eight-cell"), "balanced"),
+    }
     if not args.skip_timing:
         record["static_solve_wall_s"] = static_timing()
     atomic_write_json(out / "eight-cell.json", record)

@@ -33,25 +33,43 @@ class Preset:
     def __post_init__(self) -> None:
         if not (isinstance(self.segments_per_cell, int) and 2 <= self.segments_per_cell <= 64):
             raise InputError("segments_per_cell", self.segments_per_cell, "an integer 2..64")
-        for name in ("timestep_s", "static_timestep_s", "static_tolerance",
-                     "static_shape_tolerance_rad"):
+        for name in (
+            "timestep_s",
+            "static_timestep_s",
+            "static_tolerance",
+            "static_shape_tolerance_rad",
+        ):
             v = getattr(self, name)
             if not (v > 0 and v < 1):
                 raise InputError(name, v, "a number in (0, 1)")
         if self.integrator not in ("discrete", "implicitfast", "implicit", "Euler", "RK4"):
-            raise InputError("integrator", self.integrator, "discrete, implicitfast, implicit, Euler, RK4")
+            raise InputError(
+                "integrator", self.integrator, "discrete, implicitfast, implicit, Euler, RK4"
+            )
 
     def with_(self, **changes: object) -> Preset:
         return replace(self, **changes)  # type: ignore[arg-type]
 
 
 PRESETS: dict[str, Preset] = {
-    "fast": Preset("fast", segments_per_cell=4, timestep_s=1e-3, iterations=20,
-                   static_tolerance=1e-5, static_shape_tolerance_rad=1e-3),
+    "fast": Preset(
+        "fast",
+        segments_per_cell=4,
+        timestep_s=1e-3,
+        iterations=20,
+        static_tolerance=1e-5,
+        static_shape_tolerance_rad=1e-3,
+    ),
     "balanced": Preset("balanced", segments_per_cell=6, timestep_s=5e-4, iterations=50),
-    "accurate": Preset("accurate", segments_per_cell=12, timestep_s=2.5e-4, iterations=100,
-                       static_tolerance=1e-8, static_shape_tolerance_rad=5e-5,
-                       static_max_steps=80_000),
+    "accurate": Preset(
+        "accurate",
+        segments_per_cell=12,
+        timestep_s=2.5e-4,
+        iterations=100,
+        static_tolerance=1e-8,
+        static_shape_tolerance_rad=5e-5,
+        static_max_steps=80_000,
+    ),
 }
 
 DEFAULT_PRESET = "balanced"

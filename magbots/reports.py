@@ -20,12 +20,16 @@ def static_point(built: BuiltModel, solver: StaticSolver, result: StaticResult) 
     finite = bool(np.isfinite(shape).all())
     return {
         "scene": built.scene.name,
-        "field_mT": float(result.field_T[2] * 1e3) if built.scene.field.axes == ("z",)
-        else float(np.linalg.norm(result.field_T) * 1e3 * np.sign(result.field_T[2] or 1.0)),
+        "field_mT": float(result.field_T[2] * 1e3),  # the CLI's field is vertical (z)
         "amplitude_mm": measure.amplitude_m(shape) * 1e3 if finite else None,
         "shape_mm": (shape * 1e3).round(6).tolist() if finite else [],
-        "strain_energy_mJ": {"film": e.film_J * 1e3, "cells": e.cells_J * 1e3, "total": e.strain_J * 1e3}
-        if finite else {"film": None, "cells": None, "total": None},
+        "strain_energy_mJ": {
+            "film": e.film_J * 1e3,
+            "cells": e.cells_J * 1e3,
+            "total": e.strain_J * 1e3,
+        }
+        if finite
+        else {"film": None, "cells": None, "total": None},
         "magnetic_energy_mJ": e.magnetic_J * 1e3 if finite else None,
         "mode": measure.shape_name(modes) if finite else None,
         "joint_modes": modes if finite else [],

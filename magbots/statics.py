@@ -69,8 +69,9 @@ class StaticSolver:
         mujoco.mj_resetData(self.model, self.data)
         mujoco.mj_forward(self.model, self.data)
 
-    def solve(self, field_T: np.ndarray, tolerance: float | None = None,
-              max_steps: int | None = None) -> StaticResult:
+    def solve(
+        self, field_T: np.ndarray, tolerance: float | None = None, max_steps: int | None = None
+    ) -> StaticResult:
         t0 = time.perf_counter()
         preset = self.built.preset
         max_steps = preset.static_max_steps if max_steps is None else max_steps
@@ -91,10 +92,18 @@ class StaticSolver:
             converged = False
             warnings.append(f"non-finite state after {steps} relaxation steps")
         elif not converged:
-            warnings.append(f"static solve did not converge in {steps} steps (tolerance {tol:.1e}, "
-                            f"force residual {residual:.2e})")
-        return StaticResult(np.asarray(field_T, dtype=float), converged, steps, residual, warnings,
-                            time.perf_counter() - t0)
+            warnings.append(
+                f"static solve did not converge in {steps} steps (tolerance {tol:.1e}, "
+                f"force residual {residual:.2e})"
+            )
+        return StaticResult(
+            np.asarray(field_T, dtype=float),
+            converged,
+            steps,
+            residual,
+            warnings,
+            time.perf_counter() - t0,
+        )
 
     def _relax_to_force_balance(self, tol: float, max_steps: int) -> tuple[bool, int]:
         m, d = self.model, self.data
@@ -106,7 +115,10 @@ class StaticSolver:
             if not state_is_finite(d):
                 return False, steps
             mujoco.mj_forward(m, d)
-            if force_residual(d) < tol and float(np.max(np.abs(d.qvel), initial=0.0)) * m.opt.timestep < tol:
+            if (
+                force_residual(d) < tol
+                and float(np.max(np.abs(d.qvel), initial=0.0)) * m.opt.timestep < tol
+            ):
                 return True, steps
         return False, steps
 
@@ -132,8 +144,9 @@ class StaticSolver:
                 return True, steps
         return False, steps
 
-    def sweep(self, fields_T: Sequence[np.ndarray],
-              on_point: Callable[[StaticResult], None] | None = None) -> list[StaticResult]:
+    def sweep(
+        self, fields_T: Sequence[np.ndarray], on_point: Callable[[StaticResult], None] | None = None
+    ) -> list[StaticResult]:
         out = []
         for f in fields_T:
             r = self.solve(f)
@@ -146,9 +159,11 @@ class StaticSolver:
 def force_residual(data: mujoco.MjData) -> float:
     """max |net generalized force excluding damping| / max load magnitude."""
     r = data.qfrc_actuator + data.qfrc_spring - data.qfrc_bias + data.qfrc_constraint
-    scale = max(float(np.max(np.abs(data.qfrc_actuator), initial=0.0)),
-                float(np.max(np.abs(data.qfrc_spring), initial=0.0)),
-                float(np.max(np.abs(data.qfrc_bias), initial=0.0)))
+    scale = max(
+        float(np.max(np.abs(data.qfrc_actuator), initial=0.0)),
+        float(np.max(np.abs(data.qfrc_spring), initial=0.0)),
+        float(np.max(np.abs(data.qfrc_bias), initial=0.0)),
+    )
     if scale == 0.0:
         return 0.0
     return float(np.max(np.abs(r))) / scale
@@ -174,13 +189,16 @@ def _static_model(built: BuiltModel) -> mujoco.MjModel:
     inertia = np.diag(mass_matrix).copy()
     for s in built.cell_springs + built.film_springs:
         k = s.stiffness_Nm_per_rad
-        model.dof_damping[s.index] = max(k * STATIC_DAMPING_TIME_S, 2.0 * math.sqrt(k * inertia[s.index]))
+        model.dof_damping[s.index] = max(
+            k * STATIC_DAMPING_TIME_S, 2.0 * math.sqrt(k * inertia[s.index])
+        )
     total_mass = float(np.sum(model.body_mass))
-    softest = min((s.stiffness_Nm_per_rad for s in built.film_springs + built.cell_springs), default=1e-4)
+    softest = min(
+        (s.stiffness_Nm_per_rad for s in built.film_springs + built.cell_springs), default=1e-4
+    )
     for dof in built.root_dofs:
         if model.jnt_type[model.dof_jntid[dof]] == mujoco.mjtJoint.mjJNT_SLIDE:
             model.dof_damping[dof] = total_mass * STATIC_ROOT_DAMPING_PER_S  # N s/m
         else:  # the whole body's pitch, damped like the softest hinge so it is not the slow mode
             model.dof_damping[dof] = 2.0 * math.sqrt(softest * inertia[dof])
     return model
-

@@ -51,9 +51,15 @@ class TheoryRow:
 
 
 def _scene(name: str, cells: tuple[Cell, ...], joints: tuple[Joint, ...], film: Film) -> Scene:
-    return Scene(name=name, description="theory check", structure=Structure(cells, joints, film),
-                 arena=Arena(support="clamped"), field=FieldSpec(axes=("z",)),
-                 effects=frozenset({"magnetic-torque"}), preset="accurate")
+    return Scene(
+        name=name,
+        description="theory check",
+        structure=Structure(cells, joints, film),
+        arena=Arena(support="clamped"),
+        field=FieldSpec(axes=("z",)),
+        effects=frozenset({"magnetic-torque"}),
+        preset="accurate",
+    )
 
 
 def _tip_deflection_over_L(scene: Scene, field_T: float, length: float, preset: str) -> float:
@@ -62,7 +68,9 @@ def _tip_deflection_over_L(scene: Scene, field_T: float, length: float, preset: 
     built = build(scene, preset)
     solver = StaticSolver(built)
     result = solver.solve(np.array([0.0, 0.0, field_T]), tolerance=THEORY_TOLERANCE)
-    _NOT_CONVERGED.extend([] if result.converged else [f"{scene.name}: {w}" for w in result.warnings])
+    _NOT_CONVERGED.extend(
+        [] if result.converged else [f"{scene.name}: {w}" for w in result.warnings]
+    )
     last = built.segments[-1]
     d = solver.data
     tip = d.xpos[last.body_id] + d.xmat[last.body_id].reshape(3, 3)[:, 0] * last.length_m
@@ -80,7 +88,9 @@ def _tip_rotation(scene: Scene, field_T: float, preset: str) -> float:
     built = build(scene, preset)
     solver = StaticSolver(built)
     result = solver.solve(np.array([0.0, 0.0, field_T]), tolerance=THEORY_TOLERANCE)
-    _NOT_CONVERGED.extend([] if result.converged else [f"{scene.name}: {w}" for w in result.warnings])
+    _NOT_CONVERGED.extend(
+        [] if result.converged else [f"{scene.name}: {w}" for w in result.warnings]
+    )
     d = solver.data
     last = built.segments[-1]
     base = next(s for s in reversed(built.segments) if s.cell == 0)
@@ -89,25 +99,48 @@ def _tip_rotation(scene: Scene, field_T: float, preset: str) -> float:
     return theta / np.cos(theta)
 
 
-def run(betas: tuple[float, ...] = BETAS, preset: str = "accurate") -> tuple[float, list[TheoryRow]]:
+def run(
+    betas: tuple[float, ...] = BETAS, preset: str = "accurate"
+) -> tuple[float, list[TheoryRow]]:
     cell_mat, film_mat = get_material(CELL_MATERIAL), get_material(FILM_MATERIAL)
     alpha = cell_mat.shear_modulus_Pa / film_mat.shear_modulus_Pa
     length = theory.BEND_LENGTH_OVER_CELL_THICKNESS * T_CELL
-    field = theory.field_from_normalized(BN, cell_mat.magnetization_A_per_m, cell_mat.shear_modulus_Pa)
+    field = theory.field_from_normalized(
+        BN, cell_mat.magnetization_A_per_m, cell_mat.shear_modulus_Pa
+    )
     rows = []
     for beta in betas:
         _NOT_CONVERGED.clear()
         film = Film(FILM_MATERIAL, T_CELL / beta)
         cell = Cell(CELL_MATERIAL, length, WIDTH, T_CELL, (1.0, 0.0))
         bend = _scene("theory-bend", (cell,), (), film)
-        k_hinge = theory.film_hinge_stiffness(film_mat.youngs_modulus_Pa, WIDTH, film.thickness_m,
-                                              theory.fold_hinge_length(T_CELL, length))
+        k_hinge = theory.film_hinge_stiffness(
+            film_mat.youngs_modulus_Pa,
+            WIDTH,
+            film.thickness_m,
+            theory.fold_hinge_length(T_CELL, length),
+        )
         clamp = Cell(CELL_MATERIAL, CLAMP_CELL_LENGTH, WIDTH, T_CELL, None)
-        fold = _scene("theory-fold", (clamp, cell), (Joint("A", +1, fold_stiffness_Nm_per_rad=k_hinge),), film)
-        v_bend, v_fold = float(theory.v_bend(alpha, beta, BN)), float(theory.v_fold(alpha, beta, BN))
+        fold = _scene(
+            "theory-fold", (clamp, cell), (Joint("A", +1, fold_stiffness_Nm_per_rad=k_hinge),), film
+        )
+        v_bend, v_fold = (
+            float(theory.v_bend(alpha, beta, BN)),
+            float(theory.v_fold(alpha, beta, BN)),
+        )
         eb, ef = min(1.0, EPS / v_bend), min(1.0, EPS / v_fold)  # keep v at about EPS
         vb = [_tip_deflection_over_L(bend, f * field, length, preset) / f for f in (eb, 2 * eb)]
         vf = [_tip_rotation(fold, f * field, preset) / f for f in (ef, 2 * ef)]
-        rows.append(TheoryRow(beta, v_bend, vb[0], v_fold, vf[0], vb[1] / vb[0], vf[1] / vf[0],
-                              tuple(_NOT_CONVERGED)))
+        rows.append(
+            TheoryRow(
+                beta,
+                v_bend,
+                vb[0],
+                v_fold,
+                vf[0],
+                vb[1] / vb[0],
+                vf[1] / vf[0],
+                tuple(_NOT_CONVERGED),
+            )
+        )
     return alpha, rows

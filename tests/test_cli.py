@@ -9,8 +9,17 @@ import mujoco
 
 from magbots.cli import main
 
-STATIC_KEYS = {"scene", "field_mT", "amplitude_mm", "shape_mm", "strain_energy_mJ", "magnetic_energy_mJ",
-               "converged", "warnings", "wall_s"}
+STATIC_KEYS = {
+    "scene",
+    "field_mT",
+    "amplitude_mm",
+    "shape_mm",
+    "strain_energy_mJ",
+    "magnetic_energy_mJ",
+    "converged",
+    "warnings",
+    "wall_s",
+}
 
 
 def run_json(capsys, argv):
@@ -19,7 +28,9 @@ def run_json(capsys, argv):
 
 
 def test_static_json_contract(capsys):
-    out = run_json(capsys, ["static", "two-cell-a", "--field-mt", "-5", "--preset", "fast", "--json"])
+    out = run_json(
+        capsys, ["static", "two-cell-a", "--field-mt", "-5", "--preset", "fast", "--json"]
+    )
     assert STATIC_KEYS <= set(out)
     assert set(out["strain_energy_mJ"]) == {"film", "cells", "total"}
     assert out["scene"] == "two-cell-a" and out["field_mT"] == -5.0 and out["converged"] is True
@@ -33,8 +44,26 @@ def test_static_json_contract(capsys):
 
 def test_sweep_json_csv_plot(capsys, tmp_path):
     csv_path, png = tmp_path / "s.csv", tmp_path / "s.png"
-    out = run_json(capsys, ["sweep", "two-cell-s", "--from-mt", "0", "--to-mt", "6", "--steps", "2",
-                            "--preset", "fast", "--json", "--csv", str(csv_path), "--plot", str(png)])
+    out = run_json(
+        capsys,
+        [
+            "sweep",
+            "two-cell-s",
+            "--from-mt",
+            "0",
+            "--to-mt",
+            "6",
+            "--steps",
+            "2",
+            "--preset",
+            "fast",
+            "--json",
+            "--csv",
+            str(csv_path),
+            "--plot",
+            str(png),
+        ],
+    )
     assert [p["field_mT"] for p in out["points"]] == [0.0, 3.0, 6.0]
     assert all(STATIC_KEYS <= set(p) for p in out["points"])
     rows = list(csv.DictReader(csv_path.open()))
@@ -61,8 +90,21 @@ def test_bad_input_one_line_no_traceback(capsys, tmp_path):
         (["static", "eight-cell", "--field-mt", "2000"], "within +/-1000"),
         (["static", "eight-cell", "--field-mt", "abc"], "not a number"),
         (["sweep", "eight-cell", "--from-mt", "0", "--to-mt", "1", "--steps", "0"], "integer >= 1"),
-        (["sweep", "eight-cell", "--from-mt", "0", "--to-mt", "1", "--steps", "1", "--csv",
-          str(tmp_path / "missing" / "x.csv")], "does not exist"),
+        (
+            [
+                "sweep",
+                "eight-cell",
+                "--from-mt",
+                "0",
+                "--to-mt",
+                "1",
+                "--steps",
+                "1",
+                "--csv",
+                str(tmp_path / "missing" / "x.csv"),
+            ],
+            "does not exist",
+        ),
     ]
     for argv, fragment in cases:
         try:

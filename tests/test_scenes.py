@@ -38,8 +38,15 @@ def effects_in_model(model: mujoco.MjModel) -> set[str]:
 
 
 def test_scene_catalog_covers_the_paper_1d_systems():
-    for name in ("cantilever", "two-cell-s", "two-cell-a", "four-cell-sss", "four-cell-sas",
-                 "four-cell-asa", "eight-cell"):
+    for name in (
+        "cantilever",
+        "two-cell-s",
+        "two-cell-a",
+        "four-cell-sss",
+        "four-cell-sas",
+        "four-cell-asa",
+        "eight-cell",
+    ):
         assert name in SCENES
 
 
@@ -61,7 +68,11 @@ def test_export_loads_and_steps_in_plain_mujoco(name, tmp_path):
     path.write_text(built.spec.to_xml())
     model = mujoco.MjModel.from_xml_path(str(path))
     assert (model.nbody, model.njnt, model.nu, model.ntendon) == (
-        built.model.nbody, built.model.njnt, built.model.nu, built.model.ntendon)
+        built.model.nbody,
+        built.model.njnt,
+        built.model.nu,
+        built.model.ntendon,
+    )
     data = mujoco.MjData(model)
     data.ctrl[:] = 0.01
     for _ in range(20):
@@ -71,7 +82,9 @@ def test_export_loads_and_steps_in_plain_mujoco(name, tmp_path):
 
 def test_user_scene_path_is_accepted(tmp_path):
     p = tmp_path / "mine.toml"
-    p.write_text('[structure]\ncells = 3\njoints = "S-A"\nsides = "+/-"\n[effects]\nnames = ["magnetic-torque"]\n')
+    p.write_text(
+        '[structure]\ncells = 3\njoints = "S-A"\nsides = "+/-"\n[effects]\nnames = ["magnetic-torque"]\n'
+    )
     scene = load_scene(str(p))
     assert scene.name == "mine" and scene.structure.n_cells == 3
     assert [j.kind for j in scene.structure.joints] == ["S", "A"]
@@ -87,7 +100,10 @@ def test_user_scene_path_is_accepted(tmp_path):
         ("[structure]\ncells = 2\n[structure.cell]\nlength_mm = -1\n", "structure.cell.length_mm"),
         ("[structure]\ncells = 2\n[structure.cell]\nlength_mm = nan\n", "structure.cell.length_mm"),
         ('[structure]\ncells = 2\n[structure.cell]\nmaterial = "gold"\n', "structure.material"),
-        ('[structure]\ncells = 2\n[effects]\nnames = ["magnetic-torque", "telepathy"]\n', "effects.names"),
+        (
+            '[structure]\ncells = 2\n[effects]\nnames = ["magnetic-torque", "telepathy"]\n',
+            "effects.names",
+        ),
         ('[structure]\ncells = 2\n[field]\naxes = ["q"]\n', "field.axes"),
         ('[structure]\ncells = 2\n[solver]\npreset = "ludicrous"\n', "solver.preset"),
         ('[structure]\ncells = 2\ncolour = "red"\n', "structure.colour"),
@@ -109,5 +125,5 @@ def test_malformed_toml_and_unknown_scene(tmp_path):
     p.write_text("[structure\ncells = ")
     with pytest.raises(SceneError, match="malformed TOML"):
         load_scene(str(p))
-    with pytest.raises(SceneError, match="unknown scene 'nope'; allowed: .*cantilever"):
+    with pytest.raises(SceneError, match=r"unknown scene 'nope'; allowed: .*cantilever"):
         load_scene("nope")

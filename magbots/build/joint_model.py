@@ -76,7 +76,9 @@ def resolve_joint(joint: Joint, left: Cell, right: Cell, film: Film) -> Resolved
     if joint.kind == "A":
         fold = joint.fold_stiffness_Nm_per_rad or float(a["fold_stiffness_Nm_per_rad"])
         easy = (0.0, math.pi)
-        return ResolvedJoint(0.0, joint.side * thickness / 2.0, fold, block, _signed(easy, joint.side))
+        return ResolvedJoint(
+            0.0, joint.side * thickness / 2.0, fold, block, _signed(easy, joint.side)
+        )
     gap = joint.gap_m or float(s["gap_m"])
     if joint.fold_stiffness_Nm_per_rad is not None:
         fold = joint.fold_stiffness_Nm_per_rad
@@ -87,8 +89,13 @@ def resolve_joint(joint: Joint, left: Cell, right: Cell, film: Film) -> Resolved
     t_f = film.thickness_m
     inside = 2.0 * math.atan(gap / t_f)  # film on the concave side: near corners meet
     outside = 2.0 * math.atan(gap / (2.0 * thickness + t_f))  # far corners meet
-    return ResolvedJoint(gap, joint.side * (thickness + t_f) / 2.0, fold, block,
-                         _signed((-outside, inside), joint.side))
+    return ResolvedJoint(
+        gap,
+        joint.side * (thickness + t_f) / 2.0,
+        fold,
+        block,
+        _signed((-outside, inside), joint.side),
+    )
 
 
 def _signed(rng: tuple[float, float], side: int) -> tuple[float, float]:

@@ -27,9 +27,13 @@ class MagneticSegment:
     moment_body_Am2: np.ndarray  # (3,) in the body frame
 
 
-def add(spec: mujoco.MjSpec, segments: list[MagneticSegment], axes: tuple[str, ...]) -> dict[str, list[str]]:
+def add(
+    spec: mujoco.MjSpec, segments: list[MagneticSegment], axes: tuple[str, ...]
+) -> dict[str, list[str]]:
     """Add the couples; returns actuator names per axis."""
-    spec.worldbody.add_site(name=FIELD_FRAME_SITE, pos=[0.0, 0.0, 0.0], size=[1e-4, 1e-4, 1e-4], group=5)
+    spec.worldbody.add_site(
+        name=FIELD_FRAME_SITE, pos=[0.0, 0.0, 0.0], size=[1e-4, 1e-4, 1e-4], group=5
+    )
     names: dict[str, list[str]] = {a: [] for a in axes}
     for seg in segments:
         magnitude = float(np.linalg.norm(seg.moment_body_Am2))
@@ -38,8 +42,12 @@ def add(spec: mujoco.MjSpec, segments: list[MagneticSegment], axes: tuple[str, .
         center = np.array([seg.length_m / 2.0, 0.0, 0.0])
         charge = magnitude / lever  # A m: force per tesla
         for sign, tag in ((1.0, "n"), (-1.0, "s")):
-            seg.body.add_site(name=f"{seg.name}_{tag}", pos=(center + sign * lever / 2.0 * direction).tolist(),
-                              size=[2e-4, 2e-4, 2e-4], group=5)
+            seg.body.add_site(
+                name=f"{seg.name}_{tag}",
+                pos=(center + sign * lever / 2.0 * direction).tolist(),
+                size=[2e-4, 2e-4, 2e-4],
+                group=5,
+            )
         for axis in axes:
             for sign, tag in ((1.0, "n"), (-1.0, "s")):
                 name = f"{seg.name}_B{axis}_{tag}"

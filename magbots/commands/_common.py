@@ -20,11 +20,14 @@ def field_mT(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"field {text!r} is not a number; allowed: a finite value in mT "
-                                         f"within +/-{MAX_FIELD_MT:g}") from None
+        raise argparse.ArgumentTypeError(
+            f"field {text!r} is not a number; allowed: a finite value in mT "
+            f"within +/-{MAX_FIELD_MT:g}"
+        ) from None
     if not math.isfinite(value) or abs(value) > MAX_FIELD_MT:
-        raise argparse.ArgumentTypeError(f"field {value!r} mT is invalid; allowed: a finite value within "
-                                         f"+/-{MAX_FIELD_MT:g} mT")
+        raise argparse.ArgumentTypeError(
+            f"field {value!r} mT is invalid; allowed: a finite value within +/-{MAX_FIELD_MT:g} mT"
+        )
     return value
 
 
@@ -32,7 +35,9 @@ def positive_int(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer; allowed: an integer >= 1") from None
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not an integer; allowed: an integer >= 1"
+        ) from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"{value} is invalid; allowed: an integer >= 1")
     return value
@@ -42,15 +47,21 @@ def positive_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number; allowed: a finite number > 0") from None
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a number; allowed: a finite number > 0"
+        ) from None
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"{value!r} is invalid; allowed: a finite number > 0")
     return value
 
 
 def add_preset(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--preset", choices=sorted(PRESETS), default=None,
-                        help="solver preset (default: the scene's own)")
+    parser.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        default=None,
+        help="solver preset (default: the scene's own)",
+    )
 
 
 def emit(obj: dict[str, Any], as_json: bool, human: str | None = None) -> None:

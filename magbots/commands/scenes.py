@@ -19,10 +19,19 @@ def run(args: argparse.Namespace) -> int:
     rows = []
     for name in scene_names():
         s = load_scene(name)
-        rows.append({"name": name, "description": s.description, "effects": sorted(s.effects),
-                     "cells": s.structure.n_cells, "preset": s.preset})
+        rows.append(
+            {
+                "name": name,
+                "description": s.description,
+                "effects": sorted(s.effects),
+                "cells": s.structure.n_cells,
+                "preset": s.preset,
+            }
+        )
     width = max(len(r["name"]) for r in rows)
-    human = "\n".join(f"{r['name']:<{width}}  {r['description']}\n{'':<{width}}  effects: {', '.join(r['effects'])}"
-                      for r in rows)
+    human = "\n".join(
+        f"{r['name']:<{width}}  {r['description']}\n{'':<{width}}  effects: {', '.join(r['effects'])}"
+        for r in rows
+    )
     emit({"scenes": rows}, args.json, human)
     return 0

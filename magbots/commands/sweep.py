@@ -21,23 +21,39 @@ from magbots.statics import StaticSolver
 NAME = "sweep"
 HELP = "quasi-static sweep of the field from A to B in N steps (N + 1 points), warm-started"
 
-CSV_COLUMNS = ("field_mT", "amplitude_mm", "film_mJ", "cells_mJ", "total_mJ", "magnetic_mJ", "mode",
-               "converged")
+CSV_COLUMNS = (
+    "field_mT",
+    "amplitude_mm",
+    "film_mJ",
+    "cells_mJ",
+    "total_mJ",
+    "magnetic_mJ",
+    "mode",
+    "converged",
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", help="a scene name or a path to a .toml file")
     parser.add_argument("--from-mt", type=field_mT, required=True)
     parser.add_argument("--to-mt", type=field_mT, required=True)
-    parser.add_argument("--steps", type=positive_int, required=True, help="number of field steps (>= 1)")
+    parser.add_argument(
+        "--steps", type=positive_int, required=True, help="number of field steps (>= 1)"
+    )
     add_preset(parser)
-    parser.add_argument("--json", action="store_true", help="print {\"points\": [...]} as JSON")
+    parser.add_argument("--json", action="store_true", help='print {"points": [...]} as JSON')
     parser.add_argument("--csv", metavar="F", help="write a CSV table")
     parser.add_argument("--plot", metavar="F.png", help="write a plot of amplitude and energies")
 
 
-def sweep_points(scene_arg: str, start_mT: float, stop_mT: float, steps: int, preset: str | None,
-                 progress: bool = False) -> list[dict]:
+def sweep_points(
+    scene_arg: str,
+    start_mT: float,
+    stop_mT: float,
+    steps: int,
+    preset: str | None,
+    progress: bool = False,
+) -> list[dict]:
     built = build(load_scene(scene_arg), preset)
     solver = StaticSolver(built)
     fields = np.linspace(start_mT, stop_mT, steps + 1)
@@ -55,8 +71,18 @@ def write_csv(path: str, points: list[dict]) -> None:
         w.writerow(CSV_COLUMNS)
         for p in points:
             e = p["strain_energy_mJ"]
-            w.writerow([p["field_mT"], p["amplitude_mm"], e["film"], e["cells"], e["total"],
-                        p["magnetic_energy_mJ"], p["mode"], p["converged"]])
+            w.writerow(
+                [
+                    p["field_mT"],
+                    p["amplitude_mm"],
+                    e["film"],
+                    e["cells"],
+                    e["total"],
+                    p["magnetic_energy_mJ"],
+                    p["mode"],
+                    p["converged"],
+                ]
+            )
 
 
 def write_plot(path: str, points: list[dict], title: str) -> None:
@@ -83,14 +109,18 @@ def run(args: argparse.Namespace) -> int:
     for out in (args.csv, args.plot):
         if out and not Path(out).resolve().parent.is_dir():
             raise FileNotFoundError(f"output folder of {out!r} does not exist")
-    points = sweep_points(args.scene, args.from_mt, args.to_mt, args.steps, args.preset,
-                          progress=sys.stderr.isatty())
+    points = sweep_points(
+        args.scene, args.from_mt, args.to_mt, args.steps, args.preset, progress=sys.stderr.isatty()
+    )
     if args.csv:
         write_csv(args.csv, points)
     if args.plot:
         write_plot(args.plot, points, points[0]["scene"])
-    human = "\n".join(f"{p['field_mT']:+9.3f} mT  amplitude {p['amplitude_mm']:8.3f} mm  "
-                      f"strain {p['strain_energy_mJ']['total']:8.4f} mJ  {p['mode']}"
-                      f"{'' if p['converged'] else '  (not converged)'}" for p in points)
+    human = "\n".join(
+        f"{p['field_mT']:+9.3f} mT  amplitude {p['amplitude_mm']:8.3f} mm  "
+        f"strain {p['strain_energy_mJ']['total']:8.4f} mJ  {p['mode']}"
+        f"{'' if p['converged'] else '  (not converged)'}"
+        for p in points
+    )
     emit({"points": points}, args.json, human)
     return 0

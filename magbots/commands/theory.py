@@ -15,8 +15,12 @@ HELP = "table and plot of simulated vs analytic folding/bending deflection acros
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--csv", default="theory.csv", metavar="F", help="table (default theory.csv)")
-    parser.add_argument("--plot", default="theory.png", metavar="F.png", help="plot (default theory.png)")
+    parser.add_argument(
+        "--csv", default="theory.csv", metavar="F", help="table (default theory.csv)"
+    )
+    parser.add_argument(
+        "--plot", default="theory.png", metavar="F.png", help="plot (default theory.png)"
+    )
     parser.add_argument("--preset", default="accurate", choices=("fast", "balanced", "accurate"))
     parser.add_argument("--json", action="store_true")
 
@@ -28,15 +32,27 @@ def run(args: argparse.Namespace) -> int:
         w = csv.writer(f)
         w.writerow(fields)
         for r in rows:
-            w.writerow([getattr(r, k) if k != "warnings" else "; ".join(r.warnings) for k in fields])
+            w.writerow(
+                [getattr(r, k) if k != "warnings" else "; ".join(r.warnings) for k in fields]
+            )
     _plot(args.plot, alpha, rows)
-    out = {"alpha": alpha, "field_normalized": theory_check.BN,
-           "rows": [dataclasses.asdict(r) | {"warnings": list(r.warnings)} for r in rows]}
+    out = {
+        "alpha": alpha,
+        "field_normalized": theory_check.BN,
+        "rows": [dataclasses.asdict(r) | {"warnings": list(r.warnings)} for r in rows],
+    }
     human = "\n".join(
-        [f"alpha = {alpha:.2f}, Bn = {theory_check.BN}", "beta   v_bend theory   sim      v_fold theory   sim"]
-        + [f"{r.beta:5.2f}  {r.v_bend_theory:10.4g} {r.v_bend_sim:10.4g}   {r.v_fold_theory:10.4g} "
-           f"{r.v_fold_sim:10.4g}{'  (not converged)' if r.warnings else ''}" for r in rows]
-        + [f"wrote {args.csv} and {args.plot}"])
+        [
+            f"alpha = {alpha:.2f}, Bn = {theory_check.BN}",
+            "beta   v_bend theory   sim      v_fold theory   sim",
+        ]
+        + [
+            f"{r.beta:5.2f}  {r.v_bend_theory:10.4g} {r.v_bend_sim:10.4g}   {r.v_fold_theory:10.4g} "
+            f"{r.v_fold_sim:10.4g}{'  (not converged)' if r.warnings else ''}"
+            for r in rows
+        ]
+        + [f"wrote {args.csv} and {args.plot}"]
+    )
     emit(out, args.json, human)
     return 0
 
@@ -56,8 +72,11 @@ def _plot(path: str, alpha: float, rows: list) -> None:
     ax.loglog(betas, theory.v_bend(alpha, betas, theory_check.BN), "r-", label="Eq. (1) bending")
     ax.loglog([r.beta for r in rows], [r.v_fold_sim for r in rows], "bo", label="magbots folding")
     ax.loglog([r.beta for r in rows], [r.v_bend_sim for r in rows], "rs", label="magbots bending")
-    ax.set(xlabel=r"thickness ratio $\beta = T_c / T_f$", ylabel=r"$v = v_{max} / L$",
-           title=rf"small-deflection limit, $\alpha$ = {alpha:.1f}, $B_n$ = {theory_check.BN}")
+    ax.set(
+        xlabel=r"thickness ratio $\beta = T_c / T_f$",
+        ylabel=r"$v = v_{max} / L$",
+        title=rf"small-deflection limit, $\alpha$ = {alpha:.1f}, $B_n$ = {theory_check.BN}",
+    )
     ax.legend()
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
