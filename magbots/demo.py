@@ -1,7 +1,11 @@
-"""The demo: the eight-cell chain morphing through a quasi-static field sweep, rendered
-headless. The field is ramped slowly while the structure relaxes with the statics' damping
-(so every frame is close to the equilibrium at its field), from 0 up to +10 mT (the
-zigzag fold), back through 0 to -10 mT (the bending sinusoid) and back to 0."""
+"""The demo: one headless MP4 with three clips, each simulated and rendered here.
+
+1. the eight-cell chain morphing through a quasi-static field sweep: the field is ramped
+   slowly while the structure relaxes with the statics' damping (every frame is close to
+   the equilibrium at its field), 0 -> +10 mT (zigzag fold) -> 0 -> -10 mT (bending) -> 0;
+2. the crawler under the paper's crawler cycle (two cycles);
+3. the frog swimmer under the paper's swimmer cycle (the 7 strokes in 2.45 s).
+"""
 
 from __future__ import annotations
 
@@ -11,14 +15,17 @@ import mujoco
 import numpy as np
 
 from magbots.build import build
+from magbots.commands.video import SceneFrames, simulate_scene_frames
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
 from magbots.errors import SimulationError
-from magbots.render import render_trajectory
+from magbots.render import SceneRenderer, VideoWriter
 from magbots.scene import load_scene
 from magbots.statics import StaticSolver
 
 DEMO_SCENE = "eight-cell"
 DEMO_FIELDS_MT = (0.0, 10.0, 10.0, 0.0, -10.0, -10.0, 0.0)  # waypoints, linearly interpolated
+DEMO_FPS = 30.0
+LOCOMOTION_CLIPS = (("crawler", 2.0), ("frog-swimmer", None))  # (scene, seconds or its profile's)
 
 
 def field_schedule_mT(frames: int, waypoints: tuple[float, ...] = DEMO_FIELDS_MT) -> np.ndarray:
@@ -26,40 +33,44 @@ def field_schedule_mT(frames: int, waypoints: tuple[float, ...] = DEMO_FIELDS_MT
     return np.interp(s, np.arange(len(waypoints)), waypoints)
 
 
-def sweep_video(
-    path: str | Path,
-    scene: str = DEMO_SCENE,
-    frames: int = 120,
-    seconds: float = 6.0,
-    steps_per_frame: int = 60,
-    preset: str | None = "fast",
-) -> dict:
+def sweep_frames(scene: str = DEMO_SCENE, frames: int = 120, steps_per_frame: int = 60,
+                 preset: str | None = "fast") -> SceneFrames:
+    """The quasi-static sweep clip (statics' damping, the field ramped between frames)."""
     built = build(load_scene(scene), preset)
     solver = StaticSolver(built)
     m, d = solver.model, solver.data
     reset_warnings(d)
-    fields = field_schedule_mT(frames)
-    qpos, field_frames, texts = [], [], []
-    for b_mT in fields:
-        built.set_field(d, np.array([0.0, 0.0, b_mT * 1e-3]))
+    qpos, fields, texts = [], [], []
+    for b_mT in field_schedule_mT(frames):
+        field = np.array([0.0, 0.0, b_mT * 1e-3])
+        built.set_field(d, field)
         for _ in range(steps_per_frame):
             mujoco.mj_step(m, d)
         if not state_is_finite(d):
             raise SimulationError(f"demo: non-finite state at {b_mT:.2f} mT")
         qpos.append(d.qpos.copy())
-        field_frames.append(np.array([0.0, 0.0, b_mT * 1e-3]))
-        texts.append(f"{built.scene.name}   B = {b_mT:+6.2f} mT")
-    out = render_trajectory(
-        built.model,
-        qpos,
-        path,
-        fps=max(1, round(frames / seconds)),
-        field_frames_T=field_frames,
-        texts=texts,
-    )
-    return {
-        "video": str(out),
-        "frames": frames,
-        "scene": built.scene.name,
-        "warnings": collect_warnings(d),
-    }
+        fields.append(field)
+        texts.append(f"{built.scene.name}: quasi-static sweep   B = {b_mT:+6.2f} mT")
+    return SceneFrames(built.model, qpos, fields, texts, DEMO_FPS, frames / DEMO_FPS, True,
+                       collect_warnings(d))
+
+
+def demo_video(path: str | Path, frames: int = 120, width: int = 640, height: int = 480,
+               locomotion: bool = True) -> dict:
+    clips = [sweep_frames(frames=frames)]
+    if locomotion:
+        clips += [simulate_scene_frames(name, seconds, DEMO_FPS) for name, seconds in LOCOMOTION_CLIPS]
+    written = 0
+    with VideoWriter(path, fps=DEMO_FPS, width=width, height=height) as video:
+        for clip in clips:
+            renderer = SceneRenderer(clip.model, width=width, height=height)
+            data = mujoco.MjData(clip.model)
+            renderer.frame_trajectory(data, clip.qpos)
+            for qpos, field, text in zip(clip.qpos, clip.fields_T, clip.texts, strict=True):
+                data.qpos[:] = qpos
+                mujoco.mj_forward(clip.model, data)
+                video.append(renderer.render(data, field_T=field, text=text))
+                written += 1
+            renderer.close()
+    return {"video": str(path), "frames": written, "clips": len(clips),
+            "warnings": [w for c in clips for w in c.warnings]}

@@ -25,7 +25,7 @@ Schema (units in the key names; mm and mT at this user-facing surface, SI inside
     material = "ecoflex-00-30"; thickness_mm = 0.3
     [arena]
     support = "free"                    # "free" (planar x, z, pitch) or "clamped" (left end)
-    substrate_friction = 0.5            # with the "substrate" effect
+    substrate_friction = 1.0            # with the "substrate" effect
     fluid_density_kg_per_m3 = 1000.0    # with "fluid" / "buoyancy" (water at 20 C)
     fluid_viscosity_Pa_s = 1.0e-3       # with "fluid"
     fluid_blunt_drag = 0.5              # optional: the ellipsoid model's blunt drag coefficient
@@ -77,7 +77,9 @@ FIELD_AXES = ("x", "z")
 @dataclass(frozen=True)
 class Arena:
     support: Literal["free", "clamped"] = "free"
-    substrate_friction: float = 0.5
+    #: Coulomb friction of PDMS on the substrate: PDMS is tacky, mu ~ 1 (the crawler
+    #: calibration uses it; README "Physical model").
+    substrate_friction: float = 1.0
     #: Contact stiffness as MuJoCo's solref time constant (s): small because the robots are
     #: millimetre-sized (the default 0.02 s lets a cell sink ~0.4 mm under its own weight).
     contact_timeconst_s: float = 2e-3
@@ -138,7 +140,7 @@ class _Table:
         v = self.data.get(k, default)
         if kind is float and isinstance(v, int) and not isinstance(v, bool):
             v = float(v)
-        if not isinstance(v, kind) or isinstance(v, bool) and kind is not bool:
+        if not isinstance(v, kind) or (isinstance(v, bool) and kind is not bool):
             name = kind.__name__ if isinstance(kind, type) else "/".join(t.__name__ for t in kind)
             raise self.fail(k, v, f"a {name}")
         return v
@@ -230,7 +232,7 @@ def scene_from_dict(raw: dict[str, Any], file: str = "<scene>", default_name: st
         raise at.fail("support", support, '"free" or "clamped"')
     arena = Arena(
         support=support,  # type: ignore[arg-type]
-        substrate_friction=at.number("substrate_friction", 0.5, lo=0.0, lo_open=False, hi=10.0),
+        substrate_friction=at.number("substrate_friction", 1.0, lo=0.0, lo_open=False, hi=10.0),
         contact_timeconst_s=at.number("contact_timeconst_s", 2e-3, hi=0.1),
         fluid_density_kg_per_m3=at.number("fluid_density_kg_per_m3", 1000.0, hi=2.0e4),
         fluid_viscosity_Pa_s=at.number("fluid_viscosity_Pa_s", 1.0e-3, lo=0.0, lo_open=False, hi=1.0e3),

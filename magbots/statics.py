@@ -33,6 +33,7 @@ import numpy as np
 
 from magbots.build.model import BuiltModel
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
+from magbots.errors import InputError
 
 #: Relaxation damping time: each hinge gets b = k * STATIC_DAMPING_TIME_S. Near-critical for
 #: the slow modes of the chains here (measured: fewest steps to converge on the eight-cell).
@@ -57,6 +58,13 @@ class StaticSolver:
     """Relaxes one BuiltModel; keeps its own MjData so sweeps warm-start."""
 
     def __init__(self, built: BuiltModel):
+        scene = built.scene
+        if scene.arena.support == "free" and scene.has("gravity") and not scene.has("substrate"):
+            raise InputError(
+                "scene", scene.name,
+                "a clamped structure, or one on a substrate, or one without gravity: a free "
+                "structure under gravity with nothing to rest on has no static equilibrium",
+            )
         self.built = built
         # Statics runs on its own copy of the model: dynamics damping and timestep stay intact.
         self.model = _static_model(built)

@@ -6,8 +6,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from magbots.build import buoyancy, cell_contact, fluid, gravity, magnetic, substrate
-from magbots.build import joint_model
+from magbots.build import buoyancy, cell_contact, fluid, gravity, joint_model, magnetic, substrate
 from magbots.build.joint_model import ResolvedJoint, resolve_joint
 from magbots.build.model import BuiltModel, Segment, Spring
 from magbots.design import Cell, Structure
@@ -85,8 +84,8 @@ def build(scene: Scene, preset: Preset | str | None = None) -> BuiltModel:
         substrate.add(spec, scene.arena)
     if scene.has("cell-contact"):
         cell_contact.add(chain.segment_geoms)
-    added_mass = fluid.add(spec, chain.segment_geoms, scene.arena, preset.segments_per_cell) \
-        if scene.has("fluid") else {}
+    added_mass = fluid.add(spec, chain.segment_geoms, scene.arena, preset.segments_per_cell,
+                           structure.cells[0].length_m) if scene.has("fluid") else {}
     if scene.has("gravity") and (scene.has("buoyancy") or any(added_mass.values())):
         buoyancy.add(spec, chain.solid_masses(), scene.arena, added_mass, buoyant=scene.has("buoyancy"))
     if not (scene.has("substrate") or scene.has("cell-contact")):

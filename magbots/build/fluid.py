@@ -19,11 +19,16 @@ carries a fluid-only ellipsoid "proxy" geom (massless, no contact, hidden, group
 - its thickness semi-axis is T / (2 sqrt(pi) n) (n segments per cell): interior segments of
   a plate are shielded by their neighbours, so the segments' frontal areas add up to half
   an end face per cell (W T / 2; the swimmer's four cells: its two real end faces) instead
-  of n end faces per cell. A chain moving edge-on then feels 15 % of its broadside drag
+  of n end faces per cell. A chain moving edge-on then feels 14 % of its broadside drag
   (hand estimate for a 31 x 3.5 x 1 mm plate: two end faces at C_d ~ 1 plus Blasius skin
   friction, 11 %);
-- C_slender is skin friction: Blasius, C_f = 1.328 / sqrt(Re) on both faces at Re ~ 750
-  gives C_slender = 2 C_f / 2 ~ 0.05 (the drag of a plate moving in its own plane);
+- C_slender is skin friction, the one place the viscosity enters: Blasius, C_f = 1.328 /
+  sqrt(Re) on both faces, Re = rho v L / mu with the cell length L and v = 0.1 m/s (water,
+  7.5 mm cells: Re = 750, C_slender = C_f = 0.048), the drag of a plate moving in its plane;
+- MuJoCo's own viscous term (``option viscosity``) is switched off (0): it is the Stokes drag
+  6 pi mu r v of an equivalent sphere per body, a low-Re law; summed over 24 independent
+  segment spheres it would add 12 % to the broadside drag and double the edge-on drag at
+  5 cm/s, where the real viscous share is already in C_d and C_slender;
 - C_blunt = 0.6: a flat plate broadside at Re ~ 1e3 has C_d ~ 1.2 (aspect ratio 1-5: C_d
   1.1-1.3, Hoerner, "Fluid-dynamic drag"); not fitted (a scene may override it with
   ``[arena] fluid_blunt_drag``);
@@ -55,8 +60,8 @@ from magbots.scene import Arena
 #: Blunt drag coefficient of the ellipsoid model (C_d = 2 C_blunt = 1.2 on the plate area: a
 #: flat plate broadside at Re ~ 1e3). Not fitted.
 DEFAULT_BLUNT_DRAG = 0.6
-#: Skin friction of a plate moving in its plane, Blasius at Re ~ 750 (see the docstring).
-SLENDER_DRAG = 0.05
+#: Reference speed of the Reynolds number behind the skin-friction coefficient (m/s).
+REFERENCE_SPEED_M_S = 0.1
 ANGULAR_DRAG = 1.5
 #: Fraction of the broadside strip added mass rho pi W^2 / 4 per length given to each segment
 #: (isotropic, see the module docstring): the potential-flow value, not fitted.
@@ -71,9 +76,18 @@ def blunt_drag(arena: Arena) -> float:
     return DEFAULT_BLUNT_DRAG if arena.fluid_blunt_drag is None else arena.fluid_blunt_drag
 
 
-def fluid_coefficients(arena: Arena) -> list[float]:
+def slender_drag(arena: Arena, cell_length_m: float) -> float:
+    """Blasius skin friction 1.328 / sqrt(Re) of a plate of the cell's length (see the docstring);
+    capped at 1 (Re < 2: not a regime this model is meant for)."""
+    if arena.fluid_viscosity_Pa_s == 0.0:
+        return 0.0
+    re = arena.fluid_density_kg_per_m3 * REFERENCE_SPEED_M_S * cell_length_m / arena.fluid_viscosity_Pa_s
+    return min(1.0, 1.328 / math.sqrt(re))
+
+
+def fluid_coefficients(arena: Arena, cell_length_m: float) -> list[float]:
     """[blunt, slender, angular, Kutta, Magnus]: MuJoCo's ``fluidcoef`` order."""
-    return [blunt_drag(arena), SLENDER_DRAG, ANGULAR_DRAG, KUTTA_LIFT, MAGNUS_LIFT]
+    return [blunt_drag(arena), slender_drag(arena, cell_length_m), ANGULAR_DRAG, KUTTA_LIFT, MAGNUS_LIFT]
 
 
 def proxy_semi_axes(length_m: float, width_m: float, thickness_m: float,
@@ -89,13 +103,14 @@ def strip_added_mass_kg(fluid_density: float, length_m: float, width_m: float) -
 
 
 def add(spec: mujoco.MjSpec, segment_geoms: list[mujoco.MjsGeom], arena: Arena,
-        segments_per_cell: int, added_mass_fraction: float | None = None) -> dict[str, float]:
-    """Set the fluid's density and viscosity and give every segment its fluid proxy carrying
-    the added mass; returns body name -> added mass (kg), for the gravity compensation."""
+        segments_per_cell: int, cell_length_m: float,
+        added_mass_fraction: float | None = None) -> dict[str, float]:
+    """Set the fluid's density and give every segment its fluid proxy carrying the added
+    mass; returns body name -> added mass (kg), for the gravity compensation."""
     fraction = ADDED_MASS_FRACTION if added_mass_fraction is None else added_mass_fraction
     spec.option.density = arena.fluid_density_kg_per_m3
-    spec.option.viscosity = arena.fluid_viscosity_Pa_s
-    coefs = fluid_coefficients(arena)
+    spec.option.viscosity = 0.0  # see the docstring: viscosity enters through skin friction
+    coefs = fluid_coefficients(arena, cell_length_m)
     added: dict[str, float] = {}
     for geom in segment_geoms:
         body_name = geom.name.removesuffix("_geom")

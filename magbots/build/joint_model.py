@@ -67,25 +67,17 @@ def resolve_joint(joint: Joint, left: Cell, right: Cell, film: Film) -> Resolved
     a, s = defaults["asymmetric"], defaults["symmetric"]
     thickness = min(left.thickness_m, right.thickness_m)
     width = min(left.width_m, right.width_m)
-    if joint.block_stiffness_Nm_per_rad is not None:
-        block = joint.block_stiffness_Nm_per_rad
-    elif a["block_stiffness_Nm_per_rad"] == "cell-bending":
-        block = block_stiffness(left, right, film)
-    else:
-        block = float(a["block_stiffness_Nm_per_rad"])
+    block = _stiffness(joint.block_stiffness_Nm_per_rad, a["block_stiffness_Nm_per_rad"],
+                       {"cell-bending": lambda: block_stiffness(left, right, film)})
     if joint.kind == "A":
-        fold = joint.fold_stiffness_Nm_per_rad or float(a["fold_stiffness_Nm_per_rad"])
+        fold = _stiffness(joint.fold_stiffness_Nm_per_rad, a["fold_stiffness_Nm_per_rad"], {})
         easy = (0.0, math.pi)
         return ResolvedJoint(
             0.0, joint.side * thickness / 2.0, fold, block, _signed(easy, joint.side)
         )
     gap = joint.gap_m or float(s["gap_m"])
-    if joint.fold_stiffness_Nm_per_rad is not None:
-        fold = joint.fold_stiffness_Nm_per_rad
-    elif s["fold_stiffness_Nm_per_rad"] == "film-bending":
-        fold = film_bending_stiffness(film, width, gap)
-    else:
-        fold = float(s["fold_stiffness_Nm_per_rad"])
+    fold = _stiffness(joint.fold_stiffness_Nm_per_rad, s["fold_stiffness_Nm_per_rad"],
+                      {"film-bending": lambda: film_bending_stiffness(film, width, gap)})
     t_f = film.thickness_m
     inside = 2.0 * math.atan(gap / t_f)  # film on the concave side: near corners meet
     outside = 2.0 * math.atan(gap / (2.0 * thickness + t_f))  # far corners meet
@@ -96,6 +88,18 @@ def resolve_joint(joint: Joint, left: Cell, right: Cell, film: Film) -> Resolved
         block,
         _signed((-outside, inside), joint.side),
     )
+
+
+def _stiffness(override: float | None, default: float | str, laws: dict) -> float:
+    """A joint's own value, else the joint model's number, else the named law it gives."""
+    if override is not None:
+        return override
+    if isinstance(default, str):
+        if default not in laws:
+            allowed = ", ".join(laws) or "a number"
+            raise ValueError(f"{JOINTS_FILE}: stiffness law {default!r} is unknown; allowed: {allowed}")
+        return laws[default]()
+    return float(default)
 
 
 def _signed(rng: tuple[float, float], side: int) -> tuple[float, float]:

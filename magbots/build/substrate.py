@@ -25,6 +25,9 @@ def add(spec: mujoco.MjSpec, arena: Arena) -> None:
         contype=FLOOR_BIT,
         conaffinity=0,
         friction=[arena.substrate_friction, 0.005, 0.0001],
+        # MuJoCo mixes two geoms' friction by taking the larger one unless one has a higher
+        # priority: the floor's own value must win over the segments' default of 1.
+        priority=1,
         solref=[arena.contact_timeconst_s, 1.0],
         solimp=list(CONTACT_SOLIMP),
         rgba=[0.93, 0.93, 0.9, 1.0],

@@ -31,28 +31,24 @@ def field_mT(text: str) -> float:
     return value
 
 
-def positive_int(text: str) -> int:
+def _checked_number(text: str, cast: type, ok, allowed: str):
     try:
-        value = int(text)
+        value = cast(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is not an integer; allowed: an integer >= 1"
-        ) from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} is invalid; allowed: an integer >= 1")
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number; allowed: {allowed}") from None
+    if not ok(value):
+        raise argparse.ArgumentTypeError(f"{value!r} is invalid; allowed: {allowed}")
     return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    return _checked_number(text, int, lambda v: v >= 1, "an integer >= 1")
 
 
 def positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is not a number; allowed: a finite number > 0"
-        ) from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{value!r} is invalid; allowed: a finite number > 0")
-    return value
+    """argparse type: a finite number > 0."""
+    return _checked_number(text, float, lambda v: math.isfinite(v) and v > 0, "a finite number > 0")
 
 
 def add_preset(parser: argparse.ArgumentParser) -> None:

@@ -1,24 +1,25 @@
-"""`magbots demo -o F.mp4`: simulate and render the main showcase headless (MUJOCO_GL=egl)."""
+"""`magbots demo -o F.mp4`: simulate and render the showcase headless (MUJOCO_GL=egl)."""
 
 from __future__ import annotations
 
 import argparse
 
 from magbots.commands._common import positive_int
-from magbots.demo import sweep_video
+from magbots.demo import demo_video
 
 NAME = "demo"
-HELP = "render the eight-cell chain morphing through a field sweep to an MP4 (headless)"
+HELP = "render the eight-cell sweep, the crawler and the frog swimmer into one MP4 (headless)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-o", "--output", default="demo.mp4", metavar="F.mp4")
-    parser.add_argument("--frames", type=positive_int, default=120)
+    parser.add_argument("--frames", type=positive_int, default=120, help="frames of the sweep clip")
+    parser.add_argument("--sweep-only", action="store_true", help="only the eight-cell sweep clip")
 
 
 def run(args: argparse.Namespace) -> int:
-    info = sweep_video(args.output, frames=args.frames)
-    print(f"wrote {info['video']} ({info['frames']} frames of {info['scene']})")
+    info = demo_video(args.output, frames=args.frames, locomotion=not args.sweep_only)
+    print(f"wrote {info['video']} ({info['frames']} frames, {info['clips']} clips)")
     for w in info["warnings"]:
         print(f"warning: {w}")
     return 0
