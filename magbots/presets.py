@@ -58,7 +58,7 @@ PRESETS: dict[str, Preset] = {
         timestep_s=1e-3,
         iterations=20,
         static_tolerance=1e-5,
-        static_shape_tolerance_rad=1e-3,
+        static_shape_tolerance_rad=2e-4,
     ),
     "balanced": Preset("balanced", segments_per_cell=6, timestep_s=5e-4, iterations=50),
     "accurate": Preset(

@@ -145,8 +145,9 @@ class _Table:
             raise self.fail(k, v, f"a {name}")
         return v
 
-    def number(self, k: str, default: float | None, lo: float = 0.0, lo_open: bool = True,
-               hi: float = math.inf) -> float | None:
+    def number(
+        self, k: str, default: float | None, lo: float = 0.0, lo_open: bool = True, hi: float = math.inf
+    ) -> float | None:
         if k not in self.data and default is None:
             return None
         v = self.get(k, default, float)
@@ -158,8 +159,20 @@ class _Table:
 
 
 def _structure(t: _Table) -> Structure:
-    t.check_keys({"cells", "joints", "sides", "magnetization", "closed", "gap_mm",
-                  "fold_stiffness_Nm_per_rad", "block_stiffness_Nm_per_rad", "cell", "film"})
+    t.check_keys(
+        {
+            "cells",
+            "joints",
+            "sides",
+            "magnetization",
+            "closed",
+            "gap_mm",
+            "fold_stiffness_Nm_per_rad",
+            "block_stiffness_Nm_per_rad",
+            "cell",
+            "film",
+        }
+    )
     n = t.get("cells", None, int)
     if n is None or not 1 <= n <= 64:
         raise t.fail("cells", n, "an integer 1..64")
@@ -196,13 +209,20 @@ def _structure(t: _Table) -> Structure:
         folds = _per_joint(t, "fold_stiffness_Nm_per_rad", n_joints)
         blocks = _per_joint(t, "block_stiffness_Nm_per_rad", n_joints)
         joints = tuple(
-            Joint(kind=k, side=s, gap_m=(gap * 1e-3 if (gap and k == "S") else None),
-                  fold_stiffness_Nm_per_rad=fold, block_stiffness_Nm_per_rad=block)
+            Joint(
+                kind=k,
+                side=s,
+                gap_m=(gap * 1e-3 if (gap and k == "S") else None),
+                fold_stiffness_Nm_per_rad=fold,
+                block_stiffness_Nm_per_rad=block,
+            )
             for k, s, gap, fold, block in zip(kinds, sides, gaps, folds, blocks, strict=True)
         )
         return Structure(cells=cells, joints=joints, film=film, closed=closed)
     except InputError as e:
-        raise SceneError(f"{t.file}: {t.path}.{e.field} = {e.value!r} is invalid; allowed: {e.allowed}") from None
+        raise SceneError(
+            f"{t.file}: {t.path}.{e.field} = {e.value!r} is invalid; allowed: {e.allowed}"
+        ) from None
 
 
 def _per_joint(t: _Table, key: str, n_joints: int) -> list[float | None]:
@@ -212,7 +232,8 @@ def _per_joint(t: _Table, key: str, n_joints: int) -> list[float | None]:
     v = t.data.get(key)
     if isinstance(v, list):
         ok = len(v) == n_joints and all(
-            isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x > 0 for x in v)
+            isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x > 0 for x in v
+        )
         if not ok:
             raise t.fail(key, v, f"a number > 0 or a list of {n_joints} numbers > 0, one per joint")
         return [float(x) for x in v]
@@ -225,8 +246,16 @@ def scene_from_dict(raw: dict[str, Any], file: str = "<scene>", default_name: st
     structure = _structure(top.sub("structure"))
 
     at = top.sub("arena")
-    at.check_keys({"support", "substrate_friction", "contact_timeconst_s", "fluid_density_kg_per_m3",
-                   "fluid_viscosity_Pa_s", "fluid_blunt_drag"})
+    at.check_keys(
+        {
+            "support",
+            "substrate_friction",
+            "contact_timeconst_s",
+            "fluid_density_kg_per_m3",
+            "fluid_viscosity_Pa_s",
+            "fluid_blunt_drag",
+        }
+    )
     support = at.get("support", "free", str)
     if support not in ("free", "clamped"):
         raise at.fail("support", support, '"free" or "clamped"')
@@ -290,9 +319,8 @@ def resolve_scene_path(name_or_path: str | Path) -> Path:
         return p
     shipped = SCENES_DIR / f"{name_or_path}.toml"
     if not shipped.is_file():
-        raise SceneError(
-            f"unknown scene {str(name_or_path)!r}; allowed: {', '.join(scene_names())} or a path to a .toml file"
-        )
+        names = ", ".join(scene_names())
+        raise SceneError(f"unknown scene {str(name_or_path)!r}; allowed: {names} or a path to a .toml file")
     return shipped
 
 
@@ -303,5 +331,9 @@ def load_scene(name_or_path: str | Path) -> Scene:
             raw = tomllib.load(f)
     except tomllib.TOMLDecodeError as e:
         raise SceneError(f"{path}: malformed TOML: {e}") from None
+    except UnicodeDecodeError as e:
+        raise SceneError(
+            f"{path}: not UTF-8 text ({e.reason} at byte {e.start}); allowed: a UTF-8 TOML file"
+        ) from None
     scene = scene_from_dict(raw, file=str(path), default_name=path.stem)
     return Scene(**{**scene.__dict__, "source": path})

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from magbots.build.magnetic import stable_timestep_s
 from magbots.build.model import BuiltModel
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
 from magbots.errors import InputError
@@ -40,6 +41,12 @@ from magbots.errors import InputError
 STATIC_DAMPING_TIME_S = 1e-2
 #: Root slides get damping proportional to the total mass (1/s).
 STATIC_ROOT_DAMPING_PER_S = 200.0
+#: The relaxation is critically damped against the field's stiffness too (solve()), and the
+#: discrete integrator treats that damping implicitly, so statics may step closer to the
+#: explicit magnetic limit 2 / omega than undamped dynamics (measured: 1.0 relaxes the
+#: eight-cell at +/-200 mT and a free two-cell chain at 125 mT; without the cap the latter
+#: diverged at 5 ms steps).
+STATIC_MAGNETIC_SAFETY = 1.0
 CHECK_EVERY = 10
 SHAPE_WINDOW = 100
 
@@ -61,7 +68,8 @@ class StaticSolver:
         scene = built.scene
         if scene.arena.support == "free" and scene.has("gravity") and not scene.has("substrate"):
             raise InputError(
-                "scene", scene.name,
+                "scene",
+                scene.name,
                 "a clamped structure, or one on a substrate, or one without gravity: a free "
                 "structure under gravity with nothing to rest on has no static equilibrium",
             )
@@ -70,6 +78,21 @@ class StaticSolver:
         self.model = _static_model(built)
         self.data = mujoco.MjData(self.model)
         self.has_contact = built.scene.has("substrate") or built.scene.has("cell-contact")
+        self.base_timestep_s = float(self.model.opt.timestep)
+        self._base_damping = self.model.dof_damping.copy()
+        self._inertia, self._carried_moment = _inertia_and_carried_moment(self.model, built)
+        self._max_segment_moment = max(
+            (float(np.linalg.norm(g.moment_body_Am2)) for g in built.segments), default=0.0
+        )
+        gravity = float(np.linalg.norm(self.model.opt.gravity))
+        self._max_segment_weight_moment = max(
+            (gravity * float(self.model.body_mass[g.body_id]) * g.length_m for g in built.segments),
+            default=0.0,
+        )
+        self._load_scale = 0.0
+        self._rotational_dofs = np.flatnonzero(
+            self.model.jnt_type[self.model.dof_jntid] == mujoco.mjtJoint.mjJNT_HINGE
+        )
         self.hinge_qpos = self.model.jnt_qposadr[self.model.dof_jntid[built.hinge_dofs]]
         mujoco.mj_forward(self.model, self.data)
 
@@ -84,7 +107,25 @@ class StaticSolver:
         preset = self.built.preset
         max_steps = preset.static_max_steps if max_steps is None else max_steps
         m, d = self.model, self.data
-        self.built.set_field(d, np.asarray(field_T, dtype=float))
+        field_T = np.asarray(field_T, dtype=float)
+        self.built.set_field(d, field_T)
+        # The magnetic couple is explicit in every integrator: keep the relaxation step under
+        # its stability limit at this field (magbots.build.magnetic.stable_timestep_s).
+        field_magnitude = float(np.linalg.norm(field_T))
+        # what the field and gravity can exert on one segment: the residual's reference scale
+        self._load_scale = field_magnitude * self._max_segment_moment + self._max_segment_weight_moment
+        m.opt.timestep = min(
+            self.base_timestep_s,
+            stable_timestep_s(m, self.built.segments, field_magnitude, STATIC_MAGNETIC_SAFETY),
+        )
+        # The field stiffens every rotational dof by about |B| times the moments it carries:
+        # keep the relaxation near-critical against that too (a free chain otherwise swings
+        # about the field direction for seconds).
+        rotational = self._rotational_dofs
+        magnetic_k = field_magnitude * self._carried_moment[rotational]
+        m.dof_damping[rotational] = np.maximum(
+            self._base_damping[rotational], 2.0 * np.sqrt(magnetic_k * self._inertia[rotational])
+        )
         reset_warnings(d)
         d.qvel[:] = 0.0
         if self.has_contact:
@@ -94,7 +135,7 @@ class StaticSolver:
             tol = preset.static_tolerance if tolerance is None else tolerance
             converged, steps = self._relax_to_force_balance(tol, max_steps)
         mujoco.mj_forward(m, d)
-        residual = force_residual(d) if state_is_finite(d) else math.inf
+        residual = force_residual(d, self._load_scale) if state_is_finite(d) else math.inf
         warnings = collect_warnings(d)
         if not state_is_finite(d):
             converged = False
@@ -124,7 +165,7 @@ class StaticSolver:
                 return False, steps
             mujoco.mj_forward(m, d)
             if (
-                force_residual(d) < tol
+                force_residual(d, self._load_scale) < tol
                 and float(np.max(np.abs(d.qvel), initial=0.0)) * m.opt.timestep < tol
             ):
                 return True, steps
@@ -164,10 +205,14 @@ class StaticSolver:
         return out
 
 
-def force_residual(data: mujoco.MjData) -> float:
-    """max |net generalized force excluding damping| / max load magnitude."""
+def force_residual(data: mujoco.MjData, reference_scale: float = 0.0) -> float:
+    """max |net generalized force excluding damping| / load scale, where the load scale is the
+    largest current load on any dof or ``reference_scale`` (the loads the field and gravity
+    can exert), whichever is larger: near an aligned equilibrium every current load tends to
+    zero together, so they alone cannot be the scale."""
     r = data.qfrc_actuator + data.qfrc_spring - data.qfrc_bias + data.qfrc_constraint
     scale = max(
+        reference_scale,
         float(np.max(np.abs(data.qfrc_actuator), initial=0.0)),
         float(np.max(np.abs(data.qfrc_spring), initial=0.0)),
         float(np.max(np.abs(data.qfrc_bias), initial=0.0)),
@@ -175,6 +220,28 @@ def force_residual(data: mujoco.MjData) -> float:
     if scale == 0.0:
         return 0.0
     return float(np.max(np.abs(r))) / scale
+
+
+def _inertia_and_carried_moment(model: mujoco.MjModel, built: BuiltModel) -> tuple[np.ndarray, np.ndarray]:
+    """Per dof: the joint-space inertia M_ii at the reference pose, and the sum of |m| over
+    the segments that the dof moves (its body's subtree)."""
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    mass_matrix = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, mass_matrix)
+    moment_of_body = np.zeros(model.nbody)
+    for seg in built.segments:
+        moment_of_body[seg.body_id] = np.linalg.norm(seg.moment_body_Am2)
+    carried = np.zeros(model.nv)
+    for dof in range(model.nv):
+        root = model.dof_bodyid[dof]
+        for body in range(model.nbody):
+            b = body
+            while b > 0 and b != root:
+                b = model.body_parentid[b]
+            if b == root:
+                carried[dof] += moment_of_body[body]
+    return np.diag(mass_matrix).copy(), carried
 
 
 def _static_model(built: BuiltModel) -> mujoco.MjModel:
@@ -197,13 +264,9 @@ def _static_model(built: BuiltModel) -> mujoco.MjModel:
     inertia = np.diag(mass_matrix).copy()
     for s in built.cell_springs + built.film_springs:
         k = s.stiffness_Nm_per_rad
-        model.dof_damping[s.index] = max(
-            k * STATIC_DAMPING_TIME_S, 2.0 * math.sqrt(k * inertia[s.index])
-        )
+        model.dof_damping[s.index] = max(k * STATIC_DAMPING_TIME_S, 2.0 * math.sqrt(k * inertia[s.index]))
     total_mass = float(np.sum(model.body_mass))
-    softest = min(
-        (s.stiffness_Nm_per_rad for s in built.film_springs + built.cell_springs), default=1e-4
-    )
+    softest = min((s.stiffness_Nm_per_rad for s in built.film_springs + built.cell_springs), default=1e-4)
     for dof in built.root_dofs:
         if model.jnt_type[model.dof_jntid[dof]] == mujoco.mjtJoint.mjJNT_SLIDE:
             model.dof_damping[dof] = total_mass * STATIC_ROOT_DAMPING_PER_S  # N s/m

@@ -103,7 +103,7 @@ def test_bad_input_one_line_no_traceback(capsys, tmp_path):
                 "--csv",
                 str(tmp_path / "missing" / "x.csv"),
             ],
-            "does not exist",
+            "an existing folder",
         ),
     ]
     for argv, fragment in cases:

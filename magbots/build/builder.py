@@ -245,4 +245,5 @@ class _Chain:
 def _cell_color(cell: Cell) -> list[float]:
     if cell.magnetization is None:
         return [0.85, 0.85, 0.8, 1.0]
-    return [0.8, 0.25, 0.2, 1.0] if cell.magnetization[0] + cell.magnetization[1] > 0 else [0.2, 0.35, 0.8, 1.0]
+    positive = cell.magnetization[0] + cell.magnetization[1] > 0
+    return [0.8, 0.25, 0.2, 1.0] if positive else [0.2, 0.35, 0.8, 1.0]

@@ -27,13 +27,9 @@ class MagneticSegment:
     moment_body_Am2: np.ndarray  # (3,) in the body frame
 
 
-def add(
-    spec: mujoco.MjSpec, segments: list[MagneticSegment], axes: tuple[str, ...]
-) -> dict[str, list[str]]:
+def add(spec: mujoco.MjSpec, segments: list[MagneticSegment], axes: tuple[str, ...]) -> dict[str, list[str]]:
     """Add the couples; returns actuator names per axis."""
-    spec.worldbody.add_site(
-        name=FIELD_FRAME_SITE, pos=[0.0, 0.0, 0.0], size=[1e-4, 1e-4, 1e-4], group=5
-    )
+    spec.worldbody.add_site(name=FIELD_FRAME_SITE, pos=[0.0, 0.0, 0.0], size=[1e-4, 1e-4, 1e-4], group=5)
     names: dict[str, list[str]] = {a: [] for a in axes}
     for seg in segments:
         magnitude = float(np.linalg.norm(seg.moment_body_Am2))
@@ -63,6 +59,36 @@ def add(
                 )
                 names[axis].append(name)
     return names
+
+
+#: Fraction of the single-segment estimate 2 / omega (below) that keeps the explicit
+#: magnetic couple stable: measured on the eight-cell chain at 200 mT (free and on the
+#: substrate, fast and balanced presets): 0.5 still diverged in some cases, 0.25 never did.
+MAGNETIC_STABILITY_SAFETY = 0.25
+
+
+def stable_timestep_s(
+    model: mujoco.MjModel, segments, field_magnitude_T: float, safety: float = MAGNETIC_STABILITY_SAFETY
+) -> float:
+    """Largest timestep at which the magnetic couple stays numerically stable at |B|.
+
+    MuJoCo integrates actuator forces explicitly (no position derivative enters even the
+    implicit and discrete integrators), and the couple acts on a segment like a rotational
+    spring of stiffness |m| |B| about its own axis: with the segment's inertia I about y the
+    explicit limit is h < 2 / omega, omega = sqrt(|m| |B| / I) (MUJOCO4.md), times
+    ``safety`` (MAGNETIC_STABILITY_SAFETY for undamped dynamics: the chain's coupled modes).
+    Shortest, lightest segments (the half-length end segments) set it. Returns inf without
+    field or magnetic segments.
+    """
+    if field_magnitude_T <= 0.0:
+        return float("inf")
+    best = float("inf")
+    for seg in segments:
+        m = float(np.linalg.norm(seg.moment_body_Am2))
+        if m > 0.0:
+            inertia = float(model.body_inertia[seg.body_id][1])
+            best = min(best, 2.0 / np.sqrt(m * field_magnitude_T / inertia))
+    return safety * best
 
 
 def moments_world(built, data: mujoco.MjData) -> np.ndarray:

@@ -5,9 +5,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
+from pathlib import Path
 from typing import Any
 
+from magbots.errors import InputError
 from magbots.presets import PRESETS
 
 #: The largest field any command accepts: the paper's coils stay under 200 mT; beyond 1 T
@@ -49,6 +52,18 @@ def positive_int(text: str) -> int:
 def positive_float(text: str) -> float:
     """argparse type: a finite number > 0."""
     return _checked_number(text, float, lambda v: math.isfinite(v) and v > 0, "a finite number > 0")
+
+
+def check_output_path(path: str | None, argument: str = "-o") -> None:
+    """Fail before any work if an output file could not be written (its folder is missing
+    or not a folder); the write itself stays atomic (magbots.io)."""
+    if not path:
+        return
+    parent = Path(path).resolve().parent
+    if not parent.is_dir():
+        raise InputError(argument, path, f"a file in an existing folder ({str(parent)!r} is not one)")
+    if not os.access(parent, os.W_OK):
+        raise InputError(argument, path, f"a file in a writable folder ({str(parent)!r} is not writable)")
 
 
 def add_preset(parser: argparse.ArgumentParser) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from magbots.commands._common import positive_int
+from magbots.commands._common import check_output_path, positive_int
 from magbots.demo import demo_video
 
 NAME = "demo"
@@ -18,6 +18,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_output_path(args.output)
     info = demo_video(args.output, frames=args.frames, locomotion=not args.sweep_only)
     print(f"wrote {info['video']} ({info['frames']} frames, {info['clips']} clips)")
     for w in info["warnings"]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from magbots.build import build
-from magbots.commands._common import add_preset
+from magbots.commands._common import add_preset, check_output_path
 from magbots.io import atomic_write_text
 from magbots.scene import load_scene
 
@@ -20,6 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_output_path(args.output)
     built = build(load_scene(args.scene), args.preset)
     atomic_write_text(args.output, built.spec.to_xml())
     print(f"wrote {args.output} ({built.model.nbody - 1} bodies, {built.model.nu} field actuators)")

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from magbots.commands._common import check_output_path
 from magbots.io import atomic_path
 from magbots.profiles import CrawlerCycle, FieldProfile, SwimmerCycle
 
@@ -67,6 +68,7 @@ def plot_profiles(
 
 
 def run(args: argparse.Namespace) -> int:
+    check_output_path(args.output)
     if args.cycles < 1:
         raise ValueError(f"--cycles = {args.cycles} is invalid; allowed: an integer >= 1")
     crawler, swimmer = CrawlerCycle(), SwimmerCycle()

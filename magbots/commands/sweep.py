@@ -6,12 +6,11 @@ from __future__ import annotations
 import argparse
 import csv
 import sys
-from pathlib import Path
 
 import numpy as np
 
 from magbots.build import build
-from magbots.commands._common import add_preset, emit, field_mT, positive_int
+from magbots.commands._common import add_preset, check_output_path, emit, field_mT, positive_int
 from magbots.commands.static import field_vector_T
 from magbots.io import atomic_path
 from magbots.reports import static_point
@@ -106,9 +105,8 @@ def write_plot(path: str, points: list[dict], title: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    for out in (args.csv, args.plot):
-        if out and not Path(out).resolve().parent.is_dir():
-            raise FileNotFoundError(f"output folder of {out!r} does not exist")
+    check_output_path(args.csv, "--csv")
+    check_output_path(args.plot, "--plot")
     points = sweep_points(
         args.scene, args.from_mt, args.to_mt, args.steps, args.preset, progress=sys.stderr.isatty()
     )

@@ -7,7 +7,7 @@ import csv
 import dataclasses
 
 from magbots import theory_check
-from magbots.commands._common import emit
+from magbots.commands._common import check_output_path, emit
 from magbots.io import atomic_path
 
 NAME = "theory"
@@ -26,6 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_output_path(args.csv, "--csv")
+    check_output_path(args.plot, "--plot")
     alpha, rows = theory_check.run(preset=args.preset)
     fields = [f.name for f in dataclasses.fields(theory_check.TheoryRow)]
     with atomic_path(args.csv) as tmp, tmp.open("w", newline="") as f:

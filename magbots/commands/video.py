@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from magbots.commands._common import add_preset, positive_float
+from magbots.commands._common import add_preset, check_output_path, positive_float
 from magbots.errors import InputError
 from magbots.profiles import paper_profile
 
@@ -151,6 +151,11 @@ def _run_policy(args: argparse.Namespace) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    from magbots.render import _check_side
+
+    check_output_path(args.output)
+    _check_side("--width", args.width)
+    _check_side("--height", args.height)
     if getattr(args, "policy", None):
         summary = _run_policy(args)
         print(f"wrote {summary['path']}: {summary['frames']} frames, {summary['seconds']:.2f} s")

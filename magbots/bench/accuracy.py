@@ -1,0 +1,682 @@
+"""Accuracy against cost: sweeps of discretization, timestep, integrator and solver settings on
+reference problems, and the presets picked from the Pareto front.
+
+Problems (each row names its ``problem``):
+- ``cantilever-small`` (statics): the clamped magnetic cell at 0.1 mT against Euler-Bernoulli
+  (``theory.cantilever_small_deflection`` with the builder's bilayer EI); error = the larger
+  relative error of tip angle and tip deflection.
+- ``cantilever-large`` (statics): 50 mT (tip angle 1.33 rad) against the exact elastica
+  (``theory.cantilever_large_deflection``); error = the larger relative error of tip angle
+  and tip deflection.
+- ``cantilever-dynamic``: the same cantilever driven from flat by a ramped 20 mT field for
+  100 ms (a lightly damped large-amplitude swing, about two periods); error =
+  max |theta_tip(t) - theta_ref(t)| / max |theta_ref| sampled every 1 ms, against a reference
+  from the implicit integrator at dt = 4e-6 s (far below its stability limit; halving it
+  changes the reference by < 1e-4) Richardson-extrapolated from 12 and 24 segments per cell
+  (the hinge chain converges at second order). The field ramps smoothly (raised cosine,
+  10 ms) to 20 mT (a 0.95 rad static tip angle), and every hinge carries the rollouts'
+  viscoelastic damping b = k tau (``locomotion.DEFAULT_DAMPING_TIME_S``).
+- ``eight-cell`` (statics): the eight-cell chain on the substrate at +10 and -10 mT against a
+  converged reference (16 segments per cell, shape tolerance 1e-5 rad); error = the largest
+  relative error of deformation amplitude and total strain energy. The substrate's friction
+  makes the equilibrium path-dependent, so this error has a floor of about 1 % (the -10 mT
+  sinusoid's amplitude moves by that much between discretizations that converge the
+  cantilever to 0.1 %).
+- ``crawler`` (dynamics, when ``magbots.locomotion`` and a crawler scene exist): strain per
+  cycle of one crawler cycle against a converged reference (the accurate preset with a
+  quarter of its timestep).
+
+Cost: ``wall_s_per_sim_s`` is wall time per simulated second for dynamics rows; for statics
+rows (``cost_kind = "static_solve_wall_s"``) it is the wall time of one static solve, say so
+wherever it is quoted. Times are the best of a few repeats (the machine is shared).
+
+Presets are picked from candidates (segments per cell, static shape tolerance, timestep,
+integrator): a candidate's error (the targets' error) is the worst over the static reference
+problems (cantilever small and large deflection, eight-cell chain); its dynamic trajectory
+error (cantilever-dynamic) is reported beside it, not folded in: it is dominated by the
+time integration (the ``discrete`` integrator's numerical dissipation), which no affordable
+preset brings under 2 % (see README). Cost: the eight-cell chain's dynamics, wall s per
+simulated s (the model locomotion runs on; a candidate whose probe diverges is dropped).
+``accurate`` = the cheapest candidate under 0.5 %, ``balanced`` under 2 %, ``fast`` under
+10 % and at most a tenth of accurate's cost.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from magbots import theory
+from magbots.bench import best_wall_s, format_table
+from magbots.build import BuiltModel, build
+from magbots.build.builder import cell_bending_stiffness
+from magbots.diagnostics import state_is_finite
+from magbots.measure import amplitude_m, centerline, energies
+from magbots.presets import PRESETS, Preset
+from magbots.scene import Scene, load_scene, scene_names
+from magbots.statics import StaticSolver
+
+SMALL_FIELD_T = 1e-4
+LARGE_FIELD_T = 0.05
+DYNAMIC_FIELD_T = 0.02
+DYNAMIC_RAMP_S = 0.01
+DYNAMIC_DURATION_S = 0.1
+DYNAMIC_SAMPLE_S = 1e-3
+REFERENCE_SEGMENTS = (12, 24)
+REFERENCE_TIMESTEP_S = 4e-6
+try:  # the rollouts' elastomer damping, b = k tau on every hinge
+    from magbots.locomotion import DEFAULT_DAMPING_TIME_S as DAMPING_TIME_S
+except ImportError:  # pragma: no cover - locomotion lands separately
+    DAMPING_TIME_S = 3e-4
+EIGHT_CELL_FIELDS_T = (0.01, -0.01)
+EIGHT_CELL_REFERENCE_SEGMENTS = 16
+#: The reference's shape tolerance: 5x tighter than accurate's (accurate's own 5e-5 moves the
+#: n = 16 reference by 0.33 %).
+EIGHT_CELL_REFERENCE_TOLERANCE_RAD = 1e-5
+EIGHT_CELL_TOLERANCES_RAD = (2e-4, 5e-5)
+
+SEGMENTS = (3, 4, 6, 8, 12, 16)
+TIMESTEPS = (1e-3, 5e-4, 2.5e-4, 1e-4)
+INTEGRATORS = ("discrete", "implicitfast", "Euler", "RK4")
+EIGHT_CELL_SEGMENTS = (3, 4, 6, 8, 12)
+SOLVERS = ("Newton", "CG", "PGS")
+
+TARGETS = {"accurate": 5e-3, "balanced": 2e-2, "fast": 1e-1}
+FAST_COST_RATIO = 10.0
+
+PROGRESS: Callable[[str], None] = lambda _msg: None  # noqa: E731
+
+
+def _settings(preset: Preset) -> dict:
+    return {
+        "segments_per_cell": preset.segments_per_cell,
+        "timestep_s": preset.timestep_s,
+        "integrator": preset.integrator,
+        "solver": preset.solver,
+        "iterations": preset.iterations,
+        "static_tolerance": preset.static_tolerance,
+        "static_shape_tolerance_rad": preset.static_shape_tolerance_rad,
+    }
+
+
+def preset_name_of(preset: Preset, keys: tuple[str, ...]) -> str | None:
+    """The shipped preset whose settings equal ``preset``'s on ``keys`` (None if none)."""
+    mine = _settings(preset)
+    for name, p in PRESETS.items():
+        theirs = _settings(p)
+        if all(mine[k] == theirs[k] for k in keys):
+            return name
+    return None
+
+
+STATIC_KEYS = ("segments_per_cell", "solver", "iterations", "static_tolerance", "static_shape_tolerance_rad")
+DYNAMIC_KEYS = ("segments_per_cell", "timestep_s", "integrator", "solver", "iterations")
+
+
+# ----------------------------------------------------------------------------- cantilever
+
+
+def cantilever_beam(scene: Scene) -> tuple[float, float, float]:
+    """(L, EI, c per tesla) of the cantilever cell."""
+    cell = scene.structure.cells[0]
+    ei = cell_bending_stiffness(cell, scene.structure)
+    return cell.length_m, ei, cell.magnetization_A_per_m * cell.width_m * cell.thickness_m
+
+
+def tip(built: BuiltModel, data: mujoco.MjData) -> tuple[float, np.ndarray]:
+    """(tip tangent angle from +x, tip point) of the last segment."""
+    seg = built.segments[-1]
+    ex = data.xmat[seg.body_id].reshape(3, 3)[:, 0]
+    return math.atan2(ex[2], ex[0]), data.xpos[seg.body_id] + ex * seg.length_m
+
+
+def _timed_solve(built: BuiltModel, field_T: np.ndarray, repeats: int = 3):
+    solver = StaticSolver(built)
+    best, result = math.inf, None
+    for _ in range(repeats):
+        solver.reset()
+        result = solver.solve(field_T)
+        best = min(best, result.wall_s)
+    return solver, result, best
+
+
+def cantilever_static_rows(scene: Scene, presets: list[Preset]) -> list[dict]:
+    length, ei, c = cantilever_beam(scene)
+    theta_s, w_s = theory.cantilever_small_deflection(c * SMALL_FIELD_T, length, ei)
+    exact = theory.cantilever_large_deflection(c * LARGE_FIELD_T, length, ei)
+    rows = []
+    for p in presets:
+        built = build(scene, p)
+        for problem, b, ref_theta, ref_z in (
+            ("cantilever-small", SMALL_FIELD_T, theta_s, w_s),
+            ("cantilever-large", LARGE_FIELD_T, exact.tip_angle_rad, exact.tip_z),
+        ):
+            solver, result, wall = _timed_solve(built, np.array([0.0, 0.0, b]))
+            angle, point = tip(built, solver.data)
+            err = max(abs(angle / ref_theta - 1.0), abs(point[2] / ref_z - 1.0))
+            rows.append(
+                {
+                    "problem": problem,
+                    "preset": preset_name_of(p, STATIC_KEYS),
+                    "error": err if result.converged else None,
+                    "wall_s_per_sim_s": wall,
+                    "cost_kind": "static_solve_wall_s",
+                    "converged": result.converged,
+                    "static_steps": result.steps,
+                    **_settings(p),
+                }
+            )
+    return rows
+
+
+def _ramp_field_T(t_s: float) -> float:
+    """The dynamic problem's field: a raised-cosine ramp to DYNAMIC_FIELD_T over
+    DYNAMIC_RAMP_S, then held (the coils' fields are smooth)."""
+    if t_s >= DYNAMIC_RAMP_S:
+        return DYNAMIC_FIELD_T
+    return DYNAMIC_FIELD_T * 0.5 * (1.0 - math.cos(math.pi * t_s / DYNAMIC_RAMP_S))
+
+
+def _cantilever_trajectory(scene: Scene, preset: Preset) -> tuple[np.ndarray | None, float]:
+    """Tip angle every DYNAMIC_SAMPLE_S under the ramped field, with the rollouts'
+    viscoelastic joint damping; (None, wall) if it diverged. The field is held over each
+    sample interval (as a rollout's control step holds it)."""
+    built = build(scene, preset)
+    m = built.model
+    for s in built.film_springs + built.cell_springs:
+        m.dof_damping[s.index] = s.stiffness_Nm_per_rad * DAMPING_TIME_S
+    d = mujoco.MjData(m)
+    per_sample = round(DYNAMIC_SAMPLE_S / m.opt.timestep)
+    n_samples = round(DYNAMIC_DURATION_S / DYNAMIC_SAMPLE_S)
+    fields = [_ramp_field_T((i + 0.5) * DYNAMIC_SAMPLE_S) for i in range(n_samples)]
+
+    def run() -> np.ndarray | None:
+        mujoco.mj_resetData(m, d)
+        out = np.empty(n_samples)
+        for i in range(n_samples):
+            built.set_field(d, np.array([0.0, 0.0, fields[i]]))
+            mujoco.mj_step(m, d, nstep=per_sample)
+            if not state_is_finite(d):
+                return None
+            mujoco.mj_kinematics(m, d)
+            out[i] = tip(built, d)[0]
+        return out
+
+    result = [None]
+    wall = best_wall_s(lambda: result.__setitem__(0, run()), repeats=2)
+    return result[0], wall
+
+
+def cantilever_dynamic_reference(scene: Scene) -> np.ndarray:
+    """Richardson extrapolation in the hinge spacing (second order) of two fine chains,
+    each integrated with implicit damping at a timestep far below their stability limit."""
+    ref = PRESETS["accurate"].with_(integrator="implicit", timestep_s=REFERENCE_TIMESTEP_S)
+    n1, n2 = REFERENCE_SEGMENTS
+    coarse, _ = _cantilever_trajectory(scene, ref.with_(segments_per_cell=n1))
+    fine, _ = _cantilever_trajectory(scene, ref.with_(segments_per_cell=n2))
+    if coarse is None or fine is None:
+        raise RuntimeError("the dynamic reference diverged")
+    ratio = ((n2 - 1) / (n1 - 1)) ** 2
+    return fine + (fine - coarse) / (ratio - 1.0)
+
+
+def cantilever_dynamic_rows(scene: Scene, presets: list[Preset], reference: np.ndarray) -> list[dict]:
+    rows = []
+    scale = float(np.max(np.abs(reference)))
+    for p in presets:
+        traj, wall = _cantilever_trajectory(scene, p)
+        err = None if traj is None else float(np.max(np.abs(traj - reference))) / scale
+        rows.append(
+            {
+                "problem": "cantilever-dynamic",
+                "preset": preset_name_of(p, DYNAMIC_KEYS),
+                "error": err,
+                "wall_s_per_sim_s": wall / DYNAMIC_DURATION_S,
+                "cost_kind": "wall_s_per_sim_s",
+                "stable": traj is not None,
+                **_settings(p),
+            }
+        )
+    return rows
+
+
+# ----------------------------------------------------------------------------- eight-cell
+
+
+def _eight_cell_measures(scene: Scene, preset: Preset) -> tuple[list[float], float, bool]:
+    """[amplitude, strain energy] at each field, total solve wall time, all converged."""
+    built = build(scene, preset)
+    solver = StaticSolver(built)
+    values, wall, ok = [], 0.0, True
+    for b in EIGHT_CELL_FIELDS_T:
+        solver.reset()
+        r = solver.solve(np.array([0.0, 0.0, b]))
+        wall += r.wall_s
+        ok = ok and r.converged
+        values += [amplitude_m(centerline(built, solver.data)), energies(built, solver.data).strain_J]
+    return values, wall, ok
+
+
+def eight_cell_rows(scene: Scene, presets: list[Preset]) -> list[dict]:
+    ref_preset = PRESETS["accurate"].with_(
+        segments_per_cell=EIGHT_CELL_REFERENCE_SEGMENTS,
+        static_shape_tolerance_rad=EIGHT_CELL_REFERENCE_TOLERANCE_RAD,
+        static_max_steps=400_000,
+    )
+    PROGRESS(f"eight-cell reference ({EIGHT_CELL_REFERENCE_SEGMENTS} segments per cell)")
+    ref, _, _ = _eight_cell_measures(scene, ref_preset)
+    rows = []
+    for p in presets:
+        PROGRESS(f"eight-cell {p.segments_per_cell} segments, solver {p.solver}")
+        vals, wall, ok = _eight_cell_measures(scene, p)
+        err = max(abs(v / r - 1.0) for v, r in zip(vals, ref, strict=True))
+        rows.append(
+            {
+                "problem": "eight-cell",
+                "preset": preset_name_of(p, STATIC_KEYS),
+                "error": err,
+                "wall_s_per_sim_s": wall / len(EIGHT_CELL_FIELDS_T),
+                "cost_kind": "static_solve_wall_s",
+                "converged": ok,
+                **_settings(p),
+            }
+        )
+    return rows
+
+
+def eight_cell_step_cost(scene: Scene, preset: Preset, steps: int = 200) -> float:
+    """Wall s per simulated s of the eight-cell chain's dynamics (folding under 10 mT on the
+    substrate), from the per-step cost."""
+    built = build(scene, preset)
+    m = built.model
+    d = mujoco.MjData(m)
+    built.set_field(d, np.array([0.0, 0.0, 0.01]))
+    mujoco.mj_step(m, d, nstep=20)
+    per_step = best_wall_s(lambda: mujoco.mj_step(m, d, nstep=steps), repeats=3) / steps
+    if not state_is_finite(d):
+        return math.inf
+    return per_step / m.opt.timestep
+
+
+# ----------------------------------------------------------------------------- crawler
+
+
+def crawler_rows(presets: list[Preset]) -> tuple[list[dict], str | None]:
+    """One crawler cycle against a converged reference, if locomotion exists."""
+    try:
+        from magbots.locomotion import crawl
+    except ImportError:
+        return [], "magbots.locomotion is not available: crawler rows skipped"
+    names = [n for n in scene_names() if n.startswith("crawler")]
+    if not names:
+        return [], "no crawler scene under envs/: crawler rows skipped"
+    scene = load_scene(names[0])
+    acc = PRESETS["accurate"]
+    try:
+        ref = crawl(scene, cycles=1, preset=acc.with_(timestep_s=acc.timestep_s / 4))
+    except Exception as e:
+        return [], f"crawler reference failed ({type(e).__name__}: {e}): crawler rows skipped"
+    rows = []
+    for p in presets:
+        t0 = time.perf_counter()
+        r = crawl(scene, cycles=1, preset=p)
+        wall = time.perf_counter() - t0
+        err = abs(r["strain_per_cycle"] / ref["strain_per_cycle"] - 1.0) if ref["strain_per_cycle"] else None
+        rows.append(
+            {
+                "problem": "crawler",
+                "preset": preset_name_of(p, DYNAMIC_KEYS),
+                "error": err,
+                "wall_s_per_sim_s": wall / max(r["duration_s"], 1e-12),
+                "cost_kind": "wall_s_per_sim_s (build included)",
+                "scene": scene.name,
+                **_settings(p),
+            }
+        )
+    return rows, None
+
+
+# ----------------------------------------------------------------------------- fronts, presets
+
+
+def pareto_front(rows: list[dict]) -> list[dict]:
+    """Rows not beaten by another on both error and cost (lower is better), by cost."""
+    ok = sorted(
+        (r for r in rows if r.get("error") is not None), key=lambda r: (r["wall_s_per_sim_s"], r["error"])
+    )
+    front, best = [], math.inf
+    for r in ok:
+        if r["error"] < best:
+            front.append(r)
+            best = r["error"]
+    return front
+
+
+@dataclass
+class Candidate:
+    preset: Preset
+    errors: dict[str, float] = field(default_factory=dict)
+    cost: float = math.inf
+    static_cost: float = math.inf  # eight-cell static solve wall s at its tolerance
+
+    @property
+    def error(self) -> float:
+        """The worst error over the static reference problems (the presets' targets)."""
+        vals = [v for k, v in self.errors.items() if k in STATIC_PROBLEMS]
+        return max(vals) if vals else math.inf
+
+
+def pick_presets(candidates: list[Candidate]) -> dict[str, Candidate | None]:
+    out: dict[str, Candidate | None] = {}
+    # dynamics cost first; among settings of one (n, dt, integrator) the cheaper static solve
+    by_cost = sorted(
+        (c for c in candidates if math.isfinite(c.error)),
+        key=lambda c: (float(f"{c.cost:.2g}"), c.static_cost),
+    )
+    for name in ("accurate", "balanced"):
+        out[name] = next((c for c in by_cost if c.error < TARGETS[name]), None)
+    limit = out["accurate"].cost / FAST_COST_RATIO if out["accurate"] else math.inf
+    out["fast"] = next((c for c in by_cost if c.error < TARGETS["fast"] and c.cost <= limit), None)
+    return out
+
+
+# ----------------------------------------------------------------------------- the sweep
+
+
+def run_accuracy(quick: bool = False) -> dict:
+    """The whole sweep. ``quick`` trims the grids (for a smoke run)."""
+    segments = (3, 4, 8) if quick else SEGMENTS
+    timesteps = (1e-3, 2.5e-4) if quick else TIMESTEPS
+    integrators = ("discrete", "Euler") if quick else INTEGRATORS
+    eight_segments = (3,) if quick else EIGHT_CELL_SEGMENTS
+    notes: list[str] = []
+    cant = load_scene("cantilever")
+    base = PRESETS["balanced"]
+
+    PROGRESS("cantilever statics")
+    static_presets = [base.with_(segments_per_cell=n) for n in segments]
+    static_presets += [PRESETS[k] for k in PRESETS]
+    static_presets += [
+        base.with_(segments_per_cell=n, static_tolerance=t) for n in (4, 12) for t in (1e-4, 1e-8)
+    ]
+    rows = cantilever_static_rows(cant, _unique(static_presets))
+
+    PROGRESS("cantilever dynamics reference")
+    reference = cantilever_dynamic_reference(cant)
+    PROGRESS("cantilever dynamics sweep")
+    dyn_presets = [
+        base.with_(segments_per_cell=n, timestep_s=dt, integrator=i)
+        for n in segments
+        for dt in timesteps
+        for i in integrators
+    ]
+    dyn_presets += [PRESETS[k] for k in PRESETS]
+    rows += cantilever_dynamic_rows(cant, _unique(dyn_presets), reference)
+
+    eight = load_scene("eight-cell")
+    eight_presets = [
+        base.with_(segments_per_cell=n, static_shape_tolerance_rad=tol)
+        for tol in (EIGHT_CELL_TOLERANCES_RAD[:1] if quick else EIGHT_CELL_TOLERANCES_RAD)
+        for n in (eight_segments if tol == EIGHT_CELL_TOLERANCES_RAD[0] else eight_segments[1:4])
+    ]
+    if not quick:
+        eight_presets += [base.with_(segments_per_cell=4, solver=s) for s in SOLVERS if s != base.solver]
+        eight_presets += [PRESETS[k] for k in PRESETS]
+    rows += eight_cell_rows(eight, _unique(eight_presets))
+
+    PROGRESS("crawler")
+    if quick:
+        notes.append("quick run: crawler rows skipped")
+    else:
+        crawl_rows, note = crawler_rows([PRESETS[k] for k in PRESETS])
+        rows += crawl_rows
+        if note:
+            notes.append(note)
+
+    PROGRESS("preset candidates")
+    candidates = _candidates(rows, eight, eight_segments, timesteps, integrators)
+    picked = pick_presets(candidates)
+    shipped = {}
+    for name, p in PRESETS.items():
+        cand = _candidate_for(candidates, p)
+        if cand is None:  # the shipped preset is not on the grid: measure it
+            cand = _measure_candidate(p, rows, eight)
+        shipped[name] = cand
+    return {
+        "rows": rows,
+        "fronts": {
+            prob: [rows.index(r) for r in pareto_front([x for x in rows if x["problem"] == prob])]
+            for prob in _problems(rows)
+        },
+        "candidates": [_candidate_dict(c) for c in candidates],
+        "picked": {k: (_candidate_dict(v) if v else None) for k, v in picked.items()},
+        "shipped": {k: _candidate_dict(v) for k, v in shipped.items()},
+        "notes": notes,
+    }
+
+
+def _unique(presets: list[Preset]) -> list[Preset]:
+    seen, out = set(), []
+    for p in presets:
+        key = tuple(_settings(p).items())
+        if key not in seen:
+            seen.add(key)
+            out.append(p)
+    return out
+
+
+def _problems(rows: list[dict]) -> list[str]:
+    return list(dict.fromkeys(r["problem"] for r in rows))
+
+
+STATIC_PROBLEMS = ("cantilever-small", "cantilever-large", "eight-cell")
+DYNAMIC_PROBLEMS = ("cantilever-dynamic",)
+
+
+def _row_error(rows: list[dict], problem: str, match: dict) -> float | None:
+    for r in rows:
+        if r["problem"] == problem and all(r.get(k) == v for k, v in match.items()):
+            return r["error"] if r["error"] is not None else math.inf
+    return None
+
+
+def _candidate_errors(rows: list[dict], p: Preset) -> dict[str, float] | None:
+    """Static problems at (n, static tolerances), dynamic ones at (n, dt, integrator)."""
+    st = _settings(p)
+    out = {}
+    for problem in STATIC_PROBLEMS:
+        match = {"segments_per_cell": st["segments_per_cell"], "solver": st["solver"]}
+        if problem == "eight-cell":
+            match["static_shape_tolerance_rad"] = st["static_shape_tolerance_rad"]
+        e = _row_error(rows, problem, match)
+        if e is None:
+            return None
+        out[problem] = e
+    for problem in DYNAMIC_PROBLEMS:
+        e = _row_error(rows, problem, {k: st[k] for k in ("segments_per_cell", "timestep_s", "integrator")})
+        out[problem] = math.inf if e is None else e
+    return out
+
+
+def _candidates(rows, eight, segments, timesteps, integrators) -> list[Candidate]:
+    base = PRESETS["balanced"]
+    out = []
+    eight_rows = [r for r in rows if r["problem"] == "eight-cell" and r["solver"] == base.solver]
+    static_settings = sorted({(r["segments_per_cell"], r["static_shape_tolerance_rad"]) for r in eight_rows})
+    costs: dict[tuple[int, float, str], float] = {}
+    for n in sorted({n for n, _ in static_settings}):
+        for dt in timesteps:
+            for integ in integrators:
+                probe = base.with_(segments_per_cell=n, integrator=integ, timestep_s=dt)
+                costs[(n, dt, integ)] = eight_cell_step_cost(eight, probe)
+    for n, tol in static_settings:
+        for dt in timesteps:
+            for integ in integrators:
+                p = base.with_(
+                    segments_per_cell=n, timestep_s=dt, integrator=integ, static_shape_tolerance_rad=tol
+                )
+                errs = _candidate_errors(rows, p)
+                if errs is None or not math.isfinite(costs[(n, dt, integ)]):
+                    continue
+                static_cost = next(
+                    (
+                        r["wall_s_per_sim_s"]
+                        for r in eight_rows
+                        if r["segments_per_cell"] == n and r["static_shape_tolerance_rad"] == tol
+                    ),
+                    math.inf,
+                )
+                out.append(Candidate(p, errs, costs[(n, dt, integ)], static_cost))
+    return out
+
+
+def _candidate_for(candidates: list[Candidate], p: Preset) -> Candidate | None:
+    keys = ("segments_per_cell", "timestep_s", "integrator", "static_shape_tolerance_rad")
+    for c in candidates:
+        if all(_settings(c.preset)[k] == _settings(p)[k] for k in keys):
+            return Candidate(p, c.errors, c.cost, c.static_cost)
+    return None
+
+
+def _measure_candidate(p: Preset, rows: list[dict], eight: Scene) -> Candidate:
+    return Candidate(p, _candidate_errors(rows, p) or {}, eight_cell_step_cost(eight, p))
+
+
+def _candidate_dict(c: Candidate) -> dict:
+    errors = {k: (v if math.isfinite(v) else None) for k, v in c.errors.items()}
+    return {
+        "error": c.error if math.isfinite(c.error) else None,
+        "errors": errors,
+        "error_kind": "worst over the static problems " + ", ".join(STATIC_PROBLEMS),
+        "wall_s_per_sim_s": c.cost,
+        "cost_kind": "eight-cell dynamics wall s per simulated s",
+        "static_solve_wall_s": c.static_cost if math.isfinite(c.static_cost) else None,
+        **_settings(c.preset),
+    }
+
+
+# ----------------------------------------------------------------------------- output
+
+
+def table(result: dict) -> str:
+    cols = [
+        ("problem", "problem", "s"),
+        ("preset", "preset", "s"),
+        ("segments_per_cell", "n", "d"),
+        ("timestep_s", "dt_s", ".1e"),
+        ("integrator", "integrator", "s"),
+        ("solver", "solver", "s"),
+        ("static_tolerance", "static_tol", ".0e"),
+        ("static_shape_tolerance_rad", "shape_tol", ".0e"),
+        ("error", "error", ".2e"),
+        ("wall_s_per_sim_s", "cost", ".2e"),
+        ("cost_kind", "cost_kind", "s"),
+    ]
+    parts = [format_table(result["rows"], cols)]
+    pcols = [
+        ("name", "preset", "s"),
+        ("segments_per_cell", "n", "d"),
+        ("timestep_s", "dt_s", ".1e"),
+        ("integrator", "integrator", "s"),
+        ("static_shape_tolerance_rad", "shape_tol", ".0e"),
+        ("error", "worst static error", ".2e"),
+        ("e_large", "cantilever-large", ".2e"),
+        ("e_dyn", "cantilever-dynamic", ".2e"),
+        ("e_eight", "eight-cell", ".2e"),
+        ("wall_s_per_sim_s", "wall s / sim s (eight-cell)", ".3e"),
+        ("static_solve_wall_s", "eight-cell static solve s", ".2f"),
+    ]
+    for title, key in (("Shipped presets", "shipped"), ("Picked from the front", "picked")):
+        prow = []
+        for name, c in result[key].items():
+            if c is None:
+                prow.append({"name": name + " (none meets the target)"})
+                continue
+            e = c["errors"]
+            prow.append(
+                {
+                    "name": name,
+                    **c,
+                    "e_large": e.get("cantilever-large"),
+                    "e_dyn": e.get("cantilever-dynamic"),
+                    "e_eight": e.get("eight-cell"),
+                }
+            )
+        parts.append(
+            f"\n{title} (error = worst over the static problems; cost = eight-cell dynamics):\n"
+            + format_table(prow, pcols)
+        )
+    parts.extend(f"note: {n}" for n in result["notes"])
+    return "\n".join(parts)
+
+
+def plot(result: dict, path) -> None:
+    """Error against cost, log-log, one panel per problem, Pareto front drawn; atomic."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from magbots.io import atomic_path
+
+    rows = result["rows"]
+    problems = _problems(rows)
+    n_panels = len(problems) + 1
+    n_cols = min(3, n_panels)
+    n_rows = math.ceil(n_panels / n_cols)
+    fig, grid = plt.subplots(n_rows, n_cols, figsize=(4.6 * n_cols, 3.9 * n_rows), squeeze=False)
+    axes = list(grid.ravel())
+    for extra in axes[n_panels:]:
+        extra.set_visible(False)
+    axes = axes[:n_panels]
+    for ax, prob in zip(axes, problems, strict=False):
+        pts = [r for r in rows if r["problem"] == prob and r["error"] is not None and r["error"] > 0]
+        ax.loglog(
+            [r["wall_s_per_sim_s"] for r in pts],
+            [r["error"] for r in pts],
+            "o",
+            ms=3,
+            color="0.6",
+            label="settings",
+        )
+        front = [r for r in pareto_front(pts)]
+        ax.loglog(
+            [r["wall_s_per_sim_s"] for r in front],
+            [r["error"] for r in front],
+            "-o",
+            ms=4,
+            color="C0",
+            label="Pareto front",
+        )
+        for r in pts:
+            if r.get("preset"):
+                ax.annotate(r["preset"], (r["wall_s_per_sim_s"], r["error"]), fontsize=8, color="C3")
+        kind = pts[0]["cost_kind"] if pts else ""
+        ax.set_title(prob, fontsize=10)
+        ax.set_xlabel("static solve wall (s)" if kind == "static_solve_wall_s" else "wall s / simulated s")
+        ax.set_ylabel("relative error")
+        ax.grid(True, which="both", alpha=0.3)
+    ax = axes[-1]
+    cands = [c for c in result["candidates"] if c["error"]]
+    ax.loglog([c["wall_s_per_sim_s"] for c in cands], [c["error"] for c in cands], "o", ms=3, color="0.6")
+    front = pareto_front([{**c} for c in cands])
+    ax.loglog([c["wall_s_per_sim_s"] for c in front], [c["error"] for c in front], "-o", ms=4, color="C0")
+    for name, c in result["shipped"].items():
+        if c and c["error"]:
+            ax.loglog([c["wall_s_per_sim_s"]], [c["error"]], "s", color="C3")
+            ax.annotate(name, (c["wall_s_per_sim_s"], c["error"]), fontsize=8, color="C3")
+    for target in TARGETS.values():
+        ax.axhline(target, ls=":", lw=0.8, color="C3")
+    ax.set_title("presets: worst error vs eight-cell cost", fontsize=10)
+    ax.set_xlabel("wall s / simulated s")
+    ax.set_ylabel("worst relative error")
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)

@@ -1,0 +1,184 @@
+"""Raw speed: physics steps/s and real-time factor of every scene, static-solve wall time of
+every scene, and the Gymnasium envs' overhead over bare physics.
+
+- physics: ``mujoco.mj_step(model, data, nstep)`` under a 10 mT field (on the scene's
+  first field axis) at the scene's own preset, after a short settling run; the real-time
+  factor is simulated seconds per wall second on one core (single-threaded MuJoCo).
+- statics: one ``StaticSolver.solve`` at +10 mT from flat, at the scene's own preset (a
+  scene with no static equilibrium, e.g. a free swimmer under gravity, says so instead).
+- envs (``magbots.gym``, ids magbots/*): ``env.step`` with a fixed in-range action
+  against ``frame_skip`` x ``mj_step`` on the same model and data, each run from the same
+  saved state (so both follow one trajectory), measured alternately in one run; the ratio
+  env.step / (frame_skip x mj_step) is the env's overhead. Gymnasium's
+  Swimmer-v5 is measured the same way in the same run for comparison.
+Every time is the best of a few repeats (the machine is shared).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+
+from magbots.bench import best_wall_s, format_table
+from magbots.build import build
+from magbots.errors import MagbotsError
+from magbots.scene import load_scene, scene_names
+from magbots.statics import StaticSolver
+
+FIELD_T = 0.01
+
+
+def _field(scene) -> np.ndarray:
+    f = np.zeros(3)
+    f[{"x": 0, "z": 2}[scene.field.axes[-1]]] = FIELD_T
+    return f
+
+
+def scene_speed(name: str, steps: int, with_statics: bool = True) -> dict:
+    scene = load_scene(name)
+    built = build(scene)
+    m = built.model
+    d = mujoco.MjData(m)
+    built.set_field(d, _field(scene))
+    mujoco.mj_step(m, d, nstep=50)
+    wall = best_wall_s(lambda: mujoco.mj_step(m, d, nstep=steps), repeats=3)
+    row = {
+        "scene": name,
+        "preset": built.preset.name,
+        "nv": int(m.nv),
+        "timestep_s": float(m.opt.timestep),
+        "integrator": built.preset.integrator,
+        "steps_per_s": steps / wall,
+        "realtime_factor": steps * m.opt.timestep / wall,
+        "finite": bool(np.isfinite(d.qpos).all()),
+    }
+    if with_statics:
+        try:
+            solver = StaticSolver(built)
+        except MagbotsError as e:  # e.g. a free swimmer under gravity has no equilibrium
+            row["static_note"] = str(e)
+            return row
+        r = solver.solve(_field(scene))
+        row.update({"static_wall_s": r.wall_s, "static_converged": r.converged, "static_steps": r.steps})
+    return row
+
+
+def env_overhead(env_id: str, steps: int) -> dict:
+    """env.step against frame_skip x mj_step on the same model, from the same saved state
+    (so both follow the same trajectory), alternating, best of 3."""
+    import gymnasium as gym
+
+    env = gym.make(env_id, max_episode_steps=10**9)  # no truncation inside a timing
+    env.reset(seed=0)
+    raw = env.unwrapped
+    m, d, skip = raw.model, raw.data, int(raw.frame_skip)
+    action = np.asarray(0.5 * env.action_space.high, dtype=env.action_space.dtype)
+    env.step(action)  # ctrl now holds the action's field
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    state = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state, spec)
+
+    def restore() -> None:
+        mujoco.mj_setState(m, d, state, spec)
+        mujoco.mj_forward(m, d)
+
+    done = {"steps": steps, "terminated": False}
+
+    def env_steps() -> None:
+        for i in range(steps):
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:  # e.g. an env that stops an unstable episode
+                done.update(steps=i + 1, terminated=True)
+                break
+
+    t_env, t_bare = float("inf"), float("inf")
+    for _ in range(3):
+        restore()
+        t_env = min(t_env, best_wall_s(env_steps, 1) / done["steps"])
+        restore()
+        n = done["steps"]
+        t_bare = min(t_bare, best_wall_s(lambda n=n: _bare(m, d, skip, n), 1) / n)
+    finite = bool(np.isfinite(d.qpos).all())
+    env.close()
+    return {
+        "env": env_id,
+        "frame_skip": skip,
+        "timestep_s": float(m.opt.timestep),
+        "nv": int(m.nv),
+        "env_steps_per_s": 1.0 / t_env,
+        "physics_steps_per_s": skip / t_bare,
+        "ratio": t_env / t_bare,
+        "realtime_factor": skip * m.opt.timestep / t_env,
+        "finite": finite,
+        "env_terminated_early": done["terminated"],
+        "steps_timed": done["steps"],
+    }
+
+
+def _bare(m: mujoco.MjModel, d: mujoco.MjData, skip: int, n: int) -> None:
+    """What env.step does to the physics: one mj_step(model, data, frame_skip) per step."""
+    for _ in range(n):
+        mujoco.mj_step(m, d, skip)
+
+
+def run_speed(quick: bool = False, progress: Callable[[str], None] = lambda _m: None) -> dict:
+    steps = 500 if quick else 3000
+    notes = []
+    scenes = []
+    for name in scene_names():
+        progress(f"scene {name}")
+        try:
+            scenes.append(scene_speed(name, steps, with_statics=not quick))
+        except Exception as e:
+            notes.append(f"scene {name}: {type(e).__name__}: {e}")
+    envs = []
+    try:
+        import magbots.gym
+
+        ids = list(magbots.gym.ENV_IDS)
+    except ImportError as e:
+        ids = []
+        notes.append(f"magbots.gym not available ({e}): env rows skipped")
+    env_steps = 100 if quick else 300
+    for env_id in [*ids, "Swimmer-v5"]:
+        progress(f"env {env_id}")
+        try:
+            envs.append(env_overhead(env_id, env_steps))
+        except Exception as e:
+            notes.append(f"env {env_id}: {type(e).__name__}: {e}")
+    return {"scenes": scenes, "envs": envs, "notes": notes}
+
+
+def table(result: dict) -> str:
+    s = format_table(
+        result["scenes"],
+        [
+            ("scene", "scene", "s"),
+            ("preset", "preset", "s"),
+            ("nv", "nv", "d"),
+            ("timestep_s", "dt_s", ".1e"),
+            ("steps_per_s", "steps/s", ".0f"),
+            ("realtime_factor", "realtime x", ".2f"),
+            ("static_wall_s", "static solve s", ".3f"),
+            ("static_converged", "converged", ""),
+        ],
+    )
+    e = format_table(
+        result["envs"],
+        [
+            ("env", "env", "s"),
+            ("frame_skip", "frame_skip", "d"),
+            ("env_steps_per_s", "env steps/s", ".0f"),
+            ("physics_steps_per_s", "physics steps/s", ".0f"),
+            ("ratio", "env/(skip x mj_step)", ".3f"),
+            ("realtime_factor", "realtime x", ".2f"),
+        ],
+    )
+    statics = [
+        f"note: {r['scene']}: no static solve ({r['static_note']})"
+        for r in result["scenes"]
+        if r.get("static_note")
+    ]
+    return "\n".join([s, *statics, "", e, *(f"note: {n}" for n in result["notes"])])

@@ -1,0 +1,101 @@
+"""``magbots bench accuracy|speed|effects|elastica``: what accuracy costs in time, raw speed,
+the cost of each effect, and the PyElastica peer on the cantilever."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from magbots.commands._common import emit
+from magbots.errors import MagbotsError
+
+NAME = "bench"
+HELP = "benchmarks: accuracy against cost, speed, cost of each effect, PyElastica peer"
+
+KINDS = ("accuracy", "speed", "effects", "elastica")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("kind", choices=KINDS, help="which benchmark")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    parser.add_argument(
+        "--plot", metavar="F.png", default=None, help="accuracy: write the error-against-cost plot (PNG)"
+    )
+    parser.add_argument(
+        "--out", metavar="F.json", default=None, help="also write the JSON result to this file (atomically)"
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="smaller grids / fewer steps (a smoke run, not for quoting)"
+    )
+    parser.add_argument(
+        "--scene",
+        default=None,
+        help="effects: the scene whose effects are switched on one at a time (default eight-cell)",
+    )
+
+
+def _check_output(path: str | None, suffix: str, what: str) -> Path | None:
+    if path is None:
+        return None
+    p = Path(path)
+    if p.suffix.lower() != suffix:
+        raise MagbotsError(f"{what} {path!r} is invalid; allowed: a file name ending in {suffix}")
+    if not p.parent.exists():
+        raise MagbotsError(f"{what} {path!r}: the folder {str(p.parent)!r} does not exist")
+    return p
+
+
+def _progress(msg: str) -> None:
+    print(f"[bench] {msg}", file=sys.stderr, flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    plot_path = _check_output(args.plot, ".png", "--plot")
+    out_path = _check_output(args.out, ".json", "--out")
+    if args.plot and args.kind != "accuracy":
+        raise MagbotsError(f"--plot is invalid for bench {args.kind}; allowed: only with bench accuracy")
+    if args.scene is not None and args.kind != "effects":
+        raise MagbotsError(f"--scene is invalid for bench {args.kind}; allowed: only with bench effects")
+    if args.kind == "accuracy":
+        from magbots.bench import accuracy as mod
+
+        mod.PROGRESS = _progress
+        result = mod.run_accuracy(quick=args.quick)
+        if plot_path is not None:
+            mod.plot(result, plot_path)
+    elif args.kind == "speed":
+        from magbots.bench import speed as mod
+
+        result = mod.run_speed(quick=args.quick, progress=_progress)
+    elif args.kind == "effects":
+        from magbots.bench import effects as mod
+        from magbots.scene import load_scene
+
+        scene = load_scene(args.scene or "eight-cell")
+        result = mod.run_effects(scene, quick=args.quick, progress=_progress)
+    else:
+        from magbots.bench import elastica_peer as mod
+
+        result = mod.run_peer(quick=args.quick, progress=_progress)
+    if out_path is not None:
+        from magbots.io import atomic_write_text
+
+        atomic_write_text(out_path, json.dumps(result, indent=2, allow_nan=False, default=_jsonable) + "\n")
+    if args.json:
+        json.dump(result, sys.stdout, indent=2, allow_nan=False, default=_jsonable)
+        sys.stdout.write("\n")
+    else:
+        emit(result, False, mod.table(result))
+    return 0
+
+
+def _jsonable(obj: object) -> object:
+    import numpy as np
+
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
