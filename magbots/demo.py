@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from magbots.build import build
-from magbots.commands.video import SceneFrames, simulate_scene_frames
+from magbots.clips import SceneFrames, simulate_scene_frames
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
 from magbots.errors import SimulationError
 from magbots.render import SceneRenderer, VideoWriter

@@ -229,18 +229,12 @@ def _inertia_and_carried_moment(model: mujoco.MjModel, built: BuiltModel) -> tup
     mujoco.mj_forward(model, data)
     mass_matrix = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, mass_matrix)
-    moment_of_body = np.zeros(model.nbody)
+    subtree = np.zeros(model.nbody)
     for seg in built.segments:
-        moment_of_body[seg.body_id] = np.linalg.norm(seg.moment_body_Am2)
-    carried = np.zeros(model.nv)
-    for dof in range(model.nv):
-        root = model.dof_bodyid[dof]
-        for body in range(model.nbody):
-            b = body
-            while b > 0 and b != root:
-                b = model.body_parentid[b]
-            if b == root:
-                carried[dof] += moment_of_body[body]
+        subtree[seg.body_id] = np.linalg.norm(seg.moment_body_Am2)
+    for body in range(model.nbody - 1, 0, -1):  # MuJoCo orders children after their parents
+        subtree[model.body_parentid[body]] += subtree[body]
+    carried = subtree[model.dof_bodyid]
     return np.diag(mass_matrix).copy(), carried
 
 

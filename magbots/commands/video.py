@@ -10,15 +10,10 @@ have one); the dynamics are :class:`magbots.locomotion.Rollout` with its default
 from __future__ import annotations
 
 import argparse
-import math
-from dataclasses import dataclass
 
-import mujoco
-import numpy as np
-
+from magbots.clips import SceneFrames, scene_of, simulate_scene_frames  # noqa: F401 (re-exported)
 from magbots.commands._common import add_preset, check_output_path, positive_float
 from magbots.errors import InputError
-from magbots.profiles import paper_profile
 
 NAME = "video"
 HELP = "render a headless MP4 of a scene (or env id) under its paper field profile"
@@ -49,73 +44,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="render a trained policy (train/train.py run folder) on its env instead of the "
         "paper profile; SCENE_OR_ENV_ID must be that run's env id or its scene",
     )
-
-
-def scene_of(target: str) -> str:
-    """The scene name of an env id (``namespace/Name-vN``), or ``target`` itself."""
-    if "/" not in target or target.endswith(".toml"):
-        return target
-    import gymnasium
-
-    import magbots.gym  # noqa: F401  (registers the ids)
-
-    spec = gymnasium.envs.registration.registry.get(target)
-    if spec is None:
-        ids = sorted(i for i in gymnasium.envs.registration.registry if i.startswith("magbots/"))
-        raise InputError("SCENE_OR_ENV_ID", target, "a scene name or one of the env ids " + ", ".join(ids))
-    entry = spec.entry_point
-    if isinstance(entry, str):
-        from gymnasium.envs.registration import load_env_creator
-
-        entry = load_env_creator(entry)
-    scene = spec.kwargs.get("scene") or getattr(entry, "scene_name", "")
-    if not scene:
-        raise InputError("SCENE_OR_ENV_ID", target, "an env id whose env names its scene")
-    return scene
-
-
-@dataclass
-class SceneFrames:
-    """A simulated clip, ready to render: the model and, per frame, qpos, field and caption."""
-
-    model: mujoco.MjModel
-    qpos: list[np.ndarray]
-    fields_T: list[np.ndarray]
-    texts: list[str]
-    fps: float
-    seconds: float
-    completed: bool
-    warnings: list[str]
-
-
-def simulate_scene_frames(
-    target: str, seconds: float | None = None, fps: float = 30.0, preset: str | None = None
-) -> SceneFrames:
-    """Run a scene (or env id) under its paper profile and keep frames at about ``fps``."""
-    from magbots.build.builder import build
-    from magbots.locomotion import Rollout
-    from magbots.scene import load_scene
-
-    scene = load_scene(scene_of(target))
-    profile = paper_profile(scene.name)  # InputError naming the scenes that have one
-    if seconds is None:
-        seconds = getattr(profile, "duration_s", None) or 2.0 * profile.period_s
-        if not math.isfinite(seconds):
-            seconds = 2.0
-    rollout = Rollout(build(scene, preset))
-    every = max(1, round(1.0 / (fps * rollout.control_dt_s)))
-    frames: list[np.ndarray] = [rollout.built.model.qpos0.copy()]
-    fields: list[np.ndarray] = [profile.value(0.0)]
-    texts: list[str] = [f"{scene.name}  t = 0.00 s"]
-
-    def keep(d: mujoco.MjData) -> None:
-        frames.append(d.qpos.copy())
-        fields.append(rollout.built.field_of(d))
-        texts.append(f"{scene.name}  t = {d.time:.2f} s")
-
-    result = rollout.run(profile, seconds, record_every=every, on_step=keep)
-    return SceneFrames(rollout.built.model, frames, fields, texts, 1.0 / (every * rollout.control_dt_s),
-                       float(result.times_s[-1]), result.completed, list(result.warnings))
 
 
 def render_scene_video(
