@@ -29,6 +29,19 @@ class Preset:
     static_tolerance: float = 1e-6
     static_shape_tolerance_rad: float = 2e-4
     static_max_steps: int = 40_000
+    #: beta of the magnetic stabilizer (magbots.build.magnetic.add_stabilizer): damping
+    #: beta h |m| |B| on each segment's pitch. 0.5 is the linear stability bound; 1 still
+    #: diverged in the stress set (chains launched by +/-200 mT reversals), 2 passed all
+    #: of it at every preset's timestep. 0 removes it (the explicit couple's limit,
+    #: stable_timestep_s, then applies).
+    magnetic_damping: float = 2.0
+    #: h omega above which a segment's stabilizer damper is on (omega^2 = |m| |B| / I of the
+    #: segment): half the single-segment explicit bound 2. Below it the couple runs plain,
+    #: so at the paper's fields and the balanced and accurate steps nothing changes. 0.5
+    #: also keeps +/-30 mT square waves on the substrate finite at fast and balanced (a
+    #: chain launched at hinge rates of hundreds of rad/s), but turns the dampers on in the
+    #: crawler's regime (its strain per cycle at balanced moves by 4-5 %): see README.
+    magnetic_damping_onset: float = 1.0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.segments_per_cell, int) and 2 <= self.segments_per_cell <= 64):
@@ -42,6 +55,11 @@ class Preset:
             v = getattr(self, name)
             if not (v > 0 and v < 1):
                 raise InputError(name, v, "a number in (0, 1)")
+        if not (isinstance(self.magnetic_damping, (int, float)) and 0.0 <= self.magnetic_damping < 100.0):
+            raise InputError("magnetic_damping", self.magnetic_damping, "a number in [0, 100)")
+        onset = self.magnetic_damping_onset
+        if not (isinstance(onset, (int, float)) and 0.0 <= onset < 2.0):
+            raise InputError("magnetic_damping_onset", onset, "a number in [0, 2) (h omega)")
         if self.integrator not in ("discrete", "implicitfast", "implicit", "Euler", "RK4"):
             raise InputError(
                 "integrator", self.integrator, "discrete, implicitfast, implicit, Euler, RK4"
@@ -56,7 +74,7 @@ PRESETS: dict[str, Preset] = {
         "fast",
         segments_per_cell=4,
         timestep_s=1e-3,
-        iterations=20,
+        iterations=50,
         static_tolerance=1e-5,
         static_shape_tolerance_rad=2e-4,
     ),

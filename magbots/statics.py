@@ -248,6 +248,9 @@ def _static_model(built: BuiltModel) -> mujoco.MjModel:
     else:
         dt = 10.0 * dt  # no contact to resolve: the discrete integrator takes large steps
     model.opt.timestep = dt
+    # The dynamics' magnetic stabilizer is a damping sized for the dynamics' timestep: the
+    # relaxation has its own (critical) damping and step cap, so switch it off here.
+    model.actuator_gainprm[built.stabilizer_actuators, 2] = 0.0
     # Critical damping of each hinge against the inertia it carries (the diagonal of the
     # joint-space mass matrix at the reference pose): b = 2 sqrt(k M_ii). Stiffness-only
     # damping (b = k t) leaves soft hinges carrying heavy cells underdamped for seconds.

@@ -27,10 +27,11 @@ ENV_IDS_NOW = list(ENV_IDS)
 
 #: (nq, nv, nu, nbody, ngeom) with each env's default preset. A change here is a model change.
 PINNED_COUNTS: dict[str, tuple[int, int, int, int, int]] = {
-    "magbots/Crawler-v0": (26, 26, 48, 25, 25),  # 4 cells x 6 segments + root; 2 couples/segment
-    "magbots/DualCrawler-v0": (32, 32, 60, 31, 31),
-    "magbots/FrogSwimmer-v0": (50, 50, 48, 49, 96),
-    "magbots/FrogSwimmerControl-v0": (50, 50, 48, 49, 96),
+    # 4 cells x 6 segments + root; per segment 2 couple actuators + 1 stabilizer damper
+    "magbots/Crawler-v0": (26, 26, 72, 25, 25),
+    "magbots/DualCrawler-v0": (32, 32, 90, 31, 31),
+    "magbots/FrogSwimmer-v0": (50, 50, 72, 49, 96),
+    "magbots/FrogSwimmerControl-v0": (50, 50, 72, 49, 96),
 }
 
 

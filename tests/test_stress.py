@@ -7,12 +7,17 @@ do on the magnets, 2 sum |m| |B_max| per reversal of the field, plus gravity's w
 chain's length; we allow that for a few reversals (damping removes the rest).
 Fast presets and short runs keep the whole set within a few minutes on a shared 2-core box.
 
-Known instabilities (reported; strict xfail tests document them and flip when fixed):
-dynamics at the presets' own timesteps diverge (NaN, MuJoCo BADQACC/INERTIA warnings) at
-the coil limit (free chains too: the magnetic torque's stiffness is explicit, see
-``magnetic_dt_limit_s``) and, on the substrate, already under a +/-30 mT square wave at the
-fast and balanced timesteps. The random-design and extreme-parameter cases therefore run
-their dynamics at ``safe_preset`` (dt <= 1e-4 s and <= a quarter of the magnetic limit).
+The magnetic couple is explicit in MuJoCo, and alone it is stable only under about
+2 / omega_mag (``magnetic_dt_limit_s``), which every preset's timestep exceeds at the coil
+limit; the builder's magnetic stabilizer (``magbots.build.magnetic.add_stabilizer``, an
+implicit damping of each segment's pitch) removes that limit, and the bang-bang and
+square-wave cases below run at the presets' own timesteps. Known limits (reported; strict
+xfails document them and flip when fixed): violent flight, where the field launches a chain
+at hinge rates of 1e3-1e4 rad/s. MuJoCo's discrete, implicitfast and Euler integrators treat
+the Coriolis and centrifugal forces explicitly: a free chain folding through itself at
+125-190 mT (no cell contact) diverges at dt = 1e-4 s and stays finite at 5e-5 s. The
+random-design and extreme-parameter cases therefore run their dynamics at ``safe_preset``
+(dt <= SAFE_DT_S and <= a quarter of the magnetic limit).
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ import math
 import mujoco
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from magbots.build import BuiltModel, build
@@ -57,14 +62,16 @@ def magnetic_dt_limit_s(scene, preset, field_T: float) -> float:
 
 def safe_preset(scene, preset: str, field_T: float):
     """The preset with a timestep under every stability limit measured (1e-4 s, and a
-    quarter of the magnetic limit); see the module comment on MAGNETIC_DT_LIMIT."""
+    quarter of the magnetic limit); see the module comment."""
     from magbots.presets import get_preset
 
     p = get_preset(preset)
     return p.with_(timestep_s=min(p.timestep_s, SAFE_DT_S, 0.25 * magnetic_dt_limit_s(scene, p, field_T)))
 
 
-SAFE_DT_S = 1e-4
+#: Resolves the violent-flight cases hypothesis found (free chains at 125-190 mT, hinge
+#: rates ~2e3 rad/s: finite at 5e-5 s, diverged at 1e-4 s), with a factor 2 to spare.
+SAFE_DT_S = 2.5e-5
 
 
 def _damp(built: BuiltModel) -> None:
@@ -147,15 +154,14 @@ def test_cantilever_statics_at_200mT(preset, field):
 # ----------------------------------------------------------------------------- switching
 
 
-#: Known instability (reported, issue 4): the magnetic torque is a state-dependent load the
-#: integrators treat explicitly, so a timestep must stay under about 2 / omega_mag with
-#: omega_mag = sqrt(3 M B / (rho l^2)) for the shortest (half-length end) segment l. At the
-#: coil limit (200 mT) that is ~1e-3 s at 4 segments per cell and ~2.5e-4 s at 12: every
-#: preset's timestep is at or above it, and a free or substrate chain diverges within 20-60 ms.
-MAGNETIC_DT_LIMIT = pytest.mark.xfail(
+#: Known limit (reported): at the accurate preset, +/-200 mT reversed each 20 ms on the
+#: substrate launches the four-cell chain 0.2-0.8 m up with hinge rates near 1e4 rad/s; it
+#: diverges after 0.3-0.9 s at dt = 1e-4-2.5e-4 s under every integrator tried (discrete,
+#: implicit, RK4) and stays finite at 5e-5 s. The envs' coil slew limit keeps them out of it.
+VIOLENT_FLIGHT = pytest.mark.xfail(
     strict=True,
-    reason="dynamics at the coil limit exceed the explicit magnetic-stiffness "
-    "stability limit of every preset's timestep (NaN within ~40 ms); see the module comment",
+    reason="+/-200 mT square wave at the accurate preset: violent flight (hinge rates ~1e4 "
+    "rad/s) diverges at 2.5e-4 s; see the comment above",
 )
 
 
@@ -172,8 +178,9 @@ def _bang_bang(scene_name: str, preset, field_T: float, steps: int, period: int 
     _assert_healthy(built, d, field_T, f"bang-bang {field_T} T every {period} step(s)")
 
 
-@MAGNETIC_DT_LIMIT
 def test_bang_bang_at_the_coil_limit_every_physics_step_on_the_substrate():
+    """200 mT flipped every physics step, 3000 steps at the fast preset's own 1 ms (over the
+    explicit couple's limit, ~6e-4 s: stable only with the magnetic stabilizer)."""
     _bang_bang("eight-cell", "fast", COIL_T, 3000)
 
 
@@ -189,28 +196,59 @@ def test_bang_bang_every_physics_step_at_paper_fields():
     _bang_bang("eight-cell", "fast", 0.01, 4000)
 
 
-@MAGNETIC_DT_LIMIT
 def test_square_wave_at_the_coil_limit_on_the_substrate():
     """Full reversals each 20 ms (the chain has time to swing), 3 s on a four-cell chain."""
     _bang_bang("four-cell-sas", "fast", COIL_T, 3000, period=20)
 
 
+@VIOLENT_FLIGHT
+def test_square_wave_at_the_coil_limit_on_the_substrate_accurate_preset():
+    _bang_bang("four-cell-sas", "accurate", COIL_T, 6000, period=80)
+
+
+def test_the_same_cases_diverge_without_the_magnetic_stabilizer():
+    """The stabilizer is what keeps them finite: switched off (magnetic_damping = 0) the
+    fast preset's 1 ms step is over the explicit couple's limit and the chain diverges."""
+    from magbots.presets import PRESETS
+
+    with pytest.raises(AssertionError, match=r"diverged|non-finite"):
+        _bang_bang("eight-cell", PRESETS["fast"].with_(magnetic_damping=0.0), COIL_T, 3000)
+
+
+def _square_wave_at_paper_fields(preset) -> None:
+    from magbots.presets import get_preset
+
+    p = get_preset(preset) if isinstance(preset, str) else preset
+    steps = round(3.0 / p.timestep_s)
+    _bang_bang("four-cell-sas", p, 0.03, steps, period=round(0.02 / p.timestep_s))
+
+
 @pytest.mark.xfail(
     strict=True,
-    reason="four-cell chains on the substrate diverge under a +/-30 mT "
-    "square wave at the fast and balanced timesteps (1e-3, 5e-4 s; NaN at 0.18-1 s, "
-    "not the magnetic limit: the free chain is stable); reported",
+    reason="+/-30 mT square wave on the substrate at fast and balanced: the couple's chain "
+    "modes go unstable at h omega ~ 0.8, under the stabilizer's default onset (1.0); an "
+    "onset of 0.5 keeps it finite (next test) at 4-5 % on the crawler's strain; reported",
 )
-def test_square_wave_at_paper_fields_on_the_substrate_fast_preset():
-    """+/-30 mT reversed each 20 ms for 3 s on a four-cell chain (the crawler's regime)."""
-    _bang_bang("four-cell-sas", "fast", 0.03, 3000, period=20)
+@pytest.mark.parametrize("preset", ["fast", "balanced"])
+def test_square_wave_at_paper_fields_on_the_substrate(preset):
+    """+/-30 mT reversed each 20 ms for 3 s on a four-cell chain. It launches the chain
+    (hinge rates of hundreds of rad/s); plain, it diverged after 0.18 s (fast) and 0.47 s
+    (balanced)."""
+    _square_wave_at_paper_fields(preset)
+
+
+@pytest.mark.parametrize("preset", ["fast", "balanced"])
+def test_square_wave_at_paper_fields_with_an_earlier_stabilizer_onset(preset):
+    from magbots.presets import get_preset
+
+    _square_wave_at_paper_fields(get_preset(preset).with_(magnetic_damping_onset=0.5))
 
 
 def test_square_wave_at_paper_fields_on_the_substrate_small_timestep():
     """The same at dt = 1e-4 s: 1 s, 50 reversals."""
     from magbots.presets import PRESETS
 
-    _bang_bang("four-cell-sas", PRESETS["fast"].with_(timestep_s=SAFE_DT_S), 0.03, 10_000, period=200)
+    _bang_bang("four-cell-sas", PRESETS["fast"].with_(timestep_s=1e-4), 0.03, 10_000, period=200)
 
 
 def _env_ids() -> list[str]:
@@ -308,9 +346,9 @@ def _chain_scene(
 
 
 def _run_extreme(scene, field_T=0.05, steps=2000, what=""):
-    """Dynamics at a safe timestep (the presets' own diverge on some of these: reported),
-    then the static solve at the fast preset's own settings."""
-    built = build(scene, safe_preset(scene, "fast", field_T))
+    """Dynamics at the fast preset's own timestep (1 ms: the magnetic stabilizer keeps the
+    couple stable), then the static solve at the fast preset's own settings."""
+    built = build(scene, "fast")
     _damp(built)
     m, d = built.model, mujoco.MjData(built.model)
     reset_warnings(d)
@@ -391,18 +429,45 @@ def designs(draw):
     return raw, np.array([bx * scale, 0.0, bz * scale])
 
 
-@settings(max_examples=12, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+def _random(n: int, joints: str, sides: str, magnetization: list[str]) -> dict:
+    return {
+        "name": "random",
+        "structure": {"cells": n, "joints": joints, "sides": sides, "magnetization": magnetization},
+        "arena": {"support": "free"},
+        "field": {"axes": ["z"]},
+        "effects": {"names": ["magnetic-torque"]},
+    }
+
+
+#: Designs hypothesis found diverging at dt = 1e-4 s (violent flight, see SAFE_DT_S).
+_FOUND = [
+    (_random(10, "S-S-S-S-S-S-S-S-S", "+/+/+/+/+/+/+/+/+",
+             ["+z", "+x", "-x", "+x", "none", "-z", "-x", "+x", "-x", "+x"]), np.array([0.0, 0.0, 0.125])),
+    (_random(12, "S-S-S-S-S-S-S-S-S-S-S", "+/+/+/+/+/-/+/+/+/-/-",
+             ["+x", "-x", "+z", "-z", "-x", "+x", "none", "-x", "-x", "+x", "-z", "+x"]),
+     np.array([0.0, 0.0, 0.1875])),
+]
+
+RANDOM_DESIGN_DURATION_S = 0.05
+
+
+@settings(max_examples=12, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
 @given(designs())
+@example(_FOUND[0])
+@example(_FOUND[1])
 def test_random_designs_build_run_and_stay_finite(design):
     raw, field = design
     scene = scene_from_dict(raw)
-    built = build(scene, safe_preset(scene, "fast", float(np.linalg.norm(field))))
+    preset = safe_preset(scene, "fast", float(np.linalg.norm(field)))
+    built = build(scene, preset)
     _damp(built)
     m, d = built.model, mujoco.MjData(built.model)
     reset_warnings(d)
     built.set_field(d, field)
+    steps = round(RANDOM_DESIGN_DURATION_S / preset.timestep_s)
     for _ in range(10):
-        mujoco.mj_step(m, d, nstep=50)
+        mujoco.mj_step(m, d, nstep=steps // 10)
         assert state_is_finite(d), raw
     _assert_healthy(built, d, float(np.linalg.norm(field)), str(raw))
     solver = StaticSolver(build(scene, "fast"))

@@ -91,6 +91,11 @@ def build(scene: Scene, preset: Preset | str | None = None) -> BuiltModel:
     if not (scene.has("substrate") or scene.has("cell-contact")):
         spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     field_names = magnetic.add(spec, chain.magnetic_segments, scene.field.axes)
+    stabilizer_names = (
+        magnetic.add_stabilizer(spec, chain.magnetic_segments, chain.pitch_paths,
+                                preset.timestep_s, preset.magnetic_damping)
+        if preset.magnetic_damping > 0.0 else []
+    )
 
     model = spec.compile()
     segments = [
@@ -106,9 +111,17 @@ def build(scene: Scene, preset: Preset | str | None = None) -> BuiltModel:
         axis: np.array([model.actuator(n).id for n in names], dtype=int)
         for axis, names in field_names.items()
     }
+    stabilizer_ids = np.array([model.actuator(n).id for n in stabilizer_names], dtype=int)
+    stabilizer_bodies = [model.body(n.removesuffix("_field_damper")).id for n in stabilizer_names]
+    moment_of = {s.body_id: float(np.linalg.norm(s.moment_body_Am2)) for s in segments}
+    stabilizer_onset = magnetic.stabilizer_onset_T(
+        model, stabilizer_bodies, [moment_of[b] for b in stabilizer_bodies], preset.timestep_s,
+        preset.magnetic_damping_onset,
+    )
     root_dofs = np.array([int(model.joint(n).dofadr[0]) for n in chain.root_joints], dtype=int)
     return BuiltModel(scene, preset, spec, model, segments, cell_springs, film_springs, stops,
-                      field_actuators, root_dofs)
+                      field_actuators, root_dofs, stabilizer_actuators=stabilizer_ids,
+                      stabilizer_onset_T=stabilizer_onset)
 
 
 class _Chain:
@@ -124,6 +137,8 @@ class _Chain:
         self.film_hinges: list[tuple[str, float]] = []
         self.stops: list[tuple[str, float, tuple[float, float]]] = []
         self.root_joints: list[str] = []
+        #: body name -> the hinges (name, sign) whose sum is the body's pitch about HINGE_AXIS
+        self.pitch_paths: dict[str, list[tuple[str, float]]] = {}
 
     def build(self) -> None:
         """Bodies are nested from a root in the middle of the chain (the left end if the
@@ -139,6 +154,7 @@ class _Chain:
         ci, si = order[root_index]
         root = self.spec.worldbody.add_body(name=f"c{ci}s{si}", pos=[starts[ci][si], 0.0, z0])
         self._add_root(root)
+        self.pitch_paths[root.name] = [("root_pitch", 1.0)] if self.root_joints else []
         self._add_segment(root, ci, si)
         for direction in (+1, -1):
             parent, (pci, psi) = root, order[root_index]
@@ -147,7 +163,9 @@ class _Chain:
                 ci, si = order[k]
                 body = parent.add_body(name=f"c{ci}s{si}", pos=[starts[ci][si] - starts[pci][psi], 0.0, 0.0])
                 left, right = ((pci, psi), (ci, si)) if direction > 0 else ((ci, si), (pci, psi))
-                self._add_link(body, left, right, child_is_right=direction > 0)
+                hinge = self._add_link(body, left, right, child_is_right=direction > 0)
+                self.pitch_paths[body.name] = self.pitch_paths[parent.name] + [
+                    (hinge, 1.0 if direction > 0 else -1.0)]
                 self._add_segment(body, ci, si)
                 parent, (pci, psi) = body, (ci, si)
                 k += direction
@@ -176,9 +194,10 @@ class _Chain:
         return out
 
     def _add_link(self, child: mujoco.MjsBody, left: tuple[int, int], right: tuple[int, int],
-                  child_is_right: bool) -> None:
-        """The hinge between segments `left` and `right` (cell, segment), on the child body.
-        Angles keep one convention on both branches: positive = top side concave."""
+                  child_is_right: bool) -> str:
+        """The hinge between segments `left` and `right` (cell, segment), on the child body;
+        returns its name. Angles keep one convention on both branches: positive = top side
+        concave (so a left-branch hinge turns its child's pitch by -q)."""
         axis = list(HINGE_AXIS) if child_is_right else [-a for a in HINGE_AXIS]
         (lc, ls), (rc, _) = left, right
         left_length = float(segment_lengths(self.scene.structure.cells[lc].length_m,
@@ -192,7 +211,7 @@ class _Chain:
             child.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis, pos=pos,
                             stiffness=[k, 0.0, 0.0])
             self.cell_hinges.append((name, k))
-            return
+            return name
         ji = lc
         rj = self.joints[ji]
         x = -rj.gap_m / 2.0 if child_is_right else left_length + rj.gap_m / 2.0
@@ -205,6 +224,7 @@ class _Chain:
         stop.stiffness[0] = rj.block_stiffness_Nm_per_rad
         stop.springlength[:] = list(rj.free_range_rad)
         self.stops.append((stop.name, rj.block_stiffness_Nm_per_rad, rj.free_range_rad))
+        return name
 
     def _add_root(self, body: mujoco.MjsBody) -> None:
         if self.scene.arena.support == "clamped":

@@ -61,6 +61,67 @@ def add(spec: mujoco.MjSpec, segments: list[MagneticSegment], axes: tuple[str, .
     return names
 
 
+def add_stabilizer(
+    spec: mujoco.MjSpec,
+    segments: list[MagneticSegment],
+    pitch_paths: dict[str, list[tuple[str, float]]],
+    timestep_s: float,
+    beta: float,
+) -> list[str]:
+    """The implicit part of the couple's stiffness, as damping on each segment's pitch.
+
+    The couple m x B acts on a segment's absolute pitch like a rotational spring of
+    stiffness up to k = |m| |B|, and MuJoCo integrates it explicitly: alone, a step h is
+    stable only while h omega < 2 (omega^2 = k / I), which the presets' steps exceed at the
+    coil limit. Semi-implicit Euler on I theta'' = -k theta with an implicit damping c
+    has the update matrix [[1 - a h^2 w^2, a h], [-a h w^2, a]], a = 1 / (1 + h c / I):
+    determinant a <= 1 and trace > -(1 + det) for every h once c >= h k / 2. So each
+    magnetic segment gets a fixed tendon equal to its pitch (the root's pitch plus the
+    signed hinges on its path, exact) and a damper actuator on it, c = beta h |m| |B|
+    (ctrl = |B|, set with the field): beta = 0.5 is the linear bound, beta = 1 is backward
+    Euler's own numerical damping of that mode (zeta = h omega / 2); the presets use
+    ``Preset.magnetic_damping`` (see there for the value and why). MuJoCo's implicit
+    integrators (discrete included) take actuator damping implicitly.
+
+    What it changes: nothing at rest (it is a damping, so every static equilibrium is the
+    same), and O(h) in motion: a damping torque beta h |m| |B| theta' next to the couple's
+    |m| |B| sin(angle), i.e. a relative size beta h theta' (about 2 % at h = 1 ms, beta = 2
+    and a 10 rad/s fold). It vanishes as h -> 0. Alternatives kept out: a timestep lowered
+    to the limit at the strongest field (about 7x the cost of the fast preset at 200 mT),
+    or the orientation-dependent stiffness |m| |B| cos(angle) refreshed every step
+    (Python per substep).
+    It is switched on per segment only where the explicit couple needs it: ctrl is |B| when
+    h omega_i(|B|) > Preset.magnetic_damping_onset, else 0 (``stabilizer_onset_T``, applied by
+    BuiltModel.set_field), so at the paper's fields and the balanced and accurate steps the
+    dynamics are exactly those of the plain couple.
+    Returns the damper actuators' names (the clamped root segment, which cannot turn, gets
+    none).
+    """
+    names = []
+    for seg in segments:
+        path = pitch_paths[seg.name]
+        if not path:
+            continue
+        tendon = spec.add_tendon(name=f"{seg.name}_pitch")
+        for joint, sign in path:
+            tendon.wrap_joint(joint, sign)
+        actuator = spec.add_actuator(
+            name=f"{seg.name}_field_damper", trntype=mujoco.mjtTrn.mjTRN_TENDON, target=tendon.name
+        )
+        actuator.set_to_damper(kv=beta * timestep_s * float(np.linalg.norm(seg.moment_body_Am2)))
+        actuator.ctrllimited = False  # ctrl is |B| >= 0, written only by BuiltModel.set_field
+        names.append(actuator.name)
+    return names
+
+
+def stabilizer_onset_T(model: mujoco.MjModel, body_ids, moments_Am2, timestep_s: float,
+                       onset: float) -> np.ndarray:
+    """|B| (T) above which each segment's damper is on: h^2 |m| |B| / I = onset^2, with
+    ``onset`` = Preset.magnetic_damping_onset (h omega)."""
+    inertia = model.body_inertia[np.asarray(body_ids, dtype=int), 1]
+    return onset**2 * inertia / (timestep_s**2 * np.asarray(moments_Am2, dtype=float))
+
+
 #: Fraction of the single-segment estimate 2 / omega (below) that keeps the explicit
 #: magnetic couple stable: measured on the eight-cell chain at 200 mT (free and on the
 #: substrate, fast and balanced presets): 0.5 still diverged in some cases, 0.25 never did.

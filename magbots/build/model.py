@@ -57,6 +57,10 @@ class BuiltModel:
     field_actuators: dict[str, np.ndarray]
     root_dofs: np.ndarray  # dof addresses of the root's planar joints (empty if clamped)
     axis_index: dict[str, int] = field(default_factory=lambda: {"x": 0, "y": 1, "z": 2})
+    #: damper actuators on the segments' pitch tendons (magnetic.add_stabilizer), and the |B|
+    #: above which each is on (ctrl = |B| there, else 0)
+    stabilizer_actuators: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    stabilizer_onset_T: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def hinge_dofs(self) -> np.ndarray:
@@ -64,8 +68,13 @@ class BuiltModel:
 
     def set_field(self, data: mujoco.MjData, field_T: np.ndarray) -> None:
         """Write a uniform field (3-vector, tesla, world frame) into the actuators' ctrl.
-        Components along axes the model does not carry must be zero."""
+        Components along axes the model does not carry must be zero. The magnetic
+        stabilizer's dampers (if any) get |B| where |B| is over their onset, else 0."""
         field_T = np.asarray(field_T, dtype=float)
+        if len(self.stabilizer_actuators):
+            magnitude = float(np.linalg.norm(field_T))
+            data.ctrl[self.stabilizer_actuators] = np.where(
+                magnitude > self.stabilizer_onset_T, magnitude, 0.0)
         for axis, idx in self.axis_index.items():
             value = field_T[idx]
             if axis in self.field_actuators:
