@@ -38,9 +38,9 @@ class Preset:
     #: h omega above which a segment's stabilizer damper is on (omega^2 = |m| |B| / I of the
     #: segment): half the single-segment explicit bound 2. Below it the couple runs plain,
     #: so at the paper's fields and the balanced and accurate steps nothing changes. 0.5
-    #: also keeps +/-30 mT square waves on the substrate finite at fast and balanced (a
-    #: chain launched at hinge rates of hundreds of rad/s), but turns the dampers on in the
-    #: crawler's regime (its strain per cycle at balanced moves by 4-5 %): see README.
+    #: also keeps a +/-30 mT square wave on the substrate finite at fast (a chain launched at
+    #: hinge rates of hundreds of rad/s), but turns the dampers on in the crawler's regime
+    #: (at 6 segments per cell its strain per cycle moved by 4-5 %): see README.
     magnetic_damping_onset: float = 1.0
 
     def __post_init__(self) -> None:
@@ -78,10 +78,16 @@ PRESETS: dict[str, Preset] = {
         static_tolerance=1e-5,
         static_shape_tolerance_rad=2e-4,
     ),
-    "balanced": Preset("balanced", segments_per_cell=6, timestep_s=5e-4, iterations=50),
+    "balanced": Preset(
+        "balanced",
+        segments_per_cell=8,
+        timestep_s=5e-4,
+        iterations=50,
+        static_shape_tolerance_rad=5e-5,
+    ),
     "accurate": Preset(
         "accurate",
-        segments_per_cell=12,
+        segments_per_cell=16,
         timestep_s=2.5e-4,
         iterations=100,
         static_tolerance=1e-8,

@@ -27,11 +27,12 @@ ENV_IDS_NOW = list(ENV_IDS)
 
 #: (nq, nv, nu, nbody, ngeom) with each env's default preset. A change here is a model change.
 PINNED_COUNTS: dict[str, tuple[int, int, int, int, int]] = {
-    # 4 cells x 6 segments + root; per segment 2 couple actuators + 1 stabilizer damper
-    "magbots/Crawler-v0": (26, 26, 72, 25, 25),
-    "magbots/DualCrawler-v0": (32, 32, 90, 31, 31),
-    "magbots/FrogSwimmer-v0": (50, 50, 72, 49, 96),
-    "magbots/FrogSwimmerControl-v0": (50, 50, 72, 49, 96),
+    # 4 cells x 8 segments (balanced) + root; per segment 2 couple actuators + 1 stabilizer damper
+    "magbots/Crawler-v0": (34, 34, 96, 33, 33),
+    "magbots/DualCrawler-v0": (42, 42, 120, 41, 41),
+    # the swimmers' scenes default to accurate: 4 cells x 16 segments
+    "magbots/FrogSwimmer-v0": (66, 66, 96, 65, 128),
+    "magbots/FrogSwimmerControl-v0": (66, 66, 96, 65, 128),
 }
 
 
@@ -222,7 +223,7 @@ def test_make_without_importing_magbots_in_a_fresh_interpreter(tmp_path):
         timeout=120,
     )
     assert out.returncode == 0, out.stderr
-    assert "(54,)" in out.stdout
+    assert "(70,)" in out.stdout  # 4 cells x 8 segments (balanced): 31 hinges x 2 + 8
 
 
 def test_observation_names_match_the_space():

@@ -17,11 +17,14 @@ Problems (each row names its ``problem``):
   10 ms) to 20 mT (a 0.95 rad static tip angle), and every hinge carries the rollouts'
   viscoelastic damping b = k tau (``locomotion.DEFAULT_DAMPING_TIME_S``).
 - ``eight-cell`` (statics): the eight-cell chain on the substrate at +10 and -10 mT against a
-  converged reference (16 segments per cell, shape tolerance 1e-5 rad); error = the largest
-  relative error of deformation amplitude and total strain energy. The substrate's friction
-  makes the equilibrium path-dependent, so this error has a floor of about 1 % (the -10 mT
-  sinusoid's amplitude moves by that much between discretizations that converge the
-  cantilever to 0.1 %).
+  converged reference (24 segments per cell, shape tolerance 1e-5 rad); error = the largest
+  relative error of deformation amplitude and total strain energy. The -10 mT sinusoid's
+  amplitude is set by how high its free end lifts, which depends on which box corners touch
+  the floor: it scatters by a few 0.1 % between 16, 20 and 24 segments per cell instead of
+  converging smoothly (and by 1.2-1.5 % at 8 and 12). A 20-segment solve is compared with
+  the reference and the difference reported as the reference's own uncertainty. (Loading in
+  ten increments instead of one step changes no value by more than 0.01 %: the friction's
+  path dependence is not what limits it.)
 - ``crawler`` (dynamics, when ``magbots.locomotion`` and a crawler scene exist): strain per
   cycle of one crawler cycle against a converged reference (the accurate preset with a
   quarter of its timestep).
@@ -74,7 +77,11 @@ try:  # the rollouts' elastomer damping, b = k tau on every hinge
 except ImportError:  # pragma: no cover - locomotion lands separately
     DAMPING_TIME_S = 3e-4
 EIGHT_CELL_FIELDS_T = (0.01, -0.01)
-EIGHT_CELL_REFERENCE_SEGMENTS = 16
+EIGHT_CELL_REFERENCE_SEGMENTS = 24
+#: A second, coarser reference: how much the converged answer itself still moves (the -10 mT
+#: sinusoid's free end lifts by an amount that depends on which box corners touch, so its
+#: amplitude scatters by a few 0.1 % from n = 16 to 24 instead of converging smoothly).
+EIGHT_CELL_CHECK_SEGMENTS = 20
 #: The reference's shape tolerance: 5x tighter than accurate's (accurate's own 5e-5 moves the
 #: n = 16 reference by 0.33 %).
 EIGHT_CELL_REFERENCE_TOLERANCE_RAD = 1e-5
@@ -83,7 +90,7 @@ EIGHT_CELL_TOLERANCES_RAD = (2e-4, 5e-5)
 SEGMENTS = (3, 4, 6, 8, 12, 16)
 TIMESTEPS = (1e-3, 5e-4, 2.5e-4, 1e-4)
 INTEGRATORS = ("discrete", "implicitfast", "Euler", "RK4")
-EIGHT_CELL_SEGMENTS = (3, 4, 6, 8, 12)
+EIGHT_CELL_SEGMENTS = (3, 4, 6, 8, 12, 16)
 SOLVERS = ("Newton", "CG", "PGS")
 
 TARGETS = {"accurate": 5e-3, "balanced": 2e-2, "fast": 1e-1}
@@ -262,14 +269,21 @@ def _eight_cell_measures(scene: Scene, preset: Preset) -> tuple[list[float], flo
     return values, wall, ok
 
 
-def eight_cell_rows(scene: Scene, presets: list[Preset]) -> list[dict]:
+def eight_cell_reference(scene: Scene, segments: int = EIGHT_CELL_REFERENCE_SEGMENTS) -> list[float]:
+    """[amplitude, strain energy] at +10 and -10 mT, n segments, the reference tolerance."""
     ref_preset = PRESETS["accurate"].with_(
-        segments_per_cell=EIGHT_CELL_REFERENCE_SEGMENTS,
+        segments_per_cell=segments,
         static_shape_tolerance_rad=EIGHT_CELL_REFERENCE_TOLERANCE_RAD,
         static_max_steps=400_000,
     )
-    PROGRESS(f"eight-cell reference ({EIGHT_CELL_REFERENCE_SEGMENTS} segments per cell)")
+    PROGRESS(f"eight-cell reference ({segments} segments per cell)")
     ref, _, _ = _eight_cell_measures(scene, ref_preset)
+    return ref
+
+
+def eight_cell_rows(scene: Scene, presets: list[Preset], ref: list[float] | None = None) -> list[dict]:
+    if ref is None:
+        ref = eight_cell_reference(scene)
     rows = []
     for p in presets:
         PROGRESS(f"eight-cell {p.segments_per_cell} segments, solver {p.solver}")
@@ -422,12 +436,21 @@ def run_accuracy(quick: bool = False) -> dict:
     eight_presets = [
         base.with_(segments_per_cell=n, static_shape_tolerance_rad=tol)
         for tol in (EIGHT_CELL_TOLERANCES_RAD[:1] if quick else EIGHT_CELL_TOLERANCES_RAD)
-        for n in (eight_segments if tol == EIGHT_CELL_TOLERANCES_RAD[0] else eight_segments[1:4])
+        for n in (eight_segments if tol == EIGHT_CELL_TOLERANCES_RAD[0] else eight_segments[1:])
     ]
     if not quick:
         eight_presets += [base.with_(segments_per_cell=4, solver=s) for s in SOLVERS if s != base.solver]
         eight_presets += [PRESETS[k] for k in PRESETS]
-    rows += eight_cell_rows(eight, _unique(eight_presets))
+    eight_ref = eight_cell_reference(eight)
+    if not quick:
+        check = eight_cell_reference(eight, EIGHT_CELL_CHECK_SEGMENTS)
+        spread = max(abs(c / r - 1.0) for c, r in zip(check, eight_ref, strict=True))
+        notes.append(
+            f"eight-cell reference: {EIGHT_CELL_REFERENCE_SEGMENTS} segments per cell; the "
+            f"{EIGHT_CELL_CHECK_SEGMENTS}-segment solve differs from it by {100 * spread:.2f} % "
+            "(the reference's own uncertainty)"
+        )
+    rows += eight_cell_rows(eight, _unique(eight_presets), eight_ref)
 
     PROGRESS("crawler")
     if quick:

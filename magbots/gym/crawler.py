@@ -47,7 +47,7 @@ class CrawlerEnv(_CrawlerBase):
 
     As :class:`magbots.gym.base.MagbotsEnv` (hinge angles and rates, pitch, COM height and
     velocity, the field, the phase clock with T = 1 s); ``observation_names`` lists them.
-    With the default "balanced" preset (6 segments per cell) there are 23 hinges: 54 entries.
+    With the default "balanced" preset (8 segments per cell) there are 31 hinges: 70 entries.
 
     ## Rewards
 

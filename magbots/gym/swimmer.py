@@ -39,7 +39,7 @@ class FrogSwimmerEnv(MagbotsEnv):
     As :class:`magbots.gym.base.MagbotsEnv`: hinge angles (rad) and rates (rad/s), the root
     pitch (rad), centre-of-mass height (mm) and velocity (vx, vz, mm/s), pitch rate (rad/s),
     the field (mT) and the phase clock sin, cos(2 pi t / 0.35 s). With the scene's default
-    "accurate" preset (12 segments per cell) there are 47 hinges: 102 entries
+    "accurate" preset (16 segments per cell) there are 63 hinges: 134 entries
     (``observation_names``).
 
     ## Rewards
