@@ -49,16 +49,25 @@ STATIC_ROOT_DAMPING_PER_S = 200.0
 STATIC_MAGNETIC_SAFETY = 1.0
 CHECK_EVERY = 10
 SHAPE_WINDOW = 100
+#: Newton on the joint angles (clamped chains without contact): iterations before falling
+#: back to relaxation, finite-difference step (rad), and the largest angle change per step.
+NEWTON_MAX_ITERATIONS = 30
+NEWTON_FD_STEP_RAD = 1e-7
+NEWTON_MAX_STEP_RAD = 0.5
 
 
 @dataclass
 class StaticResult:
+    """One static solve. ``steps`` counts relaxation steps, or Newton iterations for a
+    clamped chain without contact (``method`` says which)."""
+
     field_T: np.ndarray
     converged: bool
     steps: int
     residual: float
     warnings: list[str] = field(default_factory=list)
     wall_s: float = 0.0
+    method: str = "relaxation"
 
 
 class StaticSolver:
@@ -94,6 +103,14 @@ class StaticSolver:
             self.model.jnt_type[self.model.dof_jntid] == mujoco.mjtJoint.mjJNT_HINGE
         )
         self.hinge_qpos = self.model.jnt_qposadr[self.model.dof_jntid[built.hinge_dofs]]
+        # Newton on the joint angles needs a unique, well-posed force balance: a clamped
+        # chain of hinges only (no contact, no free root whose translation has no stiffness).
+        self._newton_applies = (
+            not self.has_contact
+            and scene.arena.support == "clamped"
+            and self.model.nq == self.model.nv
+            and bool(np.all(self.model.jnt_type == mujoco.mjtJoint.mjJNT_HINGE))
+        )
         mujoco.mj_forward(self.model, self.data)
 
     def reset(self) -> None:
@@ -128,12 +145,19 @@ class StaticSolver:
         )
         reset_warnings(d)
         d.qvel[:] = 0.0
+        method = "relaxation"
         if self.has_contact:
             tol = preset.static_shape_tolerance_rad if tolerance is None else tolerance
             converged, steps = self._relax_to_stationary_shape(tol, max_steps)
         else:
             tol = preset.static_tolerance if tolerance is None else tolerance
-            converged, steps = self._relax_to_force_balance(tol, max_steps)
+            converged, steps = False, 0
+            if self._newton_applies:
+                converged, steps = self._newton_force_balance(tol)
+                method = "newton" if converged else method
+            if not converged:
+                converged, relax = self._relax_to_force_balance(tol, max_steps)
+                steps += relax
         mujoco.mj_forward(m, d)
         residual = force_residual(d, self._load_scale) if state_is_finite(d) else math.inf
         warnings = collect_warnings(d)
@@ -152,6 +176,7 @@ class StaticSolver:
             residual,
             warnings,
             time.perf_counter() - t0,
+            method,
         )
 
     def _relax_to_force_balance(self, tol: float, max_steps: int) -> tuple[bool, int]:
@@ -170,6 +195,61 @@ class StaticSolver:
             ):
                 return True, steps
         return False, steps
+
+    def _static_force(self) -> np.ndarray:
+        """The static residual's force (force_residual's numerator) at the current qpos, from
+        the position, velocity and actuation stages only (no constraints here, so the
+        acceleration and constraint stages add nothing)."""
+        m, d = self.model, self.data
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_fwdVelocity(m, d)
+        mujoco.mj_fwdActuation(m, d)
+        return d.qfrc_actuator + d.qfrc_spring - d.qfrc_bias
+
+    def _newton_force_balance(self, tol: float) -> tuple[bool, int]:
+        """Newton's method on the hinge angles for f(q) = 0, f the net static generalized
+        force (the residual force_residual measures), with a finite-difference stiffness
+        K = -df/dq. Accepted only at a stable equilibrium (K positive definite); otherwise
+        the state is restored and the caller relaxes instead, which leaves an unstable
+        balance the way the dynamics would. With qvel = 0 damping plays no part."""
+        m, d = self.model, self.data
+        q0 = d.qpos.copy()
+        n = m.nv
+        stiffness = np.empty((n, n))
+        previous = math.inf
+        for iteration in range(1, NEWTON_MAX_ITERATIONS + 1):
+            f = self._static_force()
+            if not np.all(np.isfinite(f)):
+                break
+            residual = force_residual(d, self._load_scale)
+            base = d.qpos.copy()
+            # the stiffness is refreshed only when the last step did not cut the residual
+            # tenfold (a chord step costs one evaluation, a Newton step n + 1)
+            if iteration == 1 or (residual >= tol and residual > 0.1 * previous):
+                for j in range(n):
+                    d.qpos[j] = base[j] + NEWTON_FD_STEP_RAD
+                    stiffness[:, j] = -(self._static_force() - f) / NEWTON_FD_STEP_RAD
+                    d.qpos[j] = base[j]
+                f = self._static_force()
+            previous = residual
+            if residual < tol:  # stable? (the last stiffness evaluated, near this state)
+                symmetric = 0.5 * (stiffness + stiffness.T)
+                if np.all(np.linalg.eigvalsh(symmetric) > 0.0):
+                    return True, iteration
+                break  # a balance, but unstable: let the relaxation leave it
+            try:
+                step = np.linalg.solve(stiffness, f)
+            except np.linalg.LinAlgError:
+                break
+            largest = float(np.max(np.abs(step), initial=0.0))
+            if not math.isfinite(largest):
+                break
+            if largest > NEWTON_MAX_STEP_RAD:
+                step *= NEWTON_MAX_STEP_RAD / largest
+            d.qpos[:] = base + step
+        d.qpos[:] = q0
+        mujoco.mj_forward(m, d)
+        return False, 0
 
     def _relax_to_stationary_shape(self, tol: float, max_steps: int) -> tuple[bool, int]:
         """With contact, MuJoCo's soft constraints leave a residual of order (1 - d) of

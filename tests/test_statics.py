@@ -124,3 +124,40 @@ def test_sweep_warm_starts_from_the_previous_equilibrium():
     warm_steps = results[-1].steps
     cold = StaticSolver(built).solve(fields[-1])
     assert warm_steps <= cold.steps
+
+
+def test_newton_on_a_clamped_chain_agrees_with_relaxation():
+    """Clamped chains without contact are solved by Newton on the joint angles; the
+    relaxation (the fallback) reaches the same equilibrium."""
+    import numpy as np
+
+    from magbots.build import build
+    from magbots.statics import StaticSolver
+
+    built = build(load_scene("cantilever"), "balanced")
+    field = np.array([0.0, 0.0, 0.05])
+    newton = StaticSolver(built)
+    r1 = newton.solve(field)
+    relax = StaticSolver(built)
+    relax._newton_applies = False
+    r2 = relax.solve(field)
+    assert (r1.method, r2.method) == ("newton", "relaxation")
+    assert r1.converged and r2.converged and r1.steps < 20 < r2.steps
+    hinges = built.hinge_dofs
+    np.testing.assert_allclose(newton.data.qpos[hinges], relax.data.qpos[hinges], atol=1e-5)
+
+
+def test_newton_rejects_an_unstable_balance():
+    """Anti-aligned with the field, the straight cantilever is a balance, but an unstable
+    one: Newton must not return it as the solution; the relaxation takes over."""
+    import numpy as np
+
+    from magbots.build import build
+    from magbots.statics import StaticSolver
+
+    built = build(load_scene("cantilever"), "fast")
+    solver = StaticSolver(built)
+    solver.data.qpos[:] = 0.0
+    m = np.array(built.segments[-1].moment_body_Am2)
+    result = solver.solve(-0.05 * m / np.linalg.norm(m))
+    assert result.method == "relaxation"
