@@ -112,6 +112,11 @@ class StaticSolver:
             and bool(np.all(self.model.jnt_type == mujoco.mjtJoint.mjJNT_HINGE))
         )
         mujoco.mj_forward(self.model, self.data)
+        self._energy = _PlanarChainEnergy.of(self) if self._newton_applies else None
+        # stable_timestep_s scales as |B|^(-1/2): evaluate it once, at 1 T
+        self._magnetic_limit_at_1T = stable_timestep_s(
+            self.model, built.segments, 1.0, STATIC_MAGNETIC_SAFETY
+        )
 
     def reset(self) -> None:
         mujoco.mj_resetData(self.model, self.data)
@@ -133,7 +138,7 @@ class StaticSolver:
         self._load_scale = field_magnitude * self._max_segment_moment + self._max_segment_weight_moment
         m.opt.timestep = min(
             self.base_timestep_s,
-            stable_timestep_s(m, self.built.segments, field_magnitude, STATIC_MAGNETIC_SAFETY),
+            self._magnetic_limit_at_1T / math.sqrt(field_magnitude) if field_magnitude > 0 else math.inf,
         )
         # The field stiffens every rotational dof by about |B| times the moments it carries:
         # keep the relaxation near-critical against that too (a free chain otherwise swings
@@ -214,6 +219,15 @@ class StaticSolver:
         balance the way the dynamics would. With qvel = 0 damping plays no part."""
         m, d = self.model, self.data
         q0 = d.qpos.copy()
+        if self._energy is not None:
+            field_T = self.built.field_of(d)
+            done, iterations = self._energy.newton(d.qpos, field_T, tol, self._load_scale)
+            if done:
+                d.qpos[:] = self._energy.q
+                self._static_force()
+                if force_residual(d, self._load_scale) < tol:  # MuJoCo's own forces agree
+                    return True, iterations
+            d.qpos[:] = q0
         n = m.nv
         stiffness = np.empty((n, n))
         previous = math.inf
@@ -283,6 +297,102 @@ class StaticSolver:
             if on_point:
                 on_point(r)
         return out
+
+
+@dataclass
+class _PlanarChainEnergy:
+    """The static energy of a clamped planar hinge chain without gravity or contact, in
+    closed form: hinge springs 1/2 k (q - q_ref)^2, dead-band tendon stops 1/2 k (L - edge)^2
+    beyond their band (L = J_t q, fixed tendons), and -m . B per magnetic segment with its
+    pitch theta = P q. Gradient and Hessian are exact (d^2(-m.B)/dtheta^2 = m.B), so Newton
+    converges quadratically at the cost of a few small numpy products per iteration; the
+    result is then checked against MuJoCo's own forces (force_residual)."""
+
+    stiffness: np.ndarray  # (nv,) joint springs
+    reference: np.ndarray  # (nv,)
+    tendon_jacobian: np.ndarray  # (ntendon, nv)
+    tendon_stiffness: np.ndarray  # (ntendon,)
+    tendon_band: np.ndarray  # (ntendon, 2)
+    pitch: np.ndarray  # (n_magnetic, nv)
+    moment_xz: np.ndarray  # (n_magnetic, 2) body-frame (m_x, m_z)
+    q: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @classmethod
+    def of(cls, solver: StaticSolver) -> _PlanarChainEnergy | None:
+        m, d, built = solver.model, solver.data, solver.built
+        if np.any(m.opt.gravity != 0.0) or np.any(m.tendon_damping < 0):
+            return None
+        magnetic = [i for i, s in enumerate(built.segments) if np.any(s.moment_body_Am2)]
+        moments = np.array([built.segments[i].moment_body_Am2 for i in magnetic]).reshape(-1, 3)
+        if np.any(moments[:, 1] != 0.0):
+            return None  # not planar
+        jac = np.zeros((m.ntendon, m.nv))
+        if m.ntendon:
+            mujoco.mj_fwdPosition(m, d)
+            values = np.asarray(d.ten_J).ravel()
+            if values.size == m.ntendon * m.nv:
+                jac = values.reshape(m.ntendon, m.nv).copy()
+            else:  # sparse rows (the model holds rownnz, rowadr, colind)
+                for t in range(m.ntendon):
+                    adr, nnz = int(m.ten_J_rowadr[t]), int(m.ten_J_rownnz[t])
+                    jac[t, m.ten_J_colind[adr:adr + nnz]] = values[adr:adr + nnz]
+        springs = m.tendon_stiffness > 0.0  # the stops (the stabilizer's tendons have none)
+        return cls(
+            m.jnt_stiffness[m.dof_jntid].copy(),
+            m.qpos_spring[m.jnt_qposadr[m.dof_jntid]].copy(),
+            jac[springs],
+            m.tendon_stiffness[springs].copy(),
+            m.tendon_lengthspring.copy().reshape(-1, 2)[springs],
+            built.pitch_matrix[magnetic].copy(),
+            moments[:, [0, 2]].copy(),
+        )
+
+    def __post_init__(self) -> None:
+        self._stiffness_matrix = np.diag(self.stiffness)
+        self._lo, self._hi = self.tendon_band[:, 0].copy(), self.tendon_band[:, 1].copy()
+        self._mx, self._mz = self.moment_xz[:, 0].copy(), self.moment_xz[:, 1].copy()
+        self._pitch_t = self.pitch.T.copy()
+        self._tendon_t = self.tendon_jacobian.T.copy()
+
+    def gradient_and_hessian(self, q: np.ndarray, field_T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        grad = self.stiffness * (q - self.reference)
+        hess = self._stiffness_matrix.copy()
+        if len(self.tendon_stiffness):
+            length = self.tendon_jacobian @ q  # the band holds lo <= hi
+            stretch = np.maximum(length - self._hi, 0.0) + np.minimum(length - self._lo, 0.0)
+            active = self.tendon_stiffness * (stretch != 0.0)
+            grad += self._tendon_t @ (self.tendon_stiffness * stretch)
+            hess += (self._tendon_t * active) @ self.tendon_jacobian
+        theta = self.pitch @ q
+        c, s = np.cos(theta), np.sin(theta)
+        wx = self._mx * c - self._mz * s  # the moments in the world x-z plane
+        wz = self._mx * s + self._mz * c
+        bx, bz = float(field_T[0]), float(field_T[2])
+        grad += self._pitch_t @ (bx * wz - bz * wx)
+        hess += (self._pitch_t * (bx * wx + bz * wz)) @ self.pitch
+        return grad, hess
+
+    def newton(self, q0: np.ndarray, field_T: np.ndarray, tol: float, scale: float) -> tuple[bool, int]:
+        """Iterate to |grad| <= tol/10 x scale at a stable point (positive-definite Hessian);
+        the solution is left in ``self.q``."""
+        q = np.array(q0, dtype=float)
+        target = 0.1 * tol * max(scale, 1e-300)
+        for iteration in range(1, NEWTON_MAX_ITERATIONS + 1):
+            grad, hess = self.gradient_and_hessian(q, field_T)
+            if float(np.max(np.abs(grad), initial=0.0)) <= target:
+                self.q = q
+                return bool(np.all(np.linalg.eigvalsh(hess) > 0.0)), iteration
+            try:
+                step = -np.linalg.solve(hess, grad)
+            except np.linalg.LinAlgError:
+                return False, iteration
+            largest = float(np.max(np.abs(step), initial=0.0))
+            if not math.isfinite(largest):
+                return False, iteration
+            if largest > NEWTON_MAX_STEP_RAD:
+                step *= NEWTON_MAX_STEP_RAD / largest
+            q = q + step
+        return False, NEWTON_MAX_ITERATIONS
 
 
 def force_residual(data: mujoco.MjData, reference_scale: float = 0.0) -> float:

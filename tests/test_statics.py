@@ -161,3 +161,66 @@ def test_newton_rejects_an_unstable_balance():
     m = np.array(built.segments[-1].moment_body_Am2)
     result = solver.solve(-0.05 * m / np.linalg.norm(m))
     assert result.method == "relaxation"
+
+
+def _clamped_chain():
+    from magbots.scene import scene_from_dict
+
+    return scene_from_dict(
+        {
+            "name": "clamped-chain",
+            "structure": {"cells": 3, "joints": "S-A", "sides": "+/-", "magnetization": ["+x", "-z", "+x"]},
+            "arena": {"support": "clamped"},
+            "field": {"axes": ["x", "z"]},
+            "effects": {"names": ["magnetic-torque"]},
+        }
+    )
+
+
+def test_the_closed_form_energy_matches_mujocos_forces_and_its_own_hessian():
+    """The planar chain energy's gradient is minus MuJoCo's net static force (springs, the
+    tendon stops beyond their band, the couples) at random poses, and its Hessian is the
+    derivative of that gradient."""
+    import mujoco
+    import numpy as np
+
+    from magbots.build import build
+    from magbots.statics import StaticSolver
+
+    built = build(_clamped_chain(), "fast")
+    solver = StaticSolver(built)
+    energy = solver._energy
+    assert energy is not None
+    m, d = solver.model, solver.data
+    field = np.array([0.07, 0.0, -0.12])
+    built.set_field(d, field)
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        q = rng.uniform(-1.5, 1.5, m.nv)  # far enough to engage the stops
+        d.qpos[:] = q
+        mujoco.mj_forward(m, d)
+        force = d.qfrc_actuator + d.qfrc_spring - d.qfrc_bias
+        grad, hess = energy.gradient_and_hessian(q, field)
+        np.testing.assert_allclose(grad, -force, rtol=1e-9, atol=1e-12 * np.max(np.abs(force)))
+        h = 1e-6
+        fd = np.column_stack(
+            [(energy.gradient_and_hessian(q + h * e, field)[0] - grad) / h for e in np.eye(m.nv)]
+        )
+        np.testing.assert_allclose(hess, fd, rtol=1e-4, atol=1e-6 * np.max(np.abs(hess)))
+
+
+def test_closed_form_newton_agrees_with_relaxation_on_a_clamped_chain():
+    import numpy as np
+
+    from magbots.build import build
+    from magbots.statics import StaticSolver
+
+    built = build(_clamped_chain(), "balanced")
+    field = np.array([0.0, 0.0, 0.02])
+    newton = StaticSolver(built)
+    r1 = newton.solve(field)
+    relax = StaticSolver(built)
+    relax._newton_applies, relax._energy = False, None
+    r2 = relax.solve(field)
+    assert r1.method == "newton" and r1.converged and r2.converged
+    np.testing.assert_allclose(newton.data.qpos, relax.data.qpos, atol=2e-5)

@@ -119,9 +119,15 @@ def build(scene: Scene, preset: Preset | str | None = None) -> BuiltModel:
         preset.magnetic_damping_onset,
     )
     root_dofs = np.array([int(model.joint(n).dofadr[0]) for n in chain.root_joints], dtype=int)
+    # pitch_matrix[i] . qvel = segment i's pitch rate (about HINGE_AXIS): the signed hinges on
+    # its path from the root (the same sums as the stabilizer's tendons)
+    pitch_matrix = np.zeros((len(segments), model.nv))
+    for i, seg in enumerate(segments):
+        for joint, sign in chain.pitch_paths[model.body(seg.body_id).name]:
+            pitch_matrix[i, int(model.joint(joint).dofadr[0])] = sign
     return BuiltModel(scene, preset, spec, model, segments, cell_springs, film_springs, stops,
                       field_actuators, root_dofs, stabilizer_actuators=stabilizer_ids,
-                      stabilizer_onset_T=stabilizer_onset)
+                      stabilizer_onset_T=stabilizer_onset, pitch_matrix=pitch_matrix)
 
 
 class _Chain:

@@ -61,6 +61,9 @@ class BuiltModel:
     #: above which each is on (ctrl = |B| there, else 0)
     stabilizer_actuators: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     stabilizer_onset_T: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: (n_segments, nv): row i maps joint velocities to segment i's pitch rate about the
+    #: hinge axis (0, -1, 0); its pitch is row i . qpos of the hinges (the chain is built flat)
+    pitch_matrix: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     @property
     def hinge_dofs(self) -> np.ndarray:
