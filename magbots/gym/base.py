@@ -48,8 +48,9 @@ def _check_number(name: str, value: object, lo: float, hi: float = math.inf, lo_
 
 def _finite_state(data: mujoco.MjData) -> bool:
     """qpos and qvel are finite (one reduction each: a NaN or inf anywhere makes the sum
-    non-finite)."""
-    return math.isfinite(float(data.qpos.sum())) and math.isfinite(float(data.qvel.sum()))
+    non-finite; inf - inf is that NaN, so numpy's "invalid value" warning is expected here)."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        return math.isfinite(float(data.qpos.sum())) and math.isfinite(float(data.qvel.sum()))
 
 
 class MagbotsEnv(gym.Env, EzPickle):
