@@ -77,6 +77,9 @@ PRESETS: dict[str, Preset] = {
         iterations=50,
         static_tolerance=1e-5,
         static_shape_tolerance_rad=2e-4,
+        # its 1 ms step puts the crawler's fields at h omega 0.8-1.3, where the chain's
+        # coupled modes need the dampers (a +/-30 mT square wave diverged at onset 1.0)
+        magnetic_damping_onset=0.5,
     ),
     "balanced": Preset(
         "balanced",

@@ -45,17 +45,17 @@ def test_damper_gain_and_control():
     p = PRESETS["fast"]
     built = build(load_scene("crawler"), p)
     m, d = built.model, mujoco.MjData(built.model)
-    built.set_field(d, np.array([0.0, 0.0, -0.03]))
+    built.set_field(d, np.array([0.0, 0.0, -0.01]))
     for aid in built.stabilizer_actuators:
         body = m.body(m.tendon(m.actuator_trnid[aid, 0]).name.removesuffix("_pitch")).id
         seg = next(s for s in built.segments if s.body_id == body)
         kv = p.magnetic_damping * p.timestep_s * np.linalg.norm(seg.moment_body_Am2)
         assert m.actuator_gainprm[aid, 2] == pytest.approx(-kv, rel=1e-12)
         inertia = m.body_inertia[body, 1]
-        h_omega = p.timestep_s * np.sqrt(np.linalg.norm(seg.moment_body_Am2) * 0.03 / inertia)
-        assert d.ctrl[aid] == (0.03 if h_omega > p.magnetic_damping_onset else 0.0)
+        h_omega = p.timestep_s * np.sqrt(np.linalg.norm(seg.moment_body_Am2) * 0.01 / inertia)
+        assert d.ctrl[aid] == (0.01 if h_omega > p.magnetic_damping_onset else 0.0)
     on = d.ctrl[built.stabilizer_actuators] > 0
-    assert 0 < on.sum() < len(on)  # at 30 mT and 1 ms: the short end segments only
+    assert 0 < on.sum() < len(on)  # at 10 mT and 1 ms (onset 0.5): the short end segments only
     d.qvel[:] = np.random.default_rng(0).normal(size=m.nv)
     mujoco.mj_forward(m, d)
     force = d.actuator_force[built.stabilizer_actuators]

@@ -223,26 +223,28 @@ def _square_wave_at_paper_fields(preset) -> None:
     _bang_bang("four-cell-sas", p, 0.03, steps, period=round(0.02 / p.timestep_s))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="+/-30 mT square wave on the substrate: at fast the couple's chain modes go "
-    "unstable under the stabilizer's default onset (1.0; an onset of 0.5 keeps it finite, "
-    "next test); at balanced (8 segments) it diverges after 0.58 s even with the dampers "
-    "always on (violent flight, as at the coil limit with accurate); reported",
-)
-@pytest.mark.parametrize("preset", ["fast", "balanced"])
-def test_square_wave_at_paper_fields_on_the_substrate(preset):
+def test_square_wave_at_paper_fields_on_the_substrate_fast_preset():
     """+/-30 mT reversed each 20 ms for 3 s on a four-cell chain. It launches the chain
-    (hinge rates of hundreds of rad/s); plain, it diverged after 0.18 s (fast) and 0.47 s
-    (balanced)."""
-    _square_wave_at_paper_fields(preset)
+    (hinge rates of hundreds of rad/s); plain it diverged after 0.18 s, and with the
+    stabilizer's onset at 1.0 after about 1 s: the fast preset's onset is 0.5."""
+    _square_wave_at_paper_fields("fast")
 
 
-@pytest.mark.parametrize("preset", ["fast"])
-def test_square_wave_at_paper_fields_with_an_earlier_stabilizer_onset(preset):
+def test_square_wave_at_paper_fields_fast_preset_needs_its_early_onset():
     from magbots.presets import get_preset
 
-    _square_wave_at_paper_fields(get_preset(preset).with_(magnetic_damping_onset=0.5))
+    with pytest.raises(AssertionError, match=r"diverged|non-finite"):
+        _square_wave_at_paper_fields(get_preset("fast").with_(magnetic_damping_onset=1.0))
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="+/-30 mT square wave on the substrate at balanced (8 segments): diverges after "
+    "0.58 s even with the dampers always on (violent flight, as at the coil limit with "
+    "accurate); reported",
+)
+def test_square_wave_at_paper_fields_on_the_substrate_balanced_preset():
+    _square_wave_at_paper_fields("balanced")
 
 
 def test_square_wave_at_paper_fields_on_the_substrate_small_timestep():
