@@ -37,10 +37,11 @@ class Preset:
     magnetic_damping: float = 2.0
     #: h omega above which a segment's stabilizer damper is on (omega^2 = |m| |B| / I of the
     #: segment): half the single-segment explicit bound 2. Below it the couple runs plain,
-    #: so at the paper's fields and the balanced and accurate steps nothing changes. 0.5
-    #: also keeps a +/-30 mT square wave on the substrate finite at fast (a chain launched at
-    #: hinge rates of hundreds of rad/s), but turns the dampers on in the crawler's regime
-    #: (at 6 segments per cell its strain per cycle moved by 4-5 %): see README.
+    #: so at the paper's fields and the balanced and accurate steps nothing changes. The
+    #: fast preset uses 0.5, which keeps a +/-30 mT square wave on the substrate finite there
+    #: (a chain launched at hinge rates of hundreds of rad/s); at balanced, 0.5 would turn the
+    #: dampers on in the crawler's regime (at 6 segments per cell its strain per cycle moved
+    #: by 4-5 %): see README.
     magnetic_damping_onset: float = 1.0
 
     def __post_init__(self) -> None:
