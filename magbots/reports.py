@@ -35,6 +35,7 @@ def static_point(built: BuiltModel, solver: StaticSolver, result: StaticResult) 
         "joint_modes": modes if finite else [],
         "converged": bool(result.converged),
         "relaxation_steps": int(result.steps),
+        "static_method": result.method,
         "force_residual": float(result.residual) if np.isfinite(result.residual) else None,
         "warnings": list(result.warnings),
         "wall_s": float(result.wall_s),
