@@ -21,25 +21,27 @@ Calibration (SPEC 2.3: 10 % strain per cycle at a 28 mT peak), on the joint mode
 phase shares. The shares keep their documented defaults
 (:class:`~magbots.profiles.CrawlerCycle`, not fitted). Chosen: ``substrate_friction = 1.0``
 in the crawler scenes (PDMS is tacky, and MuJoCo's default geom friction of 1 wins its max()
-mixing rule anyway) and ``DEFAULT_DAMPING_TIME_S = 3e-4`` s (the physical estimate; the
-result hardly depends on it). Strain per cycle at 28 mT, 1 Hz, 5 cycles: 11.4 % ("balanced",
-the scenes' preset), 13.3 % ("fast"), 12.1 % ("accurate"); 6.8 mm/s, 0.11 body lengths/s.
-Sensitivity (balanced, 3 cycles): tau 3e-4 / 6e-4 / 1e-3 / 1.5e-3 s -> 11.4 / 10.9 / 10.6 /
-10.9 %; friction 0.5 / 0.3 (set on the compiled model) -> 7.8 / 9.2 %. It grows with the
-peak (1 Hz, 5 cycles): 15 / 20 / 28 / 36 / 45 mT -> 3.9 / 6.8 / 11.4 / 14.8 / 13.9 %. The
-fastest crawl on a small grid (1-4 Hz, 28 and 40 mT) is 19.5 mm/s (0.33 body lengths/s, 40
-mT at 2 Hz) against the paper's 34 mm/s (0.56); from 3 Hz on the body no longer settles
-between cycles and progress collapses. The field reversed, the crawler stays put (0.0 %): a
-one-way crawler.
+mixing rule anyway) and ``DEFAULT_DAMPING_TIME_S = 6e-4`` s (the upper end of the physical
+estimate, chosen so that the fine-step gait is not chaotic: see its comment; the former
+3e-4 s gave 11.4 % at the former 6-segment balanced). Measured at 6e-4 s (8-segment
+balanced, with the magnetic stabilizer), strain per cycle at 28 mT, 1 Hz, 5 cycles: 11.0 %
+("balanced", the scenes' preset), 13.2 % ("fast"), 10.7 % ("accurate"); 6.6 mm/s, 0.11 body
+lengths/s. Sensitivity (former 6-segment balanced, 3 cycles): tau 3e-4 / 6e-4 / 1e-3 / 1.5e-3 s
+-> 11.4 / 10.9 / 10.6 / 10.9 %; friction 0.5 / 0.3 (set on the compiled model) -> 7.8 / 9.2 %.
+It grows with the peak (1 Hz, 5 cycles): 15 / 20 / 28 / 36 / 45 mT -> 4.1 / 6.3 / 11.0 / 12.5 /
+12.9 %. The fastest crawl on a small grid (1-4 Hz, 28 and 40 mT) is 18.9 mm/s (0.31 body
+lengths/s, 40 mT at 2 Hz) against the paper's 34 mm/s (0.56); from 3 Hz on the body no longer
+settles between cycles and progress collapses. The field reversed, the crawler stays put
+(-0.1 %): a one-way crawler.
 
 Dual-direction crawler (not tuned), 30 mT, 1 Hz, 5 cycles: with an upward storage field it
-crawls towards -x, -0.9 % per cycle (accurate: -1.3 %); reversed, towards +x, +1.0 %
-(accurate: +1.2 %). It goes both ways, mirror-symmetrically as its structure demands, but an
-order of magnitude slower than the crawler (its forward is +x by convention, see
+crawls towards -x, -1.1 % per cycle; reversed, towards +x, +1.2 % (balanced, tau 6e-4 s). It
+goes both ways, mirror-symmetrically as its structure demands, but an order of magnitude
+slower than the crawler (its forward is +x by convention, see
 :data:`~magbots.profiles.CRAWLERS`). Neither crawler's folds bring two non-adjacent cells
 into contact (none in 2 cycles at 28-45 mT with "cell-contact" switched on), so the scenes
-leave that effect out. Single runs move by a few % under tiny perturbations (contact
-stick-slip, and the joint model is still being calibrated): compare at the 10 % level.
+leave that effect out. At the presets' timesteps runs repeat exactly; at fine timesteps a
+1e-6 relative change of the field moves a cycle by up to a few % (``magbots bench accuracy``).
 """
 
 from __future__ import annotations
@@ -60,9 +62,18 @@ from magbots.scene import Scene, load_scene
 
 #: Loss time of the elastomers' joint damping, b = k * tau (s). PDMS and Ecoflex have loss
 #: tangents of about 0.05-0.2 at 1-10 Hz; tau = tan(delta) / omega at the first bending modes
-#: of a cell (omega ~ 2 pi * 50-100 Hz here) gives 1e-4 to 6e-4 s. FITTED within that range to
-#: the crawler reference (see "Calibration" in the module docstring).
-DEFAULT_DAMPING_TIME_S = 3e-4
+#: of a cell (omega ~ 2 pi * 50-100 Hz here) gives 1e-4 to 6e-4 s. CHOSEN at the upper end of
+#: that range, because below it the crawler's dynamics has no converged answer: at 3e-4 s and
+#: timesteps under 1e-4 s (where the discrete integrator's numerical damping no longer hides
+#: it) the gait is chaotic, a 1e-6 relative change of the field moves one cycle's strain by up
+#: to 40 %, and even 7-cycle means scatter from 8 % to 12.5 % between 8, 12 and 16 segments per
+#: cell. At 6e-4 s the same runs repeat to about 0.2 % and agree within about 6 % over n = 8-24
+#: and dt = 3e-5 to 5e-4 s (``magbots bench accuracy``, crawler rows). Alternatives: 3e-4 s
+#: (the range's middle, chaotic); 1e-3 s (regular too, but a loss tangent of 0.4-0.6 at the
+#: cells' first modes, above PDMS's). The film hinges' fold mode is slower (about 10 Hz), where
+#: a loss tangent of 0.1 would mean tau ~ 1.6e-3 s; it does not decide the chaos (1.6e-3 s on
+#: the films alone leaves it) and keeps the common value.
+DEFAULT_DAMPING_TIME_S = 6e-4
 #: The field is held for this long between updates (s).
 DEFAULT_CONTROL_DT_S = 1e-3
 
@@ -200,7 +211,8 @@ def crawl(
 
     Returns the ``magbots crawl`` JSON contract: ``strain_per_cycle`` (displacement per
     cycle / body length, signed, + = the scene's forward), ``displacement_mm``,
-    ``speed_mm_s``, ``speed_bl_s`` (same sign), ``cycles``, ``warnings``; and ``scene``,
+    ``speed_mm_s``, ``speed_bl_s`` (same sign), ``strain_each_cycle`` (each whole cycle's
+    strain, in order), ``cycles``, ``warnings``; and ``scene``,
     ``peak_mT``, ``frequency_hz``, ``reverse``, ``duration_s``, ``forward_x`` (+1/-1, the
     world direction called forward), ``com_dx_mm`` (world x displacement), ``completed``
     (False if the run stopped on an instability, which ``warnings`` then explains).
@@ -225,6 +237,11 @@ def crawl(
     forward_m = dx_m * direction.forward_x
     body_length_m = scene.structure.length_m
     done_cycles = elapsed / profile.period_s
+    # Each whole cycle's progress, from the center of mass interpolated at the cycle bounds
+    # (a cycle need not end on a control step).
+    bounds_s = np.arange(math.floor(done_cycles + 1e-9) + 1) * profile.period_s
+    x_fwd = np.interp(bounds_s, result.times_s, result.com_m[:, 0] * direction.forward_x)
+    strain_each = [float(v) for v in np.diff(x_fwd) / body_length_m]
     per_cycle_m = forward_m / done_cycles if done_cycles > 0 else 0.0
     speed = forward_m / elapsed if elapsed > 0 else 0.0
     return {
@@ -238,6 +255,7 @@ def crawl(
         "com_dx_mm": dx_m * 1e3,
         "completed": result.completed,
         "strain_per_cycle": per_cycle_m / body_length_m,
+        "strain_each_cycle": strain_each,
         "displacement_mm": forward_m * 1e3,
         "speed_mm_s": speed * 1e3,
         "speed_bl_s": speed / body_length_m,

@@ -17,6 +17,7 @@ from magbots.scene import load_scene
 
 CONTRACT_KEYS = {
     "strain_per_cycle",
+    "strain_each_cycle",
     "displacement_mm",
     "speed_mm_s",
     "speed_bl_s",
@@ -43,6 +44,9 @@ def test_crawler_moves_forward_near_the_paper_reference(forward_and_reverse):
     assert fwd["speed_mm_s"] == pytest.approx(fwd["displacement_mm"] / 2.0, rel=1e-9)
     assert fwd["speed_bl_s"] == pytest.approx(fwd["speed_mm_s"] / 60.0, rel=1e-9)
     assert fwd["com_dx_mm"] == pytest.approx(fwd["forward_x"] * fwd["displacement_mm"])
+    # The cycles add up to the whole run.
+    assert len(fwd["strain_each_cycle"]) == 2
+    assert sum(fwd["strain_each_cycle"]) == pytest.approx(2 * fwd["strain_per_cycle"], rel=1e-9)
 
 
 def test_crawler_is_one_way(forward_and_reverse):
@@ -110,3 +114,33 @@ def test_video_of_a_scene_and_of_an_env_id(tmp_path):
         pytest.skip(str(e))
     assert summary["completed"] and summary["frames"] >= 6
     assert (tmp_path / "c.mp4").stat().st_size > 0
+
+
+def _fine_step_cycles(damping_time_s: float, rel_change: float) -> list[float]:
+    from magbots.presets import PRESETS
+
+    fine = PRESETS["balanced"].with_(timestep_s=6.25e-5)  # 8 segments, 1/8 of balanced's step
+    r = crawl(
+        "crawler", peak_mT=28.0 * (1.0 + rel_change), cycles=2, preset=fine, damping_time_s=damping_time_s
+    )
+    assert r["completed"], r["warnings"]
+    return r["strain_each_cycle"]
+
+
+def _sensitivity(damping_time_s: float) -> float:
+    """The largest relative change of a cycle's strain under a 1e-6 relative field change."""
+    a = _fine_step_cycles(damping_time_s, 0.0)
+    b = _fine_step_cycles(damping_time_s, 1e-6)
+    return max(abs(y / x - 1.0) for x, y in zip(a, b, strict=True))
+
+
+def test_the_fine_step_gait_is_far_less_sensitive_at_the_default_loss_time():
+    """At timesteps where the integrator's numerical damping no longer shapes the gait (8
+    segments, dt = 6.25e-5 s), a 1e-6 relative change of the field moved the second cycle's
+    strain by 12 % at the former loss time, 3e-4 s, and by 2.6 % at the default, 6e-4 s (see
+    locomotion.DEFAULT_DAMPING_TIME_S; a residual sensitivity the accuracy benchmark's crawler
+    reference measures as its standard error)."""
+    from magbots.locomotion import DEFAULT_DAMPING_TIME_S
+
+    assert _sensitivity(DEFAULT_DAMPING_TIME_S) < 0.05
+    assert _sensitivity(3e-4) > 0.08

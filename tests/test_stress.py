@@ -34,13 +34,14 @@ from hypothesis import strategies as st
 from magbots.build import BuiltModel, build
 from magbots.design import Cell, Film, Structure
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
+from magbots.locomotion import DEFAULT_DAMPING_TIME_S
 from magbots.materials import Material, material_table
 from magbots.measure import energies
 from magbots.scene import load_scene, scene_from_dict
 from magbots.statics import StaticSolver
 
 COIL_T = 0.2
-DAMPING_TIME_S = 3e-4  # the rollouts' elastomer loss time (locomotion.DEFAULT_DAMPING_TIME_S)
+DAMPING_TIME_S = DEFAULT_DAMPING_TIME_S  # the rollouts' elastomer loss time
 
 
 def magnetic_dt_limit_s(scene, preset, field_T: float) -> float:
@@ -154,17 +155,6 @@ def test_cantilever_statics_at_200mT(preset, field):
 # ----------------------------------------------------------------------------- switching
 
 
-#: Known limit (reported): at the accurate preset, +/-200 mT reversed each 20 ms on the
-#: substrate launches the four-cell chain 0.2-0.8 m up with hinge rates near 1e4 rad/s; it
-#: diverges after 0.3-0.9 s at dt = 1e-4-2.5e-4 s under every integrator tried (discrete,
-#: implicit, RK4) and stays finite at 5e-5 s. The envs' coil slew limit keeps them out of it.
-VIOLENT_FLIGHT = pytest.mark.xfail(
-    strict=True,
-    reason="+/-200 mT square wave at the accurate preset: violent flight (hinge rates ~1e4 "
-    "rad/s) diverges at 2.5e-4 s; see the comment above",
-)
-
-
 def _bang_bang(scene_name: str, preset, field_T: float, steps: int, period: int = 1):
     built = build(load_scene(scene_name), preset)
     _damp(built)
@@ -201,8 +191,10 @@ def test_square_wave_at_the_coil_limit_on_the_substrate():
     _bang_bang("four-cell-sas", "fast", COIL_T, 3000, period=20)
 
 
-@VIOLENT_FLIGHT
 def test_square_wave_at_the_coil_limit_on_the_substrate_accurate_preset():
+    """The same at the accurate preset, 1.5 s. It launches the chain 0.2-0.8 m up with hinge
+    rates near 1e4 rad/s; with the former elastomer loss time (3e-4 s) it diverged after
+    0.3-0.9 s at dt = 1e-4-2.5e-4 s under every integrator tried, and was a strict xfail."""
     _bang_bang("four-cell-sas", "accurate", COIL_T, 6000, period=80)
 
 
@@ -240,8 +232,7 @@ def test_square_wave_at_paper_fields_fast_preset_needs_its_early_onset():
 @pytest.mark.xfail(
     strict=True,
     reason="+/-30 mT square wave on the substrate at balanced (8 segments): diverges after "
-    "0.58 s even with the dampers always on (violent flight, as at the coil limit with "
-    "accurate); reported",
+    "0.58 s even with the dampers always on (violent flight); reported",
 )
 def test_square_wave_at_paper_fields_on_the_substrate_balanced_preset():
     _square_wave_at_paper_fields("balanced")
