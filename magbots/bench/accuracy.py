@@ -25,9 +25,13 @@ Problems (each row names its ``problem``):
   the reference and the difference reported as the reference's own uncertainty. (Loading in
   ten increments instead of one step changes no value by more than 0.01 %: the friction's
   path dependence is not what limits it.)
-- ``crawler`` (dynamics, when ``magbots.locomotion`` and a crawler scene exist): strain per
-  cycle of one crawler cycle against a converged reference (the accurate preset with a
-  quarter of its timestep).
+- ``crawler`` (dynamics, when ``magbots.locomotion`` and a crawler scene exist): the
+  crawler's steady-state strain per cycle (28 mT, 1 Hz; the mean of cycles 2-5 of a run from
+  rest) against a reference at 16 segments per cell and dt = 3.125e-5 s (two runs whose fields
+  differ by 1e-6 relative, to show any sensitivity), checked against 24 segments at 6.25e-5 s
+  (their difference is the reference's own uncertainty). Rows: the presets and balanced at
+  1/2, 1/4, 1/8 of its timestep. It needs the elastomer loss time of 6e-4 s: at 3e-4 s the
+  fine-step gait is chaotic and has no reference (locomotion.DEFAULT_DAMPING_TIME_S).
 
 Cost: ``wall_s_per_sim_s`` is wall time per simulated second for dynamics rows; for statics
 rows (``cost_kind = "static_solve_wall_s"``) it is the wall time of one static solve, say so
@@ -75,7 +79,7 @@ REFERENCE_TIMESTEP_S = 4e-6
 try:  # the rollouts' elastomer damping, b = k tau on every hinge
     from magbots.locomotion import DEFAULT_DAMPING_TIME_S as DAMPING_TIME_S
 except ImportError:  # pragma: no cover - locomotion lands separately
-    DAMPING_TIME_S = 3e-4
+    DAMPING_TIME_S = 6e-4
 EIGHT_CELL_FIELDS_T = (0.01, -0.01)
 EIGHT_CELL_REFERENCE_SEGMENTS = 24
 #: A second, coarser reference: how much the converged answer itself still moves (the -10 mT
@@ -320,39 +324,120 @@ def eight_cell_step_cost(scene: Scene, preset: Preset, steps: int = 200) -> floa
 # ----------------------------------------------------------------------------- crawler
 
 
-def crawler_rows(presets: list[Preset]) -> tuple[list[dict], str | None]:
-    """One crawler cycle against a converged reference, if locomotion exists."""
+#: The crawler reference: fine enough in time that the discrete integrator's numerical
+#: damping no longer shapes the gait, and an ensemble of runs whose peak fields differ by 1e-6
+#: relative, so that any sensitivity to tiny changes shows (the standard error of the mean and
+#: the spread of the runs' first cycles). At the former loss time (3e-4 s) the gait was
+#: chaotic below dt ~ 1e-4 s and no reference existed; see locomotion.DEFAULT_DAMPING_TIME_S.
+CRAWLER_REFERENCE_SEGMENTS = 16
+CRAWLER_REFERENCE_TIMESTEP_S = 3.125e-5
+CRAWLER_REFERENCE_RUNS = 2
+#: A second fine discretization: how far the reference itself still is from converged.
+CRAWLER_CHECK_SEGMENTS = 24
+CRAWLER_CHECK_TIMESTEP_S = 6.25e-5
+#: Cycles per run; the first starts from rest, the rest are the steady-state samples.
+CRAWLER_CYCLES = 5
+CRAWLER_PERTURBATION = 1e-6
+CRAWLER_PEAK_MT = 28.0
+CRAWLER_FREQUENCY_HZ = 1.0
+#: Extra crawler rows: the balanced discretization at these fractions of its timestep.
+CRAWLER_TIMESTEP_DIVISORS = (2, 4, 8)
+
+
+def crawler_steady_strains(scene: Scene, preset: Preset, peak_mT: float = CRAWLER_PEAK_MT) -> list[float]:
+    """The strain of each steady-state cycle (cycles 2..CRAWLER_CYCLES) of one crawler run."""
+    from magbots.locomotion import crawl
+
+    r = crawl(scene, peak_mT=peak_mT, cycles=CRAWLER_CYCLES, frequency_hz=CRAWLER_FREQUENCY_HZ, preset=preset)
+    if not r["completed"]:
+        raise RuntimeError("; ".join(r["warnings"]) or "the run did not complete")
+    return r["strain_each_cycle"][1:]
+
+
+def crawler_reference(
+    scene: Scene,
+    segments: int = CRAWLER_REFERENCE_SEGMENTS,
+    timestep_s: float = CRAWLER_REFERENCE_TIMESTEP_S,
+    runs: int = CRAWLER_REFERENCE_RUNS,
+) -> dict:
+    """The ensemble mean of the crawler's steady-state strain per cycle (see
+    CRAWLER_REFERENCE_SEGMENTS): ``mean``, ``sem`` (its standard error), ``sd`` (one cycle's
+    scatter), ``samples``, ``first_cycle_spread`` (the largest relative difference between the
+    runs' first cycles: how sensitive one cycle is; None for one run), and the settings."""
+    from magbots.locomotion import crawl
+
+    p = PRESETS["accurate"].with_(segments_per_cell=segments, timestep_s=timestep_s)
+    samples, firsts = [], []
+    for k in range(runs):
+        peak = CRAWLER_PEAK_MT * (1.0 + k * CRAWLER_PERTURBATION)
+        r = crawl(scene, peak_mT=peak, cycles=CRAWLER_CYCLES, frequency_hz=CRAWLER_FREQUENCY_HZ, preset=p)
+        if not r["completed"]:
+            raise RuntimeError("; ".join(r["warnings"]) or "the reference run did not complete")
+        firsts.append(r["strain_each_cycle"][0])
+        samples += r["strain_each_cycle"][1:]
+    x = np.asarray(samples)
+    mean = float(x.mean())
+    sd = float(x.std(ddof=1)) if len(x) > 1 else 0.0
+    spread = (max(firsts) - min(firsts)) / abs(mean) if runs > 1 and mean else None
+    return {
+        "mean": mean,
+        "sem": sd / math.sqrt(len(x)),
+        "sd": sd,
+        "samples": [float(v) for v in x],
+        "first_cycle_spread": None if spread is None else float(spread),
+        "runs": runs,
+        "cycles": CRAWLER_CYCLES,
+        "perturbation": CRAWLER_PERTURBATION,
+        **_settings(p),
+    }
+
+
+def crawler_rows(presets: list[Preset]) -> tuple[list[dict], str | None, dict | None]:
+    """The crawler's steady-state strain per cycle (peak 28 mT, 1 Hz) against the ensemble
+    reference (:func:`crawler_reference`); error = |mean / reference - 1|, where a row's mean
+    is over its own steady-state cycles (a deterministic setting repeats one value)."""
     try:
-        from magbots.locomotion import crawl
+        import magbots.locomotion  # noqa: F401
     except ImportError:
-        return [], "magbots.locomotion is not available: crawler rows skipped"
+        return [], "magbots.locomotion is not available: crawler rows skipped", None
     names = [n for n in scene_names() if n.startswith("crawler")]
     if not names:
-        return [], "no crawler scene under envs/: crawler rows skipped"
+        return [], "no crawler scene under envs/: crawler rows skipped", None
     scene = load_scene(names[0])
-    acc = PRESETS["accurate"]
     try:
-        ref = crawl(scene, cycles=1, preset=acc.with_(timestep_s=acc.timestep_s / 4))
+        ref = crawler_reference(scene)
+        check = crawler_reference(scene, CRAWLER_CHECK_SEGMENTS, CRAWLER_CHECK_TIMESTEP_S, runs=1)
     except Exception as e:
-        return [], f"crawler reference failed ({type(e).__name__}: {e}): crawler rows skipped"
+        return [], f"crawler reference failed ({type(e).__name__}: {e}): crawler rows skipped", None
+    ref["check"] = check
+    ref["check_difference"] = abs(check["mean"] / ref["mean"] - 1.0) if ref["mean"] else None
     rows = []
     for p in presets:
         t0 = time.perf_counter()
-        r = crawl(scene, cycles=1, preset=p)
+        try:
+            strains = crawler_steady_strains(scene, p)
+        except Exception as e:  # reported in the row, never swallowed
+            strains, failure = [], f"{type(e).__name__}: {e}"
+        else:
+            failure = None
         wall = time.perf_counter() - t0
-        err = abs(r["strain_per_cycle"] / ref["strain_per_cycle"] - 1.0) if ref["strain_per_cycle"] else None
+        mean = float(np.mean(strains)) if strains else None
         rows.append(
             {
                 "problem": "crawler",
                 "preset": preset_name_of(p, DYNAMIC_KEYS),
-                "error": err,
-                "wall_s_per_sim_s": wall / max(r["duration_s"], 1e-12),
+                "error": abs(mean / ref["mean"] - 1.0) if mean is not None and ref["mean"] else None,
+                "wall_s_per_sim_s": wall / (CRAWLER_CYCLES / CRAWLER_FREQUENCY_HZ),
                 "cost_kind": "wall_s_per_sim_s (build included)",
                 "scene": scene.name,
+                "strain_per_cycle": mean,
+                "cycle_sd": float(np.std(strains, ddof=1)) if len(strains) > 1 else None,
+                "reference_sem_relative": ref["sem"] / abs(ref["mean"]) if ref["mean"] else None,
+                "failure": failure,
                 **_settings(p),
             }
         )
-    return rows, None
+    return rows, None, ref
 
 
 # ----------------------------------------------------------------------------- fronts, presets
@@ -453,13 +538,31 @@ def run_accuracy(quick: bool = False) -> dict:
     rows += eight_cell_rows(eight, _unique(eight_presets), eight_ref)
 
     PROGRESS("crawler")
+    crawl_ref = None
     if quick:
         notes.append("quick run: crawler rows skipped")
     else:
-        crawl_rows, note = crawler_rows([PRESETS[k] for k in PRESETS])
+        crawl_presets = [PRESETS[k] for k in PRESETS]
+        bal = PRESETS["balanced"]
+        crawl_presets += [bal.with_(timestep_s=bal.timestep_s / f) for f in CRAWLER_TIMESTEP_DIVISORS]
+        crawl_rows, note, crawl_ref = crawler_rows(crawl_presets)
         rows += crawl_rows
         if note:
             notes.append(note)
+        if crawl_ref:
+            c = crawl_ref["check"]
+            notes.append(
+                f"crawler reference: steady-state strain per cycle {100 * crawl_ref['mean']:.2f} % "
+                f"of the body length, standard error {100 * crawl_ref['sem']:.3f} % (one cycle's sd "
+                f"{100 * crawl_ref['sd']:.3f} %), {len(crawl_ref['samples'])} cycles from "
+                f"{crawl_ref['runs']} runs at {crawl_ref['segments_per_cell']} segments per cell, "
+                f"dt {crawl_ref['timestep_s']:g} s; the runs' first cycles differ by "
+                f"{100 * (crawl_ref['first_cycle_spread'] or 0.0):.2f} % (relative) for a "
+                f"{CRAWLER_PERTURBATION:g} relative change of the field; the check at "
+                f"{c['segments_per_cell']} segments, dt {c['timestep_s']:g} s gives "
+                f"{100 * c['mean']:.2f} %, {100 * crawl_ref['check_difference']:.1f} % from the "
+                "reference (its own uncertainty)"
+            )
 
     PROGRESS("preset candidates")
     candidates = _candidates(rows, eight, eight_segments, timesteps, integrators)
@@ -479,6 +582,7 @@ def run_accuracy(quick: bool = False) -> dict:
         "candidates": [_candidate_dict(c) for c in candidates],
         "picked": {k: (_candidate_dict(v) if v else None) for k, v in picked.items()},
         "shipped": {k: _candidate_dict(v) for k, v in shipped.items()},
+        "crawler_reference": crawl_ref,
         "notes": notes,
     }
 
@@ -634,6 +738,19 @@ def table(result: dict) -> str:
             f"\n{title} (error = worst over the static problems; cost = eight-cell dynamics):\n"
             + format_table(prow, pcols)
         )
+    crawl = [r for r in result["rows"] if r["problem"] == "crawler"]
+    if crawl:
+        ccols = [
+            ("preset", "preset", "s"),
+            ("segments_per_cell", "n", "d"),
+            ("timestep_s", "dt_s", ".2e"),
+            ("strain_per_cycle", "strain/cycle", ".4f"),
+            ("cycle_sd", "cycle sd", ".4f"),
+            ("error", "error vs reference", ".3f"),
+            ("reference_sem_relative", "reference sem (rel)", ".3f"),
+            ("wall_s_per_sim_s", "wall s / sim s", ".3f"),
+        ]
+        parts.append("\nCrawler, steady-state strain per cycle (28 mT, 1 Hz):\n" + format_table(crawl, ccols))
     parts.extend(f"note: {n}" for n in result["notes"])
     return "\n".join(parts)
 
