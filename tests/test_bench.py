@@ -1,0 +1,58 @@
+"""The accuracy benchmark's pieces that do not need its full run: the Pareto front, and the
+crawler reference and rows on coarse, cheap settings."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from magbots.bench import accuracy
+from magbots.presets import PRESETS
+from magbots.scene import load_scene
+
+
+def test_pareto_front_keeps_only_unbeaten_rows():
+    rows = [
+        {"wall_s_per_sim_s": 1.0, "error": 0.5},
+        {"wall_s_per_sim_s": 2.0, "error": 0.6},  # beaten by the first
+        {"wall_s_per_sim_s": 3.0, "error": 0.1},
+        {"wall_s_per_sim_s": 0.5, "error": None},  # no error: not a candidate
+    ]
+    front = accuracy.pareto_front(rows)
+    assert [(r["wall_s_per_sim_s"], r["error"]) for r in front] == [(1.0, 0.5), (3.0, 0.1)]
+
+
+@pytest.fixture
+def cheap_crawler(monkeypatch):
+    monkeypatch.setattr(accuracy, "CRAWLER_CYCLES", 3)
+    monkeypatch.setattr(accuracy, "CRAWLER_CHECK_SEGMENTS", 4)
+    monkeypatch.setattr(accuracy, "CRAWLER_CHECK_TIMESTEP_S", 1e-3)
+    monkeypatch.setattr(accuracy.crawler_reference, "__defaults__", (4, 1e-3, 2))
+    return load_scene("crawler")
+
+
+def test_crawler_reference_statistics(cheap_crawler):
+    ref = accuracy.crawler_reference(cheap_crawler)
+    x = np.array(ref["samples"])
+    assert len(x) == 2 * (3 - 1)  # two runs, the first cycle of each left out
+    assert ref["mean"] == pytest.approx(x.mean(), rel=1e-12)
+    assert ref["sd"] == pytest.approx(x.std(ddof=1), rel=1e-9, abs=1e-15)
+    assert ref["sem"] == pytest.approx(ref["sd"] / math.sqrt(len(x)), rel=1e-9, abs=1e-15)
+    assert 0.05 < ref["mean"] < 0.25 and ref["segments_per_cell"] == 4 and ref["timestep_s"] == 1e-3
+    # at a coarse step the gait is deterministic: a 1e-6 field change changes the first cycle
+    # by about that much, not by percent
+    assert ref["first_cycle_spread"] < 1e-4
+
+
+def test_crawler_rows_error_is_relative_to_the_reference(cheap_crawler):
+    fast = PRESETS["fast"]
+    rows, note, ref = accuracy.crawler_rows([fast, fast.with_(timestep_s=5e-4)])
+    assert note is None and len(rows) == 2
+    assert ref["check_difference"] == pytest.approx(0.0, abs=1e-3)  # the check equals the reference here
+    for r in rows:
+        assert r["problem"] == "crawler" and r["failure"] is None
+        assert r["error"] == pytest.approx(abs(r["strain_per_cycle"] / ref["mean"] - 1.0), rel=1e-12)
+        assert r["wall_s_per_sim_s"] > 0
+    assert rows[0]["preset"] == "fast" and rows[1]["preset"] is None
