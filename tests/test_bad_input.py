@@ -120,7 +120,8 @@ def _cases(tmp: str) -> list[list[str]]:
         ["bench", "everything"],
         ["bench", "accuracy", "--plot", f"{tmp}/plot.txt"],
         ["bench", "accuracy", "--plot", f"{missing}/plot.png"],
-        ["bench", "speed", "--plot", f"{tmp}/plot.png"],
+        ["bench", "elastica", "--plot", f"{tmp}/plot.png"],
+        ["bench", "speed", "--plot", f"{tmp}/plot.txt"],
         ["bench", "accuracy", "--out", f"{missing}/a.json"],
         ["bench", "speed", "--scene", "eight-cell"],
     ]

@@ -56,3 +56,38 @@ def test_crawler_rows_error_is_relative_to_the_reference(cheap_crawler):
         assert r["error"] == pytest.approx(abs(r["strain_per_cycle"] / ref["mean"] - 1.0), rel=1e-12)
         assert r["wall_s_per_sim_s"] > 0
     assert rows[0]["preset"] == "fast" and rows[1]["preset"] is None
+
+
+def test_speed_and_effects_plots_are_written(tmp_path):
+    from magbots.bench import effects, speed
+
+    speed_result = {
+        "scenes": [{"scene": "crawler", "preset": "balanced", "steps_per_s": 1.2e4, "realtime_factor": 6.0}],
+        "envs": [
+            {"env": "magbots/Crawler-v0", "ratio": 1.1},
+            {"env": "Swimmer-v5", "ratio": 1.3},
+        ],
+        "notes": [],
+    }
+    effects_result = {
+        "scene": "eight-cell",
+        "preset": "balanced",
+        "rows": [
+            {"variant": "magnetic-torque only", "ratio": 1.0, "us_per_step": 300.0},
+            {"variant": "fluid", "ratio": 5.0, "us_per_step": 1500.0},
+        ],
+    }
+    for mod, result in ((speed, speed_result), (effects, effects_result)):
+        out = tmp_path / f"{mod.__name__.rsplit('.', 1)[-1]}.png"
+        mod.plot(result, out)
+        assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no temp file left
+
+
+def test_a_failing_plot_leaves_no_file(tmp_path):
+    from magbots.bench import speed
+
+    out = tmp_path / "speed.png"
+    with pytest.raises(KeyError):
+        speed.plot({"scenes": [{"scene": "x"}], "envs": []}, out)
+    assert list(tmp_path.iterdir()) == []

@@ -8,7 +8,9 @@ time anything). Ratios are always measured side by side in one run.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
 
 
 def best_wall_s(fn: Callable[[], object], repeats: int = 3) -> float:
@@ -40,3 +42,34 @@ def format_table(rows: list[dict], columns: list[tuple[str, str, str]]) -> str:
     lines.append("  ".join("-" * w for w in widths))
     lines.extend("  ".join(c.ljust(w) for c, w in zip(b, widths, strict=True)) for b in body)
     return "\n".join(lines)
+
+
+@contextmanager
+def figure(
+    path: Any, n_panels: int = 1, size: tuple[float, float] = (5.0, 4.0), n_cols: int | None = None
+) -> Iterator[list[Any]]:
+    """A headless matplotlib figure of ``n_panels`` panels of ``size`` inches, ``n_cols`` to a
+    row (default: all in one row), written to ``path`` (PNG) atomically when the block ends
+    without an error; yields the panels' axes."""
+    import math
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from magbots.io import atomic_path
+
+    cols = n_cols or n_panels
+    rows = math.ceil(n_panels / cols)
+    fig, grid = plt.subplots(rows, cols, figsize=(size[0] * cols, size[1] * rows), squeeze=False)
+    axes = list(grid.ravel())
+    for extra in axes[n_panels:]:
+        extra.set_visible(False)
+    try:
+        yield axes[:n_panels]
+        fig.tight_layout()
+        with atomic_path(path, suffix=".png") as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
+    finally:
+        plt.close(fig)

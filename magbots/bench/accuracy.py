@@ -112,6 +112,8 @@ def _settings(preset: Preset) -> dict:
         "iterations": preset.iterations,
         "static_tolerance": preset.static_tolerance,
         "static_shape_tolerance_rad": preset.static_shape_tolerance_rad,
+        "magnetic_damping": preset.magnetic_damping,
+        "magnetic_damping_onset": preset.magnetic_damping_onset,
     }
 
 
@@ -126,7 +128,25 @@ def preset_name_of(preset: Preset, keys: tuple[str, ...]) -> str | None:
 
 
 STATIC_KEYS = ("segments_per_cell", "solver", "iterations", "static_tolerance", "static_shape_tolerance_rad")
-DYNAMIC_KEYS = ("segments_per_cell", "timestep_s", "integrator", "solver", "iterations")
+#: What a dynamics row depends on (the magnetic stabilizer's gain and onset change the
+#: trajectory; statics switch the stabilizer off).
+DYNAMIC_KEYS = (
+    "segments_per_cell",
+    "timestep_s",
+    "integrator",
+    "solver",
+    "iterations",
+    "magnetic_damping",
+    "magnetic_damping_onset",
+)
+#: What a candidate's dynamic error and cost are matched on.
+CANDIDATE_DYNAMIC_KEYS = (
+    "segments_per_cell",
+    "timestep_s",
+    "integrator",
+    "magnetic_damping",
+    "magnetic_damping_onset",
+)
 
 
 # ----------------------------------------------------------------------------- cantilever
@@ -625,7 +645,7 @@ def _candidate_errors(rows: list[dict], p: Preset) -> dict[str, float] | None:
             return None
         out[problem] = e
     for problem in DYNAMIC_PROBLEMS:
-        e = _row_error(rows, problem, {k: st[k] for k in ("segments_per_cell", "timestep_s", "integrator")})
+        e = _row_error(rows, problem, {k: st[k] for k in CANDIDATE_DYNAMIC_KEYS})
         out[problem] = math.inf if e is None else e
     return out
 
@@ -663,15 +683,22 @@ def _candidates(rows, eight, segments, timesteps, integrators) -> list[Candidate
 
 
 def _candidate_for(candidates: list[Candidate], p: Preset) -> Candidate | None:
-    keys = ("segments_per_cell", "timestep_s", "integrator", "static_shape_tolerance_rad")
+    keys = (*CANDIDATE_DYNAMIC_KEYS, "static_shape_tolerance_rad")
     for c in candidates:
         if all(_settings(c.preset)[k] == _settings(p)[k] for k in keys):
             return Candidate(p, c.errors, c.cost, c.static_cost)
     return None
 
 
-def _measure_candidate(p: Preset, rows: list[dict], eight: Scene) -> Candidate:
-    return Candidate(p, _candidate_errors(rows, p) or {}, eight_cell_step_cost(eight, p))
+def _measure_candidate(p: Preset, rows: list[dict], eight_scene: Scene) -> Candidate:
+    st = _settings(p)
+    eight = [r for r in rows if r["problem"] == "eight-cell"]
+    loose = ("segments_per_cell", "solver", "static_shape_tolerance_rad")
+    same = [r for r in eight if all(r[k] == st[k] for k in STATIC_KEYS)] or [
+        r for r in eight if all(r[k] == st[k] for k in loose)
+    ]
+    static_cost = same[0]["wall_s_per_sim_s"] if same else math.inf
+    return Candidate(p, _candidate_errors(rows, p) or {}, eight_cell_step_cost(eight_scene, p), static_cost)
 
 
 def _candidate_dict(c: Candidate) -> dict:
@@ -757,23 +784,16 @@ def table(result: dict) -> str:
 
 def plot(result: dict, path) -> None:
     """Error against cost, log-log, one panel per problem, Pareto front drawn; atomic."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from magbots.io import atomic_path
+    from magbots.bench import figure
 
     rows = result["rows"]
     problems = _problems(rows)
     n_panels = len(problems) + 1
-    n_cols = min(3, n_panels)
-    n_rows = math.ceil(n_panels / n_cols)
-    fig, grid = plt.subplots(n_rows, n_cols, figsize=(4.6 * n_cols, 3.9 * n_rows), squeeze=False)
-    axes = list(grid.ravel())
-    for extra in axes[n_panels:]:
-        extra.set_visible(False)
-    axes = axes[:n_panels]
+    with figure(path, n_panels, size=(4.6, 3.9), n_cols=min(3, n_panels)) as axes:
+        _plot_panels(result, rows, problems, axes)
+
+
+def _plot_panels(result: dict, rows: list[dict], problems: list[str], axes: list) -> None:
     for ax, prob in zip(axes, problems, strict=False):
         pts = [r for r in rows if r["problem"] == prob and r["error"] is not None and r["error"] > 0]
         ax.loglog(
@@ -816,7 +836,3 @@ def plot(result: dict, path) -> None:
     ax.set_xlabel("wall s / simulated s")
     ax.set_ylabel("worst relative error")
     ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)

@@ -123,3 +123,20 @@ def table(result: dict) -> str:
     )
     head = f"scene {result['scene']}, preset {result['preset']}, {result['steps']} steps per repeat"
     return "\n".join([head, t, *(f"note: {n}" for n in result["notes"])])
+
+
+def plot(result: dict, path) -> None:
+    """Each variant's cost per physics step relative to the torque-only baseline; atomic."""
+    from magbots.bench import figure
+
+    with figure(path, n_panels=1, size=(9.0, 4.2)) as (ax,):
+        rows = result["rows"]
+        ax.barh([r["variant"] for r in rows], [r["ratio"] for r in rows], color="C0")
+        ax.axvline(1.0, lw=0.8, color="0.3")
+        ax.invert_yaxis()
+        for i, r in enumerate(rows):
+            label = f" {r['ratio']:.2f}x, {r['us_per_step']:.0f} us"
+            ax.annotate(label, (r["ratio"], i), va="center", fontsize=7)
+        ax.set_xlim(0.0, 1.35 * max((r["ratio"] for r in rows), default=1.0))
+        ax.set_xlabel("wall time per physics step / baseline")
+        ax.set_title(f"cost of each effect on {result['scene']} ({result['preset']})", fontsize=10)

@@ -182,3 +182,33 @@ def table(result: dict) -> str:
         if r.get("static_note")
     ]
     return "\n".join([s, *statics, "", e, *(f"note: {n}" for n in result["notes"])])
+
+
+#: The issue's target for env.step / (frame_skip x mj_step).
+ENV_OVERHEAD_TARGET = 1.15
+
+
+def plot(result: dict, path) -> None:
+    """Physics steps/s per scene, and each env's overhead ratio against the target; atomic."""
+    from magbots.bench import figure
+
+    with figure(path, n_panels=2, size=(5.6, 4.2)) as (ax_s, ax_e):
+        scenes = result["scenes"]
+        names = [f"{r['scene']} ({r['preset']})" for r in scenes]
+        ax_s.barh(names, [r["steps_per_s"] for r in scenes], color="C0")
+        ax_s.set_xscale("log")
+        ax_s.invert_yaxis()
+        ax_s.set_xlabel("physics steps / s (log)")
+        ax_s.set_title("raw mj_step speed per scene", fontsize=10)
+        for i, r in enumerate(scenes):
+            label = f" {r['realtime_factor']:.2g}x real time"
+            ax_s.annotate(label, (r["steps_per_s"], i), va="center", fontsize=7)
+        envs = result["envs"]
+        colors = ["0.55" if not r["env"].startswith("magbots/") else "C0" for r in envs]
+        ax_e.barh([r["env"] for r in envs], [r["ratio"] for r in envs], color=colors)
+        ax_e.axvline(ENV_OVERHEAD_TARGET, ls=":", color="C3", label=f"target {ENV_OVERHEAD_TARGET}")
+        ax_e.axvline(1.0, lw=0.8, color="0.3")
+        ax_e.invert_yaxis()
+        ax_e.set_xlabel("env.step / (frame_skip x mj_step)")
+        ax_e.set_title("env overhead (grey: Gymnasium's own)", fontsize=10)
+        ax_e.legend(fontsize=8, loc="lower right")

@@ -15,13 +15,18 @@ NAME = "bench"
 HELP = "benchmarks: accuracy against cost, speed, cost of each effect, PyElastica peer"
 
 KINDS = ("accuracy", "speed", "effects", "elastica")
+#: The benchmarks that write a plot with --plot.
+PLOTTED = ("accuracy", "speed", "effects")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("kind", choices=KINDS, help="which benchmark")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument(
-        "--plot", metavar="F.png", default=None, help="accuracy: write the error-against-cost plot (PNG)"
+        "--plot",
+        metavar="F.png",
+        default=None,
+        help="accuracy, speed, effects: write the benchmark's plot (PNG)",
     )
     parser.add_argument(
         "--out", metavar="F.json", default=None, help="also write the JSON result to this file (atomically)"
@@ -54,8 +59,10 @@ def _progress(msg: str) -> None:
 def run(args: argparse.Namespace) -> int:
     plot_path = _check_output(args.plot, ".png", "--plot")
     out_path = _check_output(args.out, ".json", "--out")
-    if args.plot and args.kind != "accuracy":
-        raise MagbotsError(f"--plot is invalid for bench {args.kind}; allowed: only with bench accuracy")
+    if args.plot and args.kind not in PLOTTED:
+        raise MagbotsError(
+            f"--plot is invalid for bench {args.kind}; allowed: only with bench {', '.join(PLOTTED)}"
+        )
     if args.scene is not None and args.kind != "effects":
         raise MagbotsError(f"--scene is invalid for bench {args.kind}; allowed: only with bench effects")
     if args.kind == "accuracy":
@@ -63,8 +70,6 @@ def run(args: argparse.Namespace) -> int:
 
         mod.PROGRESS = _progress
         result = mod.run_accuracy(quick=args.quick)
-        if plot_path is not None:
-            mod.plot(result, plot_path)
     elif args.kind == "speed":
         from magbots.bench import speed as mod
 
@@ -79,6 +84,8 @@ def run(args: argparse.Namespace) -> int:
         from magbots.bench import elastica_peer as mod
 
         result = mod.run_peer(quick=args.quick, progress=_progress)
+    if plot_path is not None:
+        mod.plot(result, plot_path)
     if out_path is not None:
         from magbots.io import atomic_write_text
 
