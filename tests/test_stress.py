@@ -231,8 +231,10 @@ def test_square_wave_at_paper_fields_fast_preset_needs_its_early_onset():
 
 @pytest.mark.xfail(
     strict=True,
-    reason="+/-30 mT square wave on the substrate at balanced (8 segments): diverges after "
-    "0.58 s even with the dampers always on (violent flight); reported",
+    reason="+/-30 mT square wave on the substrate at balanced (8 segments): the chain is thrown "
+    "off the floor and tumbles in free flight at ~300 rad/s, and a hinge mode blows up within "
+    "10 ms at 1.3 s; the same with beta = 4, 100 iterations or the implicit integrator; stays "
+    "finite at dt = 2.5e-4 s; reported",
 )
 def test_square_wave_at_paper_fields_on_the_substrate_balanced_preset():
     _square_wave_at_paper_fields("balanced")
