@@ -28,7 +28,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from magbots import measure
-from magbots.build import build
+from magbots.physics import build
 from magbots.scene import Scene, load_scene
 from magbots.statics import StaticSolver
 

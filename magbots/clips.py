@@ -55,7 +55,7 @@ def simulate_scene_frames(
     target: str, seconds: float | None = None, fps: float = 30.0, preset: str | None = None
 ) -> SceneFrames:
     """Run a scene (or env id) under its paper profile and keep frames at about ``fps``."""
-    from magbots.build.builder import build
+    from magbots.physics.builder import build
     from magbots.locomotion import Rollout
     from magbots.scene import load_scene
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from magbots.build import build
+from magbots.physics import build
 from magbots.clips import SceneFrames, simulate_scene_frames
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
 from magbots.errors import SimulationError

@@ -52,8 +52,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from magbots.build.builder import build
-from magbots.build.model import BuiltModel
+from magbots.physics.builder import build
+from magbots.physics.model import BuiltModel
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
 from magbots.errors import InputError
 from magbots.presets import Preset

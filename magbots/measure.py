@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from magbots.build.magnetic import magnetic_energy_J, moments_world
-from magbots.build.model import BuiltModel
+from magbots.physics.magnetic import magnetic_energy_J, moments_world
+from magbots.physics.model import BuiltModel
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from magbots import measure
-from magbots.build import build
+from magbots.physics import build
 from magbots.calibration import REFERENCE, eight_cell_metrics
 from magbots.io import atomic_path, atomic_write_json
 from magbots.reports import static_point

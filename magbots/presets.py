@@ -29,7 +29,7 @@ class Preset:
     static_tolerance: float = 1e-6
     static_shape_tolerance_rad: float = 2e-4
     static_max_steps: int = 40_000
-    #: beta of the magnetic stabilizer (magbots.build.magnetic.add_stabilizer): damping
+    #: beta of the magnetic stabilizer (magbots.physics.magnetic.add_stabilizer): damping
     #: beta h |m| |B| on each segment's pitch. 0.5 is the linear stability bound; 1 still
     #: diverged in the stress set (chains launched by +/-200 mT reversals), 2 passed all
     #: of it at every preset's timestep. 0 removes it (the explicit couple's limit,

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from magbots import measure
-from magbots.build.model import BuiltModel
+from magbots.physics.model import BuiltModel
 from magbots.statics import StaticResult, StaticSolver
 
 

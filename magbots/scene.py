@@ -87,7 +87,7 @@ class Arena:
     #: viscosity (Pa s); defaults are water at 20 C.
     fluid_density_kg_per_m3: float = 1000.0
     fluid_viscosity_Pa_s: float = 1.0e-3
-    #: With "fluid": the ellipsoid model's blunt drag coefficient (None: magbots.build.fluid's
+    #: With "fluid": the ellipsoid model's blunt drag coefficient (None: magbots.physics.fluid's
     #: calibrated default).
     fluid_blunt_drag: float | None = None
 

@@ -31,8 +31,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from magbots.build.magnetic import stable_timestep_s
-from magbots.build.model import BuiltModel
+from magbots.physics.magnetic import stable_timestep_s
+from magbots.physics.model import BuiltModel
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
 from magbots.errors import InputError
 
@@ -132,7 +132,7 @@ class StaticSolver:
         field_T = np.asarray(field_T, dtype=float)
         self.built.set_field(d, field_T)
         # The magnetic couple is explicit in every integrator: keep the relaxation step under
-        # its stability limit at this field (magbots.build.magnetic.stable_timestep_s).
+        # its stability limit at this field (magbots.physics.magnetic.stable_timestep_s).
         field_magnitude = float(np.linalg.norm(field_T))
         # what the field and gravity can exert on one segment: the residual's reference scale
         self._load_scale = field_magnitude * self._max_segment_moment + self._max_segment_weight_moment

@@ -29,7 +29,7 @@ The stroke (magbots.profiles.SwimmerCycle, 7 cycles in 2.45 s):
 - glide at zero field: the soft middle joint (film bending only) keeps the legs trailing
   and the robot coasts on its added mass.
 
-Physics at this scale (see magbots/build/fluid.py and buoyancy.py): Re = 400-2000, so the
+Physics at this scale (see magbots/physics/fluid.py and buoyancy.py): Re = 400-2000, so the
 drag is quadratic (C_d = 1.2 broadside, Blasius skin friction edge-on); the added mass
 (2.35x the cells' mass) is what lets the robot glide: without it the drag relaxation time
 m / (rho C_d A v) is ~3 ms and the robot sinks at its terminal speed (53 mm/s) in every
@@ -85,8 +85,8 @@ import math
 import mujoco
 import numpy as np
 
-from magbots.build.builder import build
-from magbots.build.model import BuiltModel
+from magbots.physics.builder import build
+from magbots.physics.model import BuiltModel
 from magbots.errors import InputError
 from magbots.locomotion import DEFAULT_CONTROL_DT_S, DEFAULT_DAMPING_TIME_S, Rollout
 from magbots.presets import Preset

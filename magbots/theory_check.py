@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from magbots import theory
-from magbots.build import build
+from magbots.physics import build
 from magbots.design import Cell, Film, Joint, Structure
 from magbots.materials import get_material
 from magbots.scene import Arena, FieldSpec, Scene

@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 
 from magbots import theory
-from magbots.build import build
-from magbots.build.builder import cell_bending_stiffness
-from magbots.build.magnetic import moments_world, torque
+from magbots.physics import build
+from magbots.physics.builder import cell_bending_stiffness
+from magbots.physics.magnetic import moments_world, torque
 from magbots.presets import PRESETS
 from magbots.scene import load_scene, scene_from_dict
 from magbots.statics import StaticSolver

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from magbots import cli
-from magbots.build.builder import build
+from magbots.physics.builder import build
 from magbots.locomotion import Rollout, apply_joint_damping, control_substeps, crawl
 from magbots.presets import get_preset
 from magbots.profiles import ConstantField, CrawlerCycle

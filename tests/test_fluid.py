@@ -1,4 +1,4 @@
-"""The "fluid" and "buoyancy" effects (magbots/build/fluid.py, buoyancy.py): present only
+"""The "fluid" and "buoyancy" effects (magbots/physics/fluid.py, buoyancy.py): present only
 where a scene names them, forces of the right size and sign at the millimetre scale."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from magbots.build import build
-from magbots.build import fluid as fluid_effect
+from magbots.physics import build
+from magbots.physics import fluid as fluid_effect
 from magbots.errors import SceneError
 from magbots.materials import get_material
 from magbots.scene import load_scene, scene_from_dict, scene_names

@@ -7,8 +7,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from magbots.build import build
-from magbots.build.substrate import FLOOR_GEOM
+from magbots.physics import build
+from magbots.physics.substrate import FLOOR_GEOM
 from magbots.errors import SceneError
 from magbots.scene import KNOWN_EFFECTS, load_scene, scene_names
 

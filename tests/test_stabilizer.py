@@ -1,4 +1,4 @@
-"""The magnetic stabilizer (magbots.build.magnetic.add_stabilizer): exact pitch tendons, no
+"""The magnetic stabilizer (magbots.physics.magnetic.add_stabilizer): exact pitch tendons, no
 effect at rest, O(h) in motion, and what it buys: stability over the explicit couple's limit."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from magbots.build import build
+from magbots.physics import build
 from magbots.diagnostics import state_is_finite
 from magbots.presets import PRESETS
 from magbots.scene import load_scene

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from magbots import measure
-from magbots.build import build
+from magbots.physics import build
 from magbots.calibration import REFERENCE, eight_cell_metrics
 from magbots.materials import ASSETS_DIR
 from magbots.scene import load_scene
@@ -131,7 +131,7 @@ def test_newton_on_a_clamped_chain_agrees_with_relaxation():
     relaxation (the fallback) reaches the same equilibrium."""
     import numpy as np
 
-    from magbots.build import build
+    from magbots.physics import build
     from magbots.statics import StaticSolver
 
     built = build(load_scene("cantilever"), "balanced")
@@ -152,7 +152,7 @@ def test_newton_rejects_an_unstable_balance():
     one: Newton must not return it as the solution; the relaxation takes over."""
     import numpy as np
 
-    from magbots.build import build
+    from magbots.physics import build
     from magbots.statics import StaticSolver
 
     built = build(load_scene("cantilever"), "fast")
@@ -184,7 +184,7 @@ def test_the_closed_form_energy_matches_mujocos_forces_and_its_own_hessian():
     import mujoco
     import numpy as np
 
-    from magbots.build import build
+    from magbots.physics import build
     from magbots.statics import StaticSolver
 
     built = build(_clamped_chain(), "fast")
@@ -212,7 +212,7 @@ def test_the_closed_form_energy_matches_mujocos_forces_and_its_own_hessian():
 def test_closed_form_newton_agrees_with_relaxation_on_a_clamped_chain():
     import numpy as np
 
-    from magbots.build import build
+    from magbots.physics import build
     from magbots.statics import StaticSolver
 
     built = build(_clamped_chain(), "balanced")

@@ -9,7 +9,7 @@ Fast presets and short runs keep the whole set within a few minutes on a shared 
 
 The magnetic couple is explicit in MuJoCo, and alone it is stable only under about
 2 / omega_mag (``magnetic_dt_limit_s``), which every preset's timestep exceeds at the coil
-limit; the builder's magnetic stabilizer (``magbots.build.magnetic.add_stabilizer``, an
+limit; the builder's magnetic stabilizer (``magbots.physics.magnetic.add_stabilizer``, an
 implicit damping of each segment's pitch) removes that limit, and the bang-bang and
 square-wave cases below run at the presets' own timesteps. Known limits (reported; strict
 xfails document them and flip when fixed): violent flight, where the field launches a chain
@@ -31,7 +31,7 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from magbots.build import BuiltModel, build
+from magbots.physics import BuiltModel, build
 from magbots.design import Cell, Film, Structure
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
 from magbots.locomotion import DEFAULT_DAMPING_TIME_S
@@ -365,7 +365,7 @@ def ultrasoft_film(monkeypatch):
 
 
 def test_film_ten_thousand_times_softer_than_cells(ultrasoft_film):
-    from magbots.build.joint_model import joint_defaults
+    from magbots.physics.joint_model import joint_defaults
 
     fold = float(joint_defaults()["asymmetric"]["fold_stiffness_Nm_per_rad"]) * 1e-4
     scene = _chain_scene(joints="S-A-S", film_material=ultrasoft_film.name, fold=fold)

@@ -13,7 +13,7 @@ import pytest
 
 import magbots.gym  # noqa: F401  (registers the envs)
 from magbots import swimming
-from magbots.build import fluid as fluid_effect
+from magbots.physics import fluid as fluid_effect
 from magbots.cli import main
 from magbots.errors import InputError
 from magbots.presets import get_preset

@@ -60,8 +60,8 @@ import numpy as np
 
 from magbots import theory
 from magbots.bench import best_wall_s, format_table
-from magbots.build import BuiltModel, build
-from magbots.build.builder import cell_bending_stiffness
+from magbots.physics import BuiltModel, build
+from magbots.physics.builder import cell_bending_stiffness
 from magbots.diagnostics import state_is_finite
 from magbots.measure import amplitude_m, centerline, energies
 from magbots.presets import PRESETS, Preset

@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from magbots.bench import format_table
-from magbots.build import build
+from magbots.physics import build
 from magbots.scene import KNOWN_EFFECTS, Scene
 
 FIELD_T = 0.01

@@ -35,7 +35,7 @@ import numpy as np
 from magbots import theory
 from magbots.bench import format_table
 from magbots.bench.accuracy import cantilever_beam, tip
-from magbots.build import build
+from magbots.physics import build
 from magbots.presets import PRESETS
 from magbots.scene import load_scene
 from magbots.statics import StaticSolver

@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 
 from magbots.bench import best_wall_s, format_table
-from magbots.build import build
+from magbots.physics import build
 from magbots.errors import MagbotsError
 from magbots.scene import load_scene, scene_names
 from magbots.statics import StaticSolver

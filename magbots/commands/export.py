@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from magbots.build import build
+from magbots.physics import build
 from magbots.commands._common import add_preset, check_output_path
 from magbots.io import atomic_write_text
 from magbots.scene import load_scene

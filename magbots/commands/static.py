@@ -6,7 +6,7 @@ import argparse
 
 import numpy as np
 
-from magbots.build import build
+from magbots.physics import build
 from magbots.commands._common import add_preset, emit, field_mT
 from magbots.reports import static_point
 from magbots.scene import load_scene

@@ -9,7 +9,7 @@ import sys
 
 import numpy as np
 
-from magbots.build import build
+from magbots.physics import build
 from magbots.commands._common import add_preset, check_output_path, emit, field_mT, positive_int
 from magbots.commands.static import field_vector_T
 from magbots.io import atomic_path

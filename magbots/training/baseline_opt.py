@@ -86,7 +86,7 @@ def max_slew_mT_per_s(profile: Any, samples: int = 4000) -> float:
 def pitch_range_deg(env: Any, profile: Any, duration_s: float) -> tuple[float, float]:
     """The body pitch range (deg) under ``profile`` with crawl()'s rollout (same model,
     damping and control step), for the gait check."""
-    from magbots.build.builder import build
+    from magbots.physics.builder import build
     from magbots.locomotion import Rollout
 
     q = env._pitch_qpos

@@ -493,7 +493,7 @@ def render_baseline_video(
     env: Any, path: str | Path, fps: float = 30.0, duration_s: float | None = None
 ) -> Path:
     """baseline.mp4: the paper profile over the evaluation window (Rollout, as crawl())."""
-    from magbots.build.builder import build
+    from magbots.physics.builder import build
     from magbots.locomotion import Rollout
     from magbots.render import render_trajectory
 

@@ -6,9 +6,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from magbots.build import buoyancy, cell_contact, fluid, gravity, joint_model, magnetic, substrate
-from magbots.build.joint_model import ResolvedJoint, resolve_joint
-from magbots.build.model import BuiltModel, Segment, Spring
+from magbots.physics import buoyancy, cell_contact, fluid, gravity, joint_model, magnetic, substrate
+from magbots.physics.joint_model import ResolvedJoint, resolve_joint
+from magbots.physics.model import BuiltModel, Segment, Spring
 from magbots.design import Cell, Structure
 from magbots.errors import InputError
 from magbots.materials import get_material

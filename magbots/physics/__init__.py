@@ -1,6 +1,6 @@
 """Description -> MjSpec -> MjModel: the chain, its joints, and one module per effect."""
 
-from magbots.build.builder import build, segment_lengths
-from magbots.build.model import BuiltModel, Segment, Spring
+from magbots.physics.builder import build, segment_lengths
+from magbots.physics.model import BuiltModel, Segment, Spring
 
 __all__ = ["BuiltModel", "Segment", "Spring", "build", "segment_lengths"]

@@ -40,13 +40,13 @@ carries a fluid-only ellipsoid "proxy" geom (massless, no contact, hidden, group
   mass. It is added here as mass on the proxy geom (ADDED_MASS_FRACTION of the strip value,
   at the segment's centre, so isotropic: right for the broadside motions that carry the
   thrust, an overestimate for motion in the plate's own plane), and the added mass feels no
-  gravity: :mod:`magbots.build.buoyancy` compensates its weight exactly.
+  gravity: :mod:`magbots.physics.buoyancy` compensates its weight exactly.
 
 Forces at this scale are well above double-precision underflow: one segment (1.5 x 3.5 mm)
 moving broadside at 0.1 m/s feels ~6e-6 N (tests/test_fluid.py checks the computed force
 against the hand estimate 0.5 rho C_d A v^2 and that it opposes the motion and grows as v^2).
 
-Buoyancy is not part of either MuJoCo fluid model: see :mod:`magbots.build.buoyancy`.
+Buoyancy is not part of either MuJoCo fluid model: see :mod:`magbots.physics.buoyancy`.
 """
 
 from __future__ import annotations
