@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from magbots import api
 from magbots.commands._common import add_preset, emit, field_mT, positive_float, positive_int
 from magbots.errors import InputError
-from magbots.locomotion import crawl
 
 NAME = "crawl"
 HELP = "run the paper's crawler field cycle on a crawler scene and measure strain per cycle"
@@ -47,13 +47,13 @@ def human_summary(r: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     if args.peak_mt <= 0:
         raise InputError("--peak-mt", args.peak_mt, "a peak field > 0 mT (use --reverse to flip it)")
-    result = crawl(
+    result = api.crawl(
         args.scene,
         peak_mT=args.peak_mt,
         cycles=args.cycles,
         frequency_hz=args.frequency_hz,
         reverse=args.reverse,
         preset=args.preset,
-    )
+    ).to_dict()
     emit(result, args.json, None if args.json else human_summary(result))
     return 0 if result["completed"] else 1

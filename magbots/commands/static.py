@@ -4,13 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
-from magbots.physics import build
+from magbots import api
+from magbots.api import field_vector_T  # noqa: F401  (re-exported: other commands import it here)
 from magbots.commands._common import add_preset, emit, field_mT
-from magbots.reports import static_point
-from magbots.scene import load_scene
-from magbots.statics import StaticSolver
 
 NAME = "static"
 HELP = "quasi-static equilibrium of a scene at a fixed field (vertical, mT)"
@@ -21,11 +17,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--field-mt", type=field_mT, required=True, help="field along +z in mT")
     add_preset(parser)
     parser.add_argument("--json", action="store_true", help="print the JSON result")
-
-
-def field_vector_T(field_mT_value: float) -> np.ndarray:
-    """The scenes' field convention: vertical (z), upward positive."""
-    return np.array([0.0, 0.0, field_mT_value * 1e-3])
 
 
 def human_summary(p: dict) -> str:
@@ -41,8 +32,6 @@ def human_summary(p: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    built = build(load_scene(args.scene), args.preset)
-    solver = StaticSolver(built)
-    point = static_point(built, solver, solver.solve(field_vector_T(args.field_mt)))
+    point = api.static(args.scene, field_mT=args.field_mt, preset=args.preset).to_dict()
     emit(point, args.json, None if args.json else human_summary(point))
     return 0

@@ -7,15 +7,9 @@ import argparse
 import csv
 import sys
 
-import numpy as np
-
-from magbots.physics import build
+from magbots import api
 from magbots.commands._common import add_preset, check_output_path, emit, field_mT, positive_int
-from magbots.commands.static import field_vector_T
 from magbots.io import atomic_path
-from magbots.reports import static_point
-from magbots.scene import load_scene
-from magbots.statics import StaticSolver
 
 NAME = "sweep"
 HELP = "quasi-static sweep of the field from A to B in N steps (N + 1 points), warm-started"
@@ -53,15 +47,7 @@ def sweep_points(
     preset: str | None,
     progress: bool = False,
 ) -> list[dict]:
-    built = build(load_scene(scene_arg), preset)
-    solver = StaticSolver(built)
-    fields = np.linspace(start_mT, stop_mT, steps + 1)
-    iterator = fields
-    if progress:
-        from tqdm import tqdm
-
-        iterator = tqdm(fields, desc=f"sweep {built.scene.name}", unit="pt", file=sys.stderr)
-    return [static_point(built, solver, solver.solve(field_vector_T(float(b)))) for b in iterator]
+    return api.sweep(scene_arg, start_mT, stop_mT, steps, preset, progress=progress).to_dict()["points"]
 
 
 def write_csv(path: str, points: list[dict]) -> None:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from magbots import api
 from magbots.commands._common import add_preset, emit, positive_int
-from magbots.swimming import swim
 
 NAME = "swim"
 HELP = "run the paper's frog-swimmer stroke on a swimmer scene and measure its upward progress"
@@ -36,6 +36,6 @@ def human_summary(r: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    result = swim(args.scene, cycles=args.cycles, preset=args.preset)
+    result = api.swim(args.scene, cycles=args.cycles, preset=args.preset).to_dict()
     emit(result, args.json, None if args.json else human_summary(result))
     return 0 if result["completed"] else 1

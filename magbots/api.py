@@ -1,0 +1,245 @@
+"""The Python API: what a notebook calls, and what the command line is a thin layer over.
+
+Units at this surface are the CLI's: mm, mT, mJ, s (SI inside). Every function takes a
+scene as a shipped name (``magbots.scene_names()``), a path to a TOML file, or a
+:class:`~magbots.scene.Scene` built in code, and returns a typed result whose ``to_dict()``
+is exactly the matching ``magbots <command> --json`` object (:mod:`magbots.results`).
+
+>>> import magbots
+>>> p = magbots.static("cantilever", field_mT=10, preset="fast")
+>>> p.converged, p.mode
+(True, 'single cell')
+>>> round(p.amplitude_mm)  # the tip's rise under a perpendicular field
+6
+>>> sorted(p.strain_energy_mJ)
+['cells', 'film', 'total']
+
+A design built in code, no TOML file (mm and the scene files' patterns):
+
+>>> s = magbots.chain(cells=2, joints="A", sides="+")
+>>> scene = magbots.Scene(name="my-pair", description="two cells on an A joint", structure=s,
+...                       effects=frozenset({"magnetic-torque"}), arena=magbots.Arena(support="clamped"))
+>>> magbots.static(scene, field_mT=5, preset="fast").converged
+True
+
+Options beyond the documented arguments pass through as keywords to the solver that runs the
+command (``static``/``sweep``: :meth:`magbots.statics.StaticSolver.solve`, e.g. ``tolerance``;
+``crawl``/``swim``: the profile's parameters, e.g. ``storage_share``), so a new solver option
+reaches the API without a new signature.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from magbots.errors import InputError
+from magbots.presets import Preset
+from magbots.results import CrawlResult, StaticPoint, Sweep, SwimResult
+from magbots.scene import KNOWN_EFFECTS, Scene, scene_from_dict
+from magbots.scene import load_scene as _load_scene_file
+
+__all__ = [
+    "chain",
+    "crawl",
+    "field_vector_T",
+    "load_scene",
+    "static",
+    "sweep",
+    "swim",
+]
+
+SceneLike = Scene | str | Path
+
+
+def load_scene(name_or_path: SceneLike) -> Scene:
+    """A validated scene: a shipped name (``magbots scenes``), or a path to a ``.toml`` file.
+
+    >>> import magbots
+    >>> scene = magbots.load_scene("crawler")
+    >>> scene.structure.n_cells, sorted(scene.effects)
+    (4, ['gravity', 'magnetic-torque', 'substrate'])
+    """
+    if isinstance(name_or_path, Scene):
+        return _checked(name_or_path)
+    return _load_scene_file(name_or_path)
+
+
+def chain(
+    cells: int,
+    joints: str = "A",
+    sides: str = "+",
+    magnetization: str | Iterable[str] = "alternating",
+    *,
+    cell: dict[str, Any] | None = None,
+    film: dict[str, Any] | None = None,
+    **structure_keys: Any,
+):
+    """A :class:`~magbots.design.Structure` from the scene files' ``[structure]`` keys: the
+    patterns ("S-A-S", "-/+/+"), mm for sizes; ``cell`` and ``film`` are the
+    ``[structure.cell]`` / ``[structure.film]`` tables (e.g. ``cell={"length_mm": 10}``).
+    Bad values give the scene files' one-line errors.
+
+    >>> import magbots
+    >>> s = magbots.chain(cells=4, joints="S-A-S", sides="+", cell={"length_mm": 10.0})
+    >>> [j.kind for j in s.joints], round(s.length_m * 1e3, 3)
+    (['S', 'A', 'S'], 40.0)
+    """
+    table: dict[str, Any] = {"cells": cells, "joints": joints, "sides": sides}
+    table["magnetization"] = magnetization if isinstance(magnetization, str) else list(magnetization)
+    if cell:
+        table["cell"] = dict(cell)
+    if film:
+        table["film"] = dict(film)
+    table.update(structure_keys)
+    return scene_from_dict({"structure": table}, file="magbots.chain()").structure
+
+
+def field_vector_T(field_mT: float) -> np.ndarray:
+    """The scenes' field convention: vertical (z), upward positive; mT in, tesla out."""
+    return np.array([0.0, 0.0, float(field_mT) * 1e-3])
+
+
+def static(
+    scene: SceneLike, field_mT: float, preset: Preset | str | None = None, **options: Any
+) -> StaticPoint:
+    """The quasi-static equilibrium at one vertical field (``magbots static``).
+
+    ``preset``: "fast", "balanced" or "accurate" (default: the scene's own). ``options`` go
+    to :meth:`~magbots.statics.StaticSolver.solve`.
+
+    >>> import magbots
+    >>> p = magbots.static("two-cell-a", field_mT=-5, preset="fast")
+    >>> p.scene, p.field_mT, p.converged
+    ('two-cell-a', -5.0, True)
+    >>> p.shape_mm.shape[1]
+    2
+    """
+    from magbots.reports import static_point
+
+    _check_field("field_mT", field_mT)
+    built, solver = _solver(scene, preset)
+    result = solver.solve(field_vector_T(field_mT), **options)
+    return StaticPoint(static_point(built, solver, result))
+
+
+def sweep(
+    scene: SceneLike,
+    from_mT: float,
+    to_mT: float,
+    steps: int,
+    preset: Preset | str | None = None,
+    progress: bool = False,
+    **options: Any,
+) -> Sweep:
+    """Equilibria at ``steps + 1`` fields from ``from_mT`` to ``to_mT`` (``magbots sweep``);
+    each point starts from the previous one, so sweeping up and down can differ
+    (hysteresis). ``progress`` shows a tqdm bar on stderr; ``options`` go to every solve.
+
+    >>> import magbots
+    >>> s = magbots.sweep("cantilever", from_mT=0, to_mT=20, steps=2, preset="fast")
+    >>> s.field_mT.tolist()
+    [0.0, 10.0, 20.0]
+    >>> bool(s.amplitude_mm[2] > s.amplitude_mm[1] > s.amplitude_mm[0])
+    True
+    """
+    from magbots.reports import static_point
+
+    _check_field("from_mT", from_mT)
+    _check_field("to_mT", to_mT)
+    if isinstance(steps, bool) or not isinstance(steps, int | np.integer) or steps < 1:
+        raise InputError("steps", steps, "an integer >= 1")
+    built, solver = _solver(scene, preset)
+    fields = np.linspace(float(from_mT), float(to_mT), int(steps) + 1)
+    iterator: Iterable[float] = fields
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(fields, desc=f"sweep {built.scene.name}", unit="pt", file=sys.stderr)
+    points = [static_point(built, solver, solver.solve(field_vector_T(b), **options)) for b in iterator]
+    return Sweep({"points": points})
+
+
+def crawl(
+    scene: SceneLike,
+    peak_mT: float = 28.0,
+    cycles: int = 5,
+    frequency_hz: float = 1.0,
+    reverse: bool = False,
+    preset: Preset | str | None = None,
+    **options: Any,
+) -> CrawlResult:
+    """The paper's crawler cycle on a crawler scene (``magbots crawl``): strain per cycle,
+    displacement and speed along the scene's forward direction. ``options`` go to
+    :func:`magbots.locomotion.crawl` (``damping_time_s``, the profile's shares).
+
+    >>> import magbots
+    >>> r = magbots.crawl("crawler", peak_mT=28, cycles=1, preset="fast")
+    >>> r.completed, r.cycles, len(r.strain_each_cycle)
+    (True, 1, 1)
+    """
+    from magbots import locomotion
+
+    if isinstance(peak_mT, bool) or not isinstance(peak_mT, int | float) or not peak_mT > 0:
+        raise InputError("peak_mT", peak_mT, "a peak field > 0 mT (use reverse=True to flip it)")
+    _check_field("peak_mT", peak_mT)
+    return CrawlResult(
+        locomotion.crawl(
+            load_scene(scene),
+            peak_mT=peak_mT,
+            cycles=cycles,
+            frequency_hz=frequency_hz,
+            reverse=reverse,
+            preset=preset,
+            **options,
+        )
+    )
+
+
+def swim(scene: SceneLike, cycles: int = 7, preset: Preset | str | None = None, **options: Any) -> SwimResult:
+    """The paper's frog-swimmer stroke on a swimmer scene (``magbots swim``): upward
+    displacement, mean speed and the velocity in each phase. ``options`` go to
+    :func:`magbots.swimming.swim` (``damping_time_s``, the stroke's parameters). The
+    paper's numbers need ``preset="accurate"`` (docs/physics.md)."""
+    from magbots import swimming
+
+    return SwimResult(swimming.swim(load_scene(scene), cycles=cycles, preset=preset, **options))
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _solver(scene: SceneLike, preset: Preset | str | None):
+    from magbots.physics import build
+    from magbots.statics import StaticSolver
+
+    built = build(load_scene(scene), preset)
+    return built, StaticSolver(built)
+
+
+def _check_field(name: str, value: Any) -> None:
+    from magbots.commands._common import MAX_FIELD_MT
+
+    ok = isinstance(value, int | float | np.floating) and not isinstance(value, bool)
+    if not ok or not np.isfinite(value) or abs(value) > MAX_FIELD_MT:
+        raise InputError(name, value, f"a finite field in mT within +/-{MAX_FIELD_MT:g}")
+
+
+def _checked(scene: Scene) -> Scene:
+    """The checks a scene file gets, for a Scene built in code (effects are known, the
+    magnetic torque is there, and the effects fit the support)."""
+    effects = frozenset(scene.effects)
+    unknown = sorted(effects - set(KNOWN_EFFECTS))
+    if unknown:
+        raise InputError("Scene.effects", unknown, "effects among " + ", ".join(KNOWN_EFFECTS))
+    if "magnetic-torque" not in effects:
+        raise InputError("Scene.effects", sorted(effects), 'a set that includes "magnetic-torque"')
+    if "substrate" in effects and scene.arena.support == "clamped":
+        raise InputError("Scene.effects", sorted(effects), 'no "substrate" for a clamped structure')
+    if "buoyancy" in effects and "gravity" not in effects:
+        raise InputError("Scene.effects", sorted(effects), '"gravity" wherever "buoyancy" is named')
+    return scene if isinstance(scene.effects, frozenset) else Scene(**{**scene.__dict__, "effects": effects})
