@@ -58,7 +58,9 @@ def test_sweep_to_dict_is_the_cli_json(capsys):
 
 
 def test_crawl_to_dict_is_the_cli_json(capsys):
-    cli = cli_json(capsys, ["crawl", "crawler", "--peak-mt", "28", "--cycles", "1", "--preset", "fast", "--json"])
+    cli = cli_json(
+        capsys, ["crawl", "crawler", "--peak-mt", "28", "--cycles", "1", "--preset", "fast", "--json"]
+    )
     r = magbots.crawl("crawler", peak_mT=28, cycles=1, preset="fast")
     assert r.to_dict() == cli["out"]  # dynamics repeat exactly at a preset's timestep
     assert r.strain_per_cycle == cli["out"]["strain_per_cycle"]
@@ -146,4 +148,4 @@ def test_readme_python_example_runs():
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
     assert blocks, "README.md has no ```python block"
     namespace: dict = {}
-    exec(compile(blocks[0], "README.md", "exec"), namespace)  # noqa: S102  (our own README)
+    exec(compile(blocks[0], "README.md", "exec"), namespace)
