@@ -172,6 +172,21 @@ def _optional_cases(tmp: str, commands: set[str]) -> list[list[str]]:
             ["profiles", "-o", f"{tmp}/p.png", "--cycles", "0"],
             ["profiles", "-o", f"{tmp}/p.png", "--cycles", "abc"],
         ]
+    study = str(ROOT / "studies" / "crawler.toml")
+    if "study" in commands:
+        out += [
+            ["study", f"{tmp}/no-such-study.toml"],
+            ["study", study, "--backend", "spark"],
+            ["study", study, "--max-evals", "0"],
+            ["study", study, "--out", f"{missing}/s"],
+            ["study", study, "--address", "auto"],  # an address is for --backend ray
+        ]
+    if "view" in commands:
+        out += [
+            ["view", "no-such-scene"],
+            ["view", "crawler", "--field-mt", "nan"],
+            ["view", "crawler", "--field-mt", "500"],  # beyond the scene's 200 mT coil limit
+        ]
     return out
 
 

@@ -35,8 +35,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     spec = load_study(args.study)
     out = Path(args.out) if args.out else Path("runs") / f"study-{spec.name}"
-    if not args.out:
-        out.parent.mkdir(exist_ok=True)
     outcome = run_study(
         spec,
         out,
@@ -45,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
         max_evals=args.max_evals,
         workers=args.workers,
         pictures=max(0, args.pictures),
+        create_parents=not args.out,
     )
     if args.json:
         import json

@@ -58,15 +58,19 @@ def run_study(
     workers: int | None = None,
     progress: bool | None = None,
     pictures: int = 3,
+    create_parents: bool = False,
 ) -> StudyOutcome:
     """Run (or resume) a study into the folder ``out`` (created if missing; its parent must
-    exist). ``progress``: a tqdm bar on stderr (None: when stderr is a terminal).
+    exist unless ``create_parents``). ``progress``: a tqdm bar on stderr (None: when stderr is a terminal).
     ``pictures``: how many best designs to render (0: none)."""
     if max_evals is not None and (
         isinstance(max_evals, bool) or not isinstance(max_evals, int) or max_evals < 1
     ):
         raise InputError("--max-evals", max_evals, "an integer >= 1")
+    runner = make_backend(backend, workers=workers, address=address)  # bad options fail before any file
     out = Path(out)
+    if create_parents:
+        out.parent.mkdir(parents=True, exist_ok=True)
     if not out.parent.resolve().is_dir():
         raise InputError(
             "--out", str(out), f"a folder inside an existing folder ({str(out.parent)!r} is not one)"
@@ -76,7 +80,6 @@ def run_study(
     table = ResultsTable(out / RESULTS, columns)
     done = {r["id"]: r for r in table.read()}
     table.ensure_header()
-    runner = make_backend(backend, workers=workers, address=address)
     total = spec.size(max_evals)
     from tqdm import tqdm
 
