@@ -14,11 +14,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from magbots.physics import build
 from magbots.clips import SceneFrames, simulate_scene_frames
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
 from magbots.errors import SimulationError
-from magbots.render import SceneRenderer, VideoWriter
+from magbots.physics import build
+from magbots.render import SceneRenderer, VideoWriter, tracking_frames
 from magbots.scene import load_scene
 from magbots.statics import StaticSolver
 
@@ -65,8 +65,10 @@ def demo_video(path: str | Path, frames: int = 120, width: int = 640, height: in
         for clip in clips:
             renderer = SceneRenderer(clip.model, width=width, height=height)
             data = mujoco.MjData(clip.model)
-            renderer.frame_trajectory(data, clip.qpos)
-            for qpos, field, text in zip(clip.qpos, clip.fields_T, clip.texts, strict=True):
+            # the camera follows each robot, so one that travels stays large in the frame
+            aims = tracking_frames(clip.model, data, clip.qpos, width=width, height=height)
+            for aim, qpos, field, text in zip(aims, clip.qpos, clip.fields_T, clip.texts, strict=True):
+                renderer.set_frame(aim)
                 data.qpos[:] = qpos
                 mujoco.mj_forward(clip.model, data)
                 video.append(renderer.render(data, field_T=field, text=text))

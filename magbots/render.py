@@ -73,7 +73,10 @@ __all__ = [
     "auto_frame",
     "bounding_box",
     "frame_for_trajectory",
+    "nice_spacing_m",
     "render_trajectory",
+    "tracking_frames",
+    "visible_fraction",
 ]
 
 #: Largest width or height :class:`VideoWriter` accepts (H.264 level limits, sanity).
@@ -97,6 +100,23 @@ _ARROW_DRAWN_FRACTION = 0.5
 DEFAULT_FIELD_REF_T = 0.05
 
 _GEOM_SKIP_TYPES = (int(mujoco.mjtGeom.mjGEOM_PLANE), int(mujoco.mjtGeom.mjGEOM_HFIELD))
+
+#: Reference marks fixed in the world, so that motion reads under a tracking camera: tiles
+#: on a floor (light and dark in turn), and suspended particles in a fluid, about this
+#: many grid spacings across the view (a 1-2-5 spacing, named in the frame's corner).
+MARKS_ACROSS = 8
+FLOOR_TILE_RGBA = ((0.86, 0.86, 0.82, 1.0), (0.62, 0.63, 0.59, 1.0))  # light, dark
+#: A fluid seen from the side: a light water blue behind the robot, darker particles.
+WATER_RGB = (0.66, 0.80, 0.92)
+PARTICLE_RGBA = (0.30, 0.48, 0.66, 1.0)
+#: The tracking camera keeps the robot at this share of the frame or more (its extent
+#: across the view, or up it, whichever is larger), filling up to TRACK_MAX_FILL at its
+#: largest pose when its poses differ much in size.
+TRACK_MIN_SHARE = 1.0 / 3.0
+TRACK_MAX_FILL = 0.9
+#: Smoothing of the tracking camera's aim: a centred moving average over this many frames
+#: each side (the robot's box centre jitters as its limbs move).
+TRACK_SMOOTH_FRAMES = 4
 
 
 # --------------------------------------------------------------------------- video file
@@ -422,6 +442,85 @@ def frame_for_trajectory(
     return _frame_box(model, lo, hi, width, height, azimuth, elevation, fill)
 
 
+def tracking_frames(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    qpos_frames: Sequence[np.ndarray],
+    *,
+    width: int = 640,
+    height: int = 480,
+    azimuth: float = DEFAULT_AZIMUTH_DEG,
+    elevation: float = DEFAULT_ELEVATION_DEG,
+    fill: float = DEFAULT_FILL,
+    smooth_frames: int = TRACK_SMOOTH_FRAMES,
+) -> list[CameraFrame]:
+    """A camera that follows the robot: one :class:`CameraFrame` per frame.
+
+    The distance is fixed for the whole video, set so that the robot's largest box in any
+    single frame fills ``fill`` of the image (not the box of the whole trajectory, which
+    shrinks a robot that travels far), or more, up to TRACK_MAX_FILL, where that is what
+    keeps its smallest pose at TRACK_MIN_SHARE of the frame; the aim follows the centre of
+    each frame's box, smoothed over ``smooth_frames`` frames each side. ``data`` is
+    restored as in :func:`frame_for_trajectory`.
+    """
+    frames = _check_qpos_frames(model, qpos_frames)
+    saved = data.qpos.copy()
+    centers, sizes = [], []
+    try:
+        for q in frames:
+            data.qpos[:] = q
+            mujoco.mj_kinematics(model, data)
+            lo, hi = bounding_box(model, data)
+            centers.append(0.5 * (lo + hi))
+            sizes.append(hi - lo)
+    finally:
+        data.qpos[:] = saved
+        mujoco.mj_forward(model, data)
+    size = np.max(sizes, axis=0)
+    reference = _frame_box(model, -0.5 * size, 0.5 * size, width, height, azimuth, elevation, fill)
+    boxes = [replace(reference, bbox_min=tuple(-0.5 * z), bbox_max=tuple(0.5 * z)) for z in sizes]
+    shares = [visible_fraction(model, b, width, height) for b in boxes]
+    if min(shares) < TRACK_MIN_SHARE:  # poses of very different sizes: come closer, within bounds
+        closer = min(TRACK_MIN_SHARE / min(shares), TRACK_MAX_FILL / max(shares))
+        if closer > 1.0:
+            reference = replace(reference, distance=reference.distance / closer)
+    centers_arr = np.asarray(centers)
+    k = max(0, int(smooth_frames))
+    padded = np.concatenate(
+        [np.repeat(centers_arr[:1], k, 0), centers_arr, np.repeat(centers_arr[-1:], k, 0)]
+    )
+    kernel = np.ones(2 * k + 1) / (2 * k + 1)
+    aim = np.column_stack([np.convolve(padded[:, i], kernel, mode="valid") for i in range(3)])
+    return [
+        replace(reference, lookat=tuple(float(v) for v in a), bbox_min=tuple(float(v) for v in c - 0.5 * z),
+                bbox_max=tuple(float(v) for v in c + 0.5 * z))
+        for a, c, z in zip(aim, centers_arr, sizes, strict=True)
+    ]
+
+
+def visible_fraction(model: mujoco.MjModel, frame: CameraFrame, width: int, height: int) -> float:
+    """The largest share of the image width or height the box ``frame.bbox_*`` covers
+    under ``frame`` (side view: its extent across the view over the visible extent at the
+    camera's distance)."""
+    lo, hi = np.asarray(frame.bbox_min, float), np.asarray(frame.bbox_max, float)
+    _, right, up = _camera_axes(frame.azimuth, frame.elevation)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    tan_half = math.tan(math.radians(model.vis.global_.fovy) / 2)
+    visible_h = 2 * frame.distance * tan_half
+    across = np.ptp(corners @ right) / (visible_h * width / height)
+    return float(max(across, np.ptp(corners @ up) / visible_h))
+
+
+def nice_spacing_m(span_m: float, count: int = MARKS_ACROSS) -> float:
+    """A 1-2-5 grid spacing (m) that puts about ``count`` marks across ``span_m``."""
+    raw = max(span_m, 1e-9) / max(count, 1)
+    exponent = math.floor(math.log10(raw))
+    for step in (1.0, 2.0, 5.0, 10.0):
+        if raw <= step * 10**exponent:
+            return step * 10**exponent
+    return 10.0 ** (exponent + 1)  # pragma: no cover - the loop always returns
+
+
 def _check_qpos_frames(model: mujoco.MjModel, qpos_frames: Sequence[np.ndarray]) -> np.ndarray:
     try:
         frames = np.asarray(qpos_frames, dtype=float)
@@ -511,6 +610,10 @@ class SceneRenderer:
         background_rgb: colour of a backdrop placed far behind the structure (MuJoCo's
             background is black otherwise); ``None`` for no backdrop.
         font_size: overlay text size in pixels (default: height / 30).
+        marks: draw reference marks fixed in the world so that motion reads when the camera
+            tracks the robot: light and dark tiles on a floor plane, suspended particles and a water
+            blue backdrop when the model has a fluid (``opt.density > 0``); the grid
+            spacing is named in the bottom-left corner. Models with neither get none.
 
     Call ``mujoco.mj_forward(model, data)`` (or step) before :meth:`render`: the scene is
     built from ``data``'s kinematics, and a fresh ``MjData`` draws every body at the origin.
@@ -535,6 +638,7 @@ class SceneRenderer:
         background_rgb: Sequence[float] | None = DEFAULT_BACKGROUND_RGB,
         font_size: int | None = None,
         max_geom: int = 10000,
+        marks: bool = True,
     ) -> None:
         for name, value in (("width", width), ("height", height)):
             if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
@@ -558,6 +662,12 @@ class SceneRenderer:
         self.fast = bool(fast)
         self.field_arrow_m_per_T = field_arrow_m_per_T
         self.field_ref_T = float(field_ref_T)
+        self.marks = bool(marks)
+        planes = np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE)
+        self._floor_z = float(model.geom_pos[planes[0], 2]) if (self.marks and len(planes)) else None
+        self._in_fluid = self.marks and float(model.opt.density) > 0
+        if self._in_fluid and background_rgb is DEFAULT_BACKGROUND_RGB:
+            background_rgb = WATER_RGB
         self.background_rgb = (
             None if background_rgb is None else tuple(float(c) for c in background_rgb)
         )
@@ -704,12 +814,13 @@ class SceneRenderer:
         view = self._view_geometry(data)
         if self.background_rgb is not None:
             self._add_backdrop(view)
+        note = self._add_marks(view) if (self._floor_z is not None or self._in_fluid) else None
         arrow_box = None
         if field is not None:
             arrow_box = self._add_field_arrow(view, field)
         image = self._renderer.render()
-        if (text or field is not None) and Image is not None:
-            image = self._draw_text(image, text, field, arrow_box)
+        if (text or field is not None or note) and Image is not None:
+            image = self._draw_text(image, text, field, arrow_box, note)
         return image
 
     def _view_geometry(self, data: mujoco.MjData) -> dict[str, Any]:
@@ -806,6 +917,54 @@ class SceneRenderer:
         geom.shininess = 0.0
         geom.castshadow = 0
 
+    def _add_marks(self, view: dict[str, Any]) -> str:
+        """World-fixed marks around the view (see ``marks``); returns the corner note."""
+        spacing = nice_spacing_m(2.0 * view["half_w"])
+        cx, cz = float(view["center"][0]), float(view["center"][2])
+        reach_x = 1.6 * view["half_w"]
+        ks = range(math.floor((cx - reach_x) / spacing), math.ceil((cx + reach_x) / spacing) + 1)
+        if self._floor_z is not None:
+            depth = view["depth"]
+            # a checkerboard from under the camera to far behind the robot (the camera looks
+            # along +y), so both the motion along x and the floor's depth read
+            rows = range(math.floor(-1.0 * depth / spacing), math.ceil(3.0 * depth / spacing))
+            for k in ks:
+                for row in rows:
+                    geom = self._new_geom()
+                    if geom is None:
+                        break
+                    mujoco.mjv_initGeom(
+                        geom,
+                        mujoco.mjtGeom.mjGEOM_BOX,
+                        np.array([0.5 * spacing, 0.5 * spacing, 1e-6 * depth]),
+                        np.array([(k + 0.5) * spacing, (row + 0.5) * spacing, self._floor_z + 2e-4 * depth]),
+                        np.eye(3).ravel(),
+                        np.array(FLOOR_TILE_RGBA[(k + row) % 2], dtype=np.float32),
+                    )
+                    geom.category = mujoco.mjtCatBit.mjCAT_DECOR
+                    geom.emission = 0.6  # a side view lights the floor grazingly: keep it readable
+                    geom.castshadow = 0
+        if self._in_fluid:
+            back = 0.25 * view["depth"]  # behind the robot (the camera looks along +y)
+            reach_z = 1.6 * view["half_h"]
+            js = range(math.floor((cz - reach_z) / spacing), math.ceil((cz + reach_z) / spacing) + 1)
+            radius = 0.04 * spacing
+            for k in ks:
+                for j in js:
+                    geom = self._new_geom()
+                    if geom is None:
+                        break
+                    mujoco.mjv_initGeom(
+                        geom, mujoco.mjtGeom.mjGEOM_SPHERE, np.array([radius, radius, radius]),
+                        np.array([k * spacing, back, j * spacing]), np.eye(3).ravel(),
+                        np.array(PARTICLE_RGBA, dtype=np.float32),
+                    )
+                    geom.category = mujoco.mjtCatBit.mjCAT_DECOR
+                    geom.emission = 0.3
+                    geom.castshadow = 0
+        what = "floor tiles" if self._floor_z is not None else "particles"
+        return f"{what}: {spacing * 1e3:g} mm apart"
+
     def _light_gain(self) -> np.ndarray:
         """Light on a far camera-facing emissive panel, per channel (estimate).
 
@@ -870,6 +1029,7 @@ class SceneRenderer:
         text: str | None,
         field: np.ndarray | None,
         arrow_box: tuple[int, ...] | None,
+        note: str | None = None,
     ) -> np.ndarray:
         """Draw labels (dark text on white boxes) into ``image`` in place; returns it.
 
@@ -906,6 +1066,8 @@ class SceneRenderer:
             else:
                 x, y = self.width - margin, margin
             label((x, y), s, "ma", "center")
+        if note:
+            label((margin, self.height - margin), note, "ld", "left")
         return image
 
     # -- lifetime ----------------------------------------------------------------------
@@ -942,6 +1104,7 @@ def render_trajectory(
     field_arrow_m_per_T: float | None = None,
     data: mujoco.MjData | None = None,
     crf: int = 20,
+    track: bool = False,
 ) -> Path:
     """Render ``qpos_frames`` to an H.264 MP4 at ``path`` and return ``Path(path)``.
 
@@ -949,7 +1112,9 @@ def render_trajectory(
     (``camera=None``) is framed once on the whole trajectory and kept fixed.  Without
     ``field_arrow_m_per_T`` the largest field of the video fills the arrow box, so arrows
     compare across frames.  ``field_frames_T`` and ``texts``, when given, need one entry
-    per frame.  ``data`` (default: a new ``MjData``) is left at the last frame.  The file
+    per frame.  ``track``: follow the robot instead (:func:`tracking_frames`), so a robot
+    that travels stays large in the frame.  ``data`` (default: a new ``MjData``) is left at
+    the last frame.  The file
     appears only when the whole video was written (see :class:`VideoWriter`).
     """
     frames = _check_qpos_frames(model, qpos_frames)
@@ -977,9 +1142,14 @@ def render_trajectory(
             field_arrow_m_per_T=field_arrow_m_per_T,
             field_ref_T=ref,
         ) as scene:
-            if camera is None:
+            aims = None
+            if camera is None and track:
+                aims = tracking_frames(model, data, frames, width=width, height=height)
+            elif camera is None:
                 scene.frame_trajectory(data, frames)
             for i, q in enumerate(frames):
+                if aims is not None:
+                    scene.set_frame(aims[i])
                 data.qpos[:] = q
                 mujoco.mj_forward(model, data)
                 image = scene.render(

@@ -60,7 +60,7 @@ def render_scene_video(
 
     clip = simulate_scene_frames(target, seconds, fps, preset)
     path = render_trajectory(clip.model, clip.qpos, output, fps=clip.fps, field_frames_T=clip.fields_T,
-                             texts=clip.texts, width=width, height=height)
+                             texts=clip.texts, width=width, height=height, track=True)
     return {"path": str(path), "frames": len(clip.qpos), "seconds": clip.seconds,
             "completed": clip.completed, "warnings": clip.warnings}
 
