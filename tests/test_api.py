@@ -142,8 +142,10 @@ def test_docstring_examples_run(module):
     assert module is results or tried > 0
 
 
-def test_readme_python_example_runs():
-    """The README's Python block runs as written (from a fresh clone: no files needed)."""
+def test_readme_python_example_runs(tmp_path, monkeypatch):
+    """The README's Python block runs as written (from a fresh clone: no files needed; it
+    writes its plot into the working folder, here a temporary one)."""
+    monkeypatch.chdir(tmp_path)
     text = (ROOT / "README.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
     assert blocks, "README.md has no ```python block"
