@@ -22,6 +22,12 @@ A design built in code, no TOML file (mm and the scene files' patterns):
 >>> magbots.static(scene, field_mT=5, preset="fast").converged
 True
 
+or from the validated description itself (SI units: m), the same structure:
+
+>>> cells = (magbots.Cell(magnetization=(1.0, 0.0)), magbots.Cell(magnetization=(-1.0, 0.0)))
+>>> magbots.Structure(cells=cells, joints=(magbots.Joint(kind="A", side=+1),)) == s
+True
+
 Options beyond the documented arguments pass through as keywords to the solver that runs the
 command (``static``/``sweep``: :meth:`magbots.statics.StaticSolver.solve`, e.g. ``tolerance``;
 ``crawl``/``swim``: the profile's parameters, e.g. ``storage_share``), so a new solver option

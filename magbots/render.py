@@ -214,9 +214,7 @@ class VideoWriter:
         frame = np.asarray(frame)
         want = (self.height, self.width)
         if frame.ndim != 3 or frame.shape[:2] != want or frame.shape[2] not in (3, 4):
-            raise InputError(
-                "frame.shape", frame.shape, f"({self.height}, {self.width}, 3) RGB (or 4: RGBA)"
-            )
+            raise InputError("frame.shape", frame.shape, f"({self.height}, {self.width}, 3) RGB (or 4: RGBA)")
         if frame.dtype != np.uint8:
             raise InputError("frame.dtype", str(frame.dtype), "uint8")
         self._writer.append_data(np.ascontiguousarray(frame[..., :3]))
@@ -322,9 +320,7 @@ def bounding_box(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray
         visible = mujoco.MjvOption().geomgroup
         group = np.clip(model.geom_group, 0, len(visible) - 1)
         keep = (
-            ~np.isin(model.geom_type, _GEOM_SKIP_TYPES)
-            & (model.geom_rgba[:, 3] > 0)
-            & (visible[group] != 0)
+            ~np.isin(model.geom_type, _GEOM_SKIP_TYPES) & (model.geom_rgba[:, 3] > 0) & (visible[group] != 0)
         )
         if np.any(keep):
             aabb = np.asarray(model.geom_aabb)[keep]
@@ -365,9 +361,7 @@ def _frame_box(
         raise InputError("width/height", (width, height), "positive integers")
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     fwd, right, up = _camera_axes(azimuth, elevation)
-    corners = np.array(
-        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
-    )
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
     ext_r = np.ptp(corners @ right)
     ext_u = np.ptp(corners @ up)
     ext_f = np.ptp(corners @ fwd)
@@ -492,8 +486,12 @@ def tracking_frames(
     kernel = np.ones(2 * k + 1) / (2 * k + 1)
     aim = np.column_stack([np.convolve(padded[:, i], kernel, mode="valid") for i in range(3)])
     return [
-        replace(reference, lookat=tuple(float(v) for v in a), bbox_min=tuple(float(v) for v in c - 0.5 * z),
-                bbox_max=tuple(float(v) for v in c + 0.5 * z))
+        replace(
+            reference,
+            lookat=tuple(float(v) for v in a),
+            bbox_min=tuple(float(v) for v in c - 0.5 * z),
+            bbox_max=tuple(float(v) for v in c + 0.5 * z),
+        )
         for a, c, z in zip(aim, centers_arr, sizes, strict=True)
     ]
 
@@ -643,9 +641,7 @@ class SceneRenderer:
         for name, value in (("width", width), ("height", height)):
             if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
                 raise InputError(name, value, "a positive integer (pixels)")
-        if camera is not None and any(
-            v is not None for v in (lookat, distance, azimuth, elevation, frame)
-        ):
+        if camera is not None and any(v is not None for v in (lookat, distance, azimuth, elevation, frame)):
             raise InputError(
                 "camera",
                 camera,
@@ -668,9 +664,7 @@ class SceneRenderer:
         self._in_fluid = self.marks and float(model.opt.density) > 0
         if self._in_fluid and background_rgb is DEFAULT_BACKGROUND_RGB:
             background_rgb = WATER_RGB
-        self.background_rgb = (
-            None if background_rgb is None else tuple(float(c) for c in background_rgb)
-        )
+        self.background_rgb = None if background_rgb is None else tuple(float(c) for c in background_rgb)
         self._overrides = {"lookat": lookat, "distance": distance}
         self._azimuth = DEFAULT_AZIMUTH_DEG if azimuth is None else float(azimuth)
         self._elevation = DEFAULT_ELEVATION_DEG if elevation is None else float(elevation)
@@ -771,9 +765,7 @@ class SceneRenderer:
         """Frame the free camera on ``data``'s current pose (:func:`auto_frame`) and keep it."""
         return self.set_frame(self._auto(auto_frame, data))
 
-    def frame_trajectory(
-        self, data: mujoco.MjData, qpos_frames: Sequence[np.ndarray]
-    ) -> CameraFrame:
+    def frame_trajectory(self, data: mujoco.MjData, qpos_frames: Sequence[np.ndarray]) -> CameraFrame:
         """Frame the free camera on a whole trajectory (:func:`frame_for_trajectory`)."""
         return self.set_frame(self._auto(frame_for_trajectory, data, qpos_frames))
 
@@ -928,8 +920,14 @@ class SceneRenderer:
             # a checkerboard from under the camera to far behind the robot (the camera looks
             # along +y), so both the motion along x and the floor's depth read
             rows = range(math.floor(-1.0 * depth / spacing), math.ceil(3.0 * depth / spacing))
-            for k in ks:
-                for row in rows:
+            for row in rows:
+                # the view widens with the distance from the camera (at y = -depth)
+                widen = max(1.0, (depth + (row + 1) * spacing) / depth)
+                row_ks = range(
+                    math.floor((cx - widen * reach_x) / spacing),
+                    math.ceil((cx + widen * reach_x) / spacing) + 1,
+                )
+                for k in row_ks:
                     geom = self._new_geom()
                     if geom is None:
                         break
@@ -955,8 +953,11 @@ class SceneRenderer:
                     if geom is None:
                         break
                     mujoco.mjv_initGeom(
-                        geom, mujoco.mjtGeom.mjGEOM_SPHERE, np.array([radius, radius, radius]),
-                        np.array([k * spacing, back, j * spacing]), np.eye(3).ravel(),
+                        geom,
+                        mujoco.mjtGeom.mjGEOM_SPHERE,
+                        np.array([radius, radius, radius]),
+                        np.array([k * spacing, back, j * spacing]),
+                        np.eye(3).ravel(),
                         np.array(PARTICLE_RGBA, dtype=np.float32),
                     )
                     geom.category = mujoco.mjtCatBit.mjCAT_DECOR
@@ -995,9 +996,7 @@ class SceneRenderer:
         x_ndc = (cx - 0.5 * self.width) / (0.5 * self.width)
         y_ndc = (0.5 * self.height - cy) / (0.5 * self.height)
         anchor = (
-            view["center"]
-            + view["right"] * (x_ndc * view["half_w"])
-            + view["up"] * (y_ndc * view["half_h"])
+            view["center"] + view["right"] * (x_ndc * view["half_w"]) + view["up"] * (y_ndc * view["half_h"])
         )
         box = (cx - side_px // 2, cy - side_px // 2, cx + side_px // 2, cy + side_px // 2)
         magnitude = float(np.linalg.norm(field))
