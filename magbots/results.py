@@ -55,22 +55,14 @@ class Result(Mapping):
 
 
 def _axes(ax: Any) -> Any:
+    """``ax``, or new Axes from pyplot (whose backend matplotlib picks: inline in a notebook,
+    a window on a desktop, Agg headless)."""
     if ax is not None:
         return ax
-    import matplotlib
-
-    if matplotlib.get_backend().lower() in ("", "agg") or not _has_display():
-        matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     _, ax = plt.subplots(figsize=(6, 3))
     return ax
-
-
-def _has_display() -> bool:
-    import os
-
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 class StaticPoint(Result):

@@ -140,6 +140,7 @@ def test_results_file_of_another_study_is_refused(tmp_path):
         (('"structure.cell.length_mm"', '"structure.cell.lenght_mm"'), "lenght_mm"),
         (("field_mT <= 12", "field_mT <== 12"), "study.constraints"),
         (("steps = 4", "steps = 0"), "steps = 0"),
+        (('name = "tiny"', 'name = "../up"'), "study.name"),
     ],
 )
 def test_bad_study_files_give_one_line(tmp_path, edit, message):

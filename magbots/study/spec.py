@@ -210,6 +210,14 @@ def load_study(path: str | Path) -> StudySpec:
     trials = st.get("trials")
     if sampler != "grid" and (not isinstance(trials, int) or isinstance(trials, bool) or trials < 1):
         raise _fail(file, "study.trials", trials, "an integer >= 1 (an optimizer needs a number of designs)")
+    name = st.get("name", p.stem)
+    if not isinstance(name, str) or not re.fullmatch(r"[\w.-]+", name):
+        raise _fail(
+            file,
+            "study.name",
+            name,
+            "a name of letters, digits, '.', '-' and '_' (it names the output folder)",
+        )
     batch, seed = st.get("batch", 4), st.get("seed", 0)
     for k, v in (("batch", batch), ("seed", seed)):
         if not isinstance(v, int) or isinstance(v, bool) or v < (1 if k == "batch" else 0):
@@ -266,7 +274,7 @@ def load_study(path: str | Path) -> StudySpec:
         constraints.append(Constraint(name, m.group(2), bound, text.strip()))
 
     spec = StudySpec(
-        name=st.get("name", p.stem) if isinstance(st.get("name", p.stem), str) else p.stem,
+        name=name,
         file=file,
         scene=scene_arg,
         scene_raw=scene_raw,
