@@ -49,6 +49,7 @@ def table(rows):
 
 def test_grid_study_rows_failures_and_constraints(tmp_path):
     spec = load_study(tiny(tmp_path))
+    assert spec.name == "tiny" and spec.kind == "static" and spec.size() == 12
     out = run_study(spec, tmp_path / "serial", workers=1, pictures=0)
     rows = out.rows
     assert [r["id"] for r in rows] == list(range(12))  # 4 fields x 3 lengths, in grid order
@@ -181,7 +182,7 @@ def test_every_example_study_loads():
     assert any(f.name == "crawler.toml" for f in files)
     for f in files:
         spec = load_study(f)
-        assert spec.size() >= 1
+        assert spec.size() >= 1 and spec.name == f.stem
 
 
 def test_header_then_rows_round_trip(tmp_path):

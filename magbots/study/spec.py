@@ -210,12 +210,12 @@ def load_study(path: str | Path) -> StudySpec:
     trials = st.get("trials")
     if sampler != "grid" and (not isinstance(trials, int) or isinstance(trials, bool) or trials < 1):
         raise _fail(file, "study.trials", trials, "an integer >= 1 (an optimizer needs a number of designs)")
-    name = st.get("name", p.stem)
-    if not isinstance(name, str) or not re.fullmatch(r"[\w.-]+", name):
+    study_name = st.get("name", p.stem)
+    if not isinstance(study_name, str) or not re.fullmatch(r"[\w.-]+", study_name):
         raise _fail(
             file,
             "study.name",
-            name,
+            study_name,
             "a name of letters, digits, '.', '-' and '_' (it names the output folder)",
         )
     batch, seed = st.get("batch", 4), st.get("seed", 0)
@@ -274,7 +274,7 @@ def load_study(path: str | Path) -> StudySpec:
         constraints.append(Constraint(name, m.group(2), bound, text.strip()))
 
     spec = StudySpec(
-        name=name,
+        name=study_name,
         file=file,
         scene=scene_arg,
         scene_raw=scene_raw,
