@@ -82,15 +82,17 @@ def apply_joint_damping(
     built: BuiltModel, damping_time_s: float, model: mujoco.MjModel | None = None
 ) -> None:
     """Set b = k * damping_time_s on every film and cell hinge of ``model`` (default: the
-    built model's own), N m s/rad. Root dofs stay undamped (rigid motion is resisted only by
-    the substrate's friction or the fluid)."""
+    built model's own), N m s/rad, less the preset's compensation of the discrete
+    integrator's own damping (``Preset.damping_compensation``). Root dofs stay undamped
+    (rigid motion is resisted only by the substrate's friction or the fluid)."""
     if not (
         isinstance(damping_time_s, int | float) and math.isfinite(damping_time_s) and damping_time_s >= 0
     ):
         raise InputError("damping_time_s", damping_time_s, "a finite number >= 0 (s)")
     m = built.model if model is None else model
+    tau = built.preset.hinge_damping_time_s(damping_time_s)  # the preset's compensation
     for spring in built.film_springs + built.cell_springs:
-        m.dof_damping[spring.index] = spring.stiffness_Nm_per_rad * damping_time_s
+        m.dof_damping[spring.index] = spring.stiffness_Nm_per_rad * tau
 
 
 def control_substeps(preset: Preset, control_dt_s: float) -> int:

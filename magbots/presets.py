@@ -43,6 +43,25 @@ class Preset:
     #: dampers on in the crawler's regime (at 6 segments per cell its strain per cycle moved
     #: by 4-5 %): see README.
     magnetic_damping_onset: float = 1.0
+    #: Fraction f of the ``discrete`` integrator's own damping taken back out of the
+    #: elastomer's: rollouts give each hinge b = k (tau - f h) instead of b = k tau
+    #: (:meth:`hinge_damping_time_s`). ``discrete`` is backward Euler in position: on a
+    #: lightly damped mode it adds damping equal to a loss time of h (its metric is
+    #: M + h D + h^2 K), and with f = 1 its hinge update is algebraically the same as
+    #: ``implicitfast`` with b = k tau (M + h tau K on the left, -K q - tau K v on the right),
+    #: while joint stops, contacts and the stabilizer keep discrete's unconditional
+    #: stability. It removes the numerical damping of the slow (smooth) modes; the fast
+    #: modes of a chain hitting the floor then keep less damping, so a crawler's gait at
+    #: coarse steps moves with it (docs/dynamics.md: the sweep behind each preset's f).
+    #: Only under ``discrete``; the result never goes below 0.
+    damping_compensation: float = 0.0
+
+    def hinge_damping_time_s(self, damping_time_s: float) -> float:
+        """The loss time (s) to put on the hinges for a material loss time ``damping_time_s``
+        under this preset (see ``damping_compensation``)."""
+        if self.integrator != "discrete" or self.damping_compensation == 0.0:
+            return float(damping_time_s)
+        return max(float(damping_time_s) - self.damping_compensation * self.timestep_s, 0.0)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.segments_per_cell, int) and 2 <= self.segments_per_cell <= 64):
@@ -61,6 +80,9 @@ class Preset:
         onset = self.magnetic_damping_onset
         if not (isinstance(onset, (int, float)) and 0.0 <= onset < 2.0):
             raise InputError("magnetic_damping_onset", onset, "a number in [0, 2) (h omega)")
+        f = self.damping_compensation
+        if not (isinstance(f, (int, float)) and not isinstance(f, bool) and 0.0 <= f <= 1.0):
+            raise InputError("damping_compensation", f, "a number in [0, 1]")
         if self.integrator not in ("discrete", "implicitfast", "implicit", "Euler", "RK4"):
             raise InputError(
                 "integrator", self.integrator, "discrete, implicitfast, implicit, Euler, RK4"
@@ -88,11 +110,21 @@ PRESETS: dict[str, Preset] = {
         timestep_s=5e-4,
         iterations=50,
         static_shape_tolerance_rad=5e-5,
+        # dynamic cantilever 9.6 % -> 3.3 %; f = 0.5 / 0.6 left 5.7 / 4.9 %, f = 1 2.4 % but the
+        # crawler's gait at this step then jumped to a second attractor (14.7 % per cycle)
+        damping_compensation=0.8,
     ),
     "accurate": Preset(
         "accurate",
         segments_per_cell=16,
         timestep_s=2.5e-4,
+        # full compensation: dynamic cantilever 5.3 % -> 0.94 % (the 16-segment chain's own
+        # spatial error is 0.38 %). It leaves the chain less damped where a +/-200 mT square
+        # wave throws it into free flight at ~1e4 rad/s, which then diverged after 0.6 s with
+        # the stabilizer's beta = 2 (finite with f = 0.9, or f = 1 and beta = 4: shipped; the
+        # onset is unchanged, so at the paper's fields the stabilizer stays off)
+        damping_compensation=1.0,
+        magnetic_damping=4.0,
         iterations=100,
         static_tolerance=1e-8,
         static_shape_tolerance_rad=5e-5,

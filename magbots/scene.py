@@ -36,6 +36,7 @@ Schema (units in the key names; mm and mT at this user-facing surface, SI inside
     names = ["magnetic-torque", "gravity", "substrate"]
     [solver]
     preset = "balanced"
+    segment_shape = "box"               # or "capsule": the rigid segments' shape (docs/dynamics.md)
 """
 
 from __future__ import annotations
@@ -74,6 +75,9 @@ KNOWN_EFFECTS: dict[str, str] = {
 FIELD_AXES = ("x", "z")
 
 
+SEGMENT_SHAPES = ("box", "capsule")
+
+
 @dataclass(frozen=True)
 class Arena:
     support: Literal["free", "clamped"] = "free"
@@ -108,6 +112,11 @@ class Scene:
     effects: frozenset[str] = frozenset({"magnetic-torque"})
     preset: str = "balanced"
     source: Path | None = None
+    #: The rigid segments' geometry: "box" (the cell's cross-section, L x W x T pieces) or
+    #: "capsule" (radius T/2 along the centerline, mass and inertia still the box's; it
+    #: touches the floor at two points per segment instead of up to four corners). See
+    #: docs/dynamics.md for the measurements behind each scene's choice.
+    segment_shape: Literal["box", "capsule"] = "box"
 
     def has(self, effect: str) -> bool:
         return effect in self.effects
@@ -289,10 +298,13 @@ def scene_from_dict(raw: dict[str, Any], file: str = "<scene>", default_name: st
         raise et.fail("names", names, 'a list with "gravity" wherever "buoyancy" is named')
 
     st = top.sub("solver")
-    st.check_keys({"preset"})
+    st.check_keys({"preset", "segment_shape"})
     preset = st.get("preset", "balanced", str)
     if preset not in PRESETS:
         raise st.fail("preset", preset, ", ".join(PRESETS))
+    segment_shape = st.get("segment_shape", "box", str)
+    if segment_shape not in SEGMENT_SHAPES:
+        raise st.fail("segment_shape", segment_shape, '"box" or "capsule"')
 
     return Scene(
         name=top.get("name", default_name, str),
@@ -302,6 +314,7 @@ def scene_from_dict(raw: dict[str, Any], file: str = "<scene>", default_name: st
         field=field_spec,
         effects=frozenset(names),
         preset=preset,
+        segment_shape=segment_shape,  # type: ignore[arg-type]
     )
 
 

@@ -119,7 +119,9 @@ def test_video_of_a_scene_and_of_an_env_id(tmp_path):
 def _fine_step_cycles(damping_time_s: float, rel_change: float) -> list[float]:
     from magbots.presets import PRESETS
 
-    fine = PRESETS["balanced"].with_(timestep_s=6.25e-5)  # 8 segments, 1/8 of balanced's step
+    # 8 segments, 1/8 of balanced's step, uncompensated (Preset.damping_compensation): the
+    # loss time given is the one the hinges get
+    fine = PRESETS["balanced"].with_(timestep_s=6.25e-5, damping_compensation=0.0)
     r = crawl(
         "crawler", peak_mT=28.0 * (1.0 + rel_change), cycles=2, preset=fine, damping_time_s=damping_time_s
     )

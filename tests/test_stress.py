@@ -34,7 +34,7 @@ from hypothesis import strategies as st
 from magbots.physics import BuiltModel, build
 from magbots.design import Cell, Film, Structure
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
-from magbots.locomotion import DEFAULT_DAMPING_TIME_S
+from magbots.locomotion import DEFAULT_DAMPING_TIME_S, apply_joint_damping
 from magbots.materials import Material, material_table
 from magbots.measure import energies
 from magbots.scene import load_scene, scene_from_dict
@@ -76,8 +76,9 @@ SAFE_DT_S = 2.5e-5
 
 
 def _damp(built: BuiltModel) -> None:
-    for s in built.film_springs + built.cell_springs:
-        built.model.dof_damping[s.index] = s.stiffness_Nm_per_rad * DAMPING_TIME_S
+    """The rollouts' hinge damping, with the preset's compensation of the discrete
+    integrator's own damping (what every rollout and env runs)."""
+    apply_joint_damping(built, DAMPING_TIME_S)
 
 
 def _energy_budget_J(built: BuiltModel, field_T: float, reversals: int = 4) -> float:

@@ -96,6 +96,9 @@ TIMESTEPS = (1e-3, 5e-4, 2.5e-4, 1e-4)
 INTEGRATORS = ("discrete", "implicitfast", "Euler", "RK4")
 EIGHT_CELL_SEGMENTS = (3, 4, 6, 8, 12, 16)
 SOLVERS = ("Newton", "CG", "PGS")
+#: The discrete integrator's damping compensation (Preset.damping_compensation) swept on the
+#: dynamic cantilever.
+COMPENSATIONS = (0.0, 1.0)
 
 TARGETS = {"accurate": 5e-3, "balanced": 2e-2, "fast": 1e-1}
 FAST_COST_RATIO = 10.0
@@ -114,6 +117,7 @@ def _settings(preset: Preset) -> dict:
         "static_shape_tolerance_rad": preset.static_shape_tolerance_rad,
         "magnetic_damping": preset.magnetic_damping,
         "magnetic_damping_onset": preset.magnetic_damping_onset,
+        "damping_compensation": preset.damping_compensation,
     }
 
 
@@ -138,6 +142,7 @@ DYNAMIC_KEYS = (
     "iterations",
     "magnetic_damping",
     "magnetic_damping_onset",
+    "damping_compensation",
 )
 #: What a candidate's dynamic error and cost are matched on.
 CANDIDATE_DYNAMIC_KEYS = (
@@ -146,6 +151,7 @@ CANDIDATE_DYNAMIC_KEYS = (
     "integrator",
     "magnetic_damping",
     "magnetic_damping_onset",
+    "damping_compensation",
 )
 
 
@@ -219,8 +225,9 @@ def _cantilever_trajectory(scene: Scene, preset: Preset) -> tuple[np.ndarray | N
     sample interval (as a rollout's control step holds it)."""
     built = build(scene, preset)
     m = built.model
+    tau = preset.hinge_damping_time_s(DAMPING_TIME_S)  # the preset's damping compensation
     for s in built.film_springs + built.cell_springs:
-        m.dof_damping[s.index] = s.stiffness_Nm_per_rad * DAMPING_TIME_S
+        m.dof_damping[s.index] = s.stiffness_Nm_per_rad * tau
     d = mujoco.MjData(m)
     per_sample = round(DYNAMIC_SAMPLE_S / m.opt.timestep)
     n_samples = round(DYNAMIC_DURATION_S / DYNAMIC_SAMPLE_S)
@@ -386,7 +393,9 @@ def crawler_reference(
     runs' first cycles: how sensitive one cycle is; None for one run), and the settings."""
     from magbots.locomotion import crawl
 
-    p = PRESETS["accurate"].with_(segments_per_cell=segments, timestep_s=timestep_s)
+    # uncompensated (the reference measured so far; at 3.125e-5 s discrete's own damping is
+    # a loss time of ~3e-5 s, 5 % of the elastomer's)
+    p = PRESETS["accurate"].with_(segments_per_cell=segments, timestep_s=timestep_s, damping_compensation=0.0)
     samples, firsts = [], []
     for k in range(runs):
         peak = CRAWLER_PEAK_MT * (1.0 + k * CRAWLER_PERTURBATION)
@@ -529,10 +538,11 @@ def run_accuracy(quick: bool = False) -> dict:
     reference = cantilever_dynamic_reference(cant)
     PROGRESS("cantilever dynamics sweep")
     dyn_presets = [
-        base.with_(segments_per_cell=n, timestep_s=dt, integrator=i)
+        base.with_(segments_per_cell=n, timestep_s=dt, integrator=i, damping_compensation=f)
         for n in segments
         for dt in timesteps
         for i in integrators
+        for f in (COMPENSATIONS if i == "discrete" else (0.0,))
     ]
     dyn_presets += [PRESETS[k] for k in PRESETS]
     rows += cantilever_dynamic_rows(cant, _unique(dyn_presets), reference)
@@ -595,6 +605,7 @@ def run_accuracy(quick: bool = False) -> dict:
         shipped[name] = cand
     return {
         "rows": rows,
+        "preset_rows": preset_rows(rows),
         "fronts": {
             prob: [rows.index(r) for r in pareto_front([x for x in rows if x["problem"] == prob])]
             for prob in _problems(rows)
@@ -605,6 +616,23 @@ def run_accuracy(quick: bool = False) -> dict:
         "crawler_reference": crawl_ref,
         "notes": notes,
     }
+
+
+#: The keys of a ``preset_rows`` entry (a script reads each preset's error on each problem).
+PRESET_ROW_KEYS = ("problem", "preset", "error", "wall_s_per_sim_s", "cost_kind")
+
+
+def preset_rows(rows: list[dict]) -> list[dict]:
+    """One ``{problem, preset, error, wall_s_per_sim_s, cost_kind}`` per problem and shipped
+    preset (the rows whose settings are exactly a shipped preset's), in problem order, then
+    fast, balanced, accurate. ``error`` is None where the run diverged or did not converge."""
+    out = []
+    for problem in _problems(rows):
+        for name in PRESETS:
+            row = next((r for r in rows if r["problem"] == problem and r["preset"] == name), None)
+            if row is not None:
+                out.append({k: row.get(k) for k in PRESET_ROW_KEYS})
+    return out
 
 
 def _unique(presets: list[Preset]) -> list[Preset]:
@@ -665,7 +693,11 @@ def _candidates(rows, eight, segments, timesteps, integrators) -> list[Candidate
         for dt in timesteps:
             for integ in integrators:
                 p = base.with_(
-                    segments_per_cell=n, timestep_s=dt, integrator=integ, static_shape_tolerance_rad=tol
+                    segments_per_cell=n,
+                    timestep_s=dt,
+                    integrator=integ,
+                    static_shape_tolerance_rad=tol,
+                    damping_compensation=1.0 if integ == "discrete" else 0.0,
                 )
                 errs = _candidate_errors(rows, p)
                 if errs is None or not math.isfinite(costs[(n, dt, integ)]):

@@ -313,6 +313,11 @@ class MagbotsEnv(gym.Env, EzPickle):
     def _extra_observation(self) -> np.ndarray:
         return np.zeros(0)
 
+    def _task_terminated(self) -> bool:
+        """Whether the episode ends for a task reason after this step (the state is fresh:
+        kinematics and COM are up to date). Default: never."""
+        return False
+
     def _reward_terms(
         self, com_before_m: np.ndarray, com_after_m: np.ndarray, field_mT: np.ndarray
     ) -> dict[str, float]:
@@ -459,9 +464,10 @@ class MagbotsEnv(gym.Env, EzPickle):
         self._last_obs = obs
         info = self._info()
         info.update({f"reward_{k}": v for k, v in terms.items()})
+        terminated = self._task_terminated()
         if self.render_mode == "human":
             self.render()
-        return obs, reward, False, False, info
+        return obs, reward, terminated, False, info
 
     # -- rendering ----------------------------------------------------------------------
 

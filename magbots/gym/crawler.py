@@ -2,21 +2,45 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
+import mujoco
+import numpy as np
 from gymnasium.utils import EzPickle
 
 from magbots.errors import InputError
-from magbots.gym.base import MagbotsEnv
+from magbots.gym.base import MagbotsEnv, _check_number
 from magbots.profiles import CRAWLERS
 
 
+def lowest_point_m(model: mujoco.MjModel, data: mujoco.MjData, geom_ids: np.ndarray) -> float:
+    """The lowest world z (m) of the given box and capsule geoms, from the current
+    geom_xpos / geom_xmat (call after kinematics): box centre z - sum |R_2j| size_j; capsule
+    (axis = local z) centre z - |R_22| half-length - radius."""
+    z = data.geom_xpos[geom_ids, 2]
+    rz = np.abs(data.geom_xmat[geom_ids, 6:9])  # row 2 of each rotation: world z of local axes
+    size = model.geom_size[geom_ids]
+    box = np.sum(rz * size, axis=1)
+    capsule = rz[:, 2] * size[:, 1] + size[:, 0]
+    is_capsule = model.geom_type[geom_ids] == mujoco.mjtGeom.mjGEOM_CAPSULE
+    return float(np.min(z - np.where(is_capsule, capsule, box)))
+
+
 class _CrawlerBase(MagbotsEnv):
-    """What both crawlers share: progress along the scene's forward x (see CRAWLERS)."""
+    """What both crawlers share: progress along the scene's forward x (see CRAWLERS), and
+    the options that keep the task a crawl (``flight_penalty_weight``,
+    ``max_flight_height_mm``)."""
 
     default_cycle_period_s = 1.0  # the paper-profile reference, CrawlerCycle(frequency_hz=1)
 
-    def __init__(self, forward_direction: int = +1, **kwargs: Any):
+    def __init__(
+        self,
+        forward_direction: int = +1,
+        flight_penalty_weight: float = 0.0,
+        max_flight_height_mm: float | None = None,
+        **kwargs: Any,
+    ):
         if forward_direction not in (1, -1) or isinstance(forward_direction, bool):
             raise InputError(
                 "forward_direction", forward_direction, "+1 (the scene's forward) or -1 (backward)"
@@ -24,8 +48,48 @@ class _CrawlerBase(MagbotsEnv):
         self.forward_direction = int(forward_direction)
         scene_forward = CRAWLERS[self.scene_name].forward_x
         self.progress_direction = (float(scene_forward * forward_direction), 0.0, 0.0)
+        self.flight_penalty_weight = _check_number("flight_penalty_weight", flight_penalty_weight, 0.0)
+        self.max_flight_height_mm = (
+            None
+            if max_flight_height_mm is None
+            else _check_number("max_flight_height_mm", max_flight_height_mm, 0.0, lo_open=True)
+        )
         super().__init__(**kwargs)
-        EzPickle.__init__(self, forward_direction=forward_direction, **self._ezpickle_kwargs)
+        bodies = {s.body_id for s in self.built.segments}
+        self._segment_geoms = np.array(
+            [g for g in range(self.model.ngeom) if int(self.model.geom_bodyid[g]) in bodies], dtype=int
+        )
+        EzPickle.__init__(
+            self,
+            forward_direction=forward_direction,
+            flight_penalty_weight=flight_penalty_weight,
+            max_flight_height_mm=max_flight_height_mm,
+            **self._ezpickle_kwargs,
+        )
+
+    def flight_height_mm(self) -> float:
+        """How far the body's lowest point is above the substrate (mm; 0 when it touches,
+        slightly negative within the contact's penetration)."""
+        return lowest_point_m(self.model, self.data, self._segment_geoms) * 1e3
+
+    def _reward_terms(
+        self, com_before_m: np.ndarray, com_after_m: np.ndarray, field_mT: np.ndarray
+    ) -> dict[str, float]:
+        terms = super()._reward_terms(com_before_m, com_after_m, field_mT)
+        terms["flight"] = -self.flight_penalty_weight * max(self.flight_height_mm(), 0.0)
+        return terms
+
+    def _task_terminated(self) -> bool:
+        limit = self.max_flight_height_mm
+        return limit is not None and self.flight_height_mm() > limit
+
+    def _info(self, unstable: bool = False, warnings: list[str] | None = None) -> dict[str, Any]:
+        info = super()._info(unstable, warnings)
+        height = self.flight_height_mm() if hasattr(self, "_segment_geoms") else math.nan
+        info["flight_height_mm"] = height
+        limit = self.max_flight_height_mm
+        info["flight_terminated"] = bool(limit is not None and height > limit)
+        return info
 
 
 class CrawlerEnv(_CrawlerBase):
@@ -55,13 +119,24 @@ class CrawlerEnv(_CrawlerBase):
     | --- | --- |
     | reward_progress | progress_reward_weight * COM speed along forward / body length (1/s) |
     | reward_field_cost | -field_cost_weight * (B_z / coil_limit_mT)^2 |
+    | reward_flight | -flight_penalty_weight * max(h, 0), h = ``info["flight_height_mm"]`` |
+
+    The terms sum exactly to the reward. ``h`` is the height of the body's lowest point
+    above the substrate (mm): 0 while any part touches it. A learned gait may bound (PPO's
+    bounded up to 19 mm off the floor); ``flight_penalty_weight`` (per mm, per step; default
+    0: off) makes flying cost, and ``max_flight_height_mm`` (default None: off) ends the
+    episode (terminated, ``info["flight_terminated"] = True``) once h exceeds it, so the task
+    stays a crawl. A flat crawler stands at h ~ 0; a storage stroke lifts its middle, not
+    its lowest point.
 
     ## Arguments
 
     ``forward_direction`` (+1: reward the scene's forward, -x; -1: reward the other way),
-    then every argument of :class:`magbots.gym.base.MagbotsEnv` (preset, frame_skip = 20 by
-    default: dt = 10 ms with the balanced preset, coil_limit_mT = 50, damping_time_s,
-    substrate_friction, reward weights, reset_noise_scale, render_mode, width, height).
+    ``flight_penalty_weight`` (>= 0, reward per mm of flight height per step),
+    ``max_flight_height_mm`` (> 0 or None), then every argument of
+    :class:`magbots.gym.base.MagbotsEnv` (preset, frame_skip = 20 by default: dt = 10 ms
+    with the balanced preset, coil_limit_mT = 50, damping_time_s, substrate_friction,
+    reward weights, reset_noise_scale, render_mode, width, height).
     Registered as ``magbots/Crawler-v0`` with 500 steps (5 s, five paper cycles) per episode.
 
     ## Version history

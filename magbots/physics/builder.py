@@ -250,13 +250,11 @@ class _Chain:
         density = get_material(cell.material).density_kg_per_m3
         geom = body.add_geom(
             name=f"{name}_geom",
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[length / 2.0, cell.width_m / 2.0, cell.thickness_m / 2.0],
             pos=[length / 2.0, 0.0, 0.0],
-            density=density,
             contype=0,
             conaffinity=0,
             rgba=_cell_color(cell),
+            **_segment_shape(self.scene.segment_shape, length, cell, density, body),
         )
         self.segment_geoms.append(geom)
         moment = np.zeros(3)
@@ -266,6 +264,31 @@ class _Chain:
             moment = magnitude * np.array([mx, 0.0, mz])
             self.magnetic_segments.append(magnetic.MagneticSegment(body, name, length, moment))
         self.segment_records.append((name, ci, length, moment))
+
+
+def _segment_shape(shape: str, length: float, cell: Cell, density: float,
+                   body: mujoco.MjsBody) -> dict:
+    """The segment geom's type and size. A box is the cell's own piece (L x W x T; MuJoCo
+    computes its mass and inertia from the density). A capsule has radius T / 2 and its
+    cylinder spans the segment (the caps reach r past each end, into the neighbours); its
+    body gets the box's mass and inertia explicitly, so the dynamics differ from the box
+    only by where the floor touches it."""
+    half = [length / 2.0, cell.width_m / 2.0, cell.thickness_m / 2.0]
+    if shape == "box":
+        return {"type": mujoco.mjtGeom.mjGEOM_BOX, "size": half, "density": density}
+    if shape != "capsule":
+        raise InputError("segment_shape", shape, '"box" or "capsule"')
+    mass = density * length * cell.width_m * cell.thickness_m
+    lx, ly, lz = length, cell.width_m, cell.thickness_m
+    body.explicitinertial = True
+    body.mass = mass
+    body.ipos = [length / 2.0, 0.0, 0.0]
+    body.iquat = [1.0, 0.0, 0.0, 0.0]
+    body.inertia = [mass * (ly**2 + lz**2) / 12.0, mass * (lx**2 + lz**2) / 12.0,
+                    mass * (lx**2 + ly**2) / 12.0]
+    # capsule axis = local z: turn it onto the segment's x
+    return {"type": mujoco.mjtGeom.mjGEOM_CAPSULE, "size": [cell.thickness_m / 2.0, length / 2.0, 0.0],
+            "quat": [0.7071067811865476, 0.0, 0.7071067811865476, 0.0], "density": 0.0}
 
 
 def _cell_color(cell: Cell) -> list[float]:

@@ -15,6 +15,8 @@ from magbots.scene import Arena
 FLOOR_BIT = 1
 FLOOR_GEOM = "floor"
 CONTACT_SOLIMP = (0.95, 0.99, 1e-4, 0.5, 2.0)
+#: The segment shapes that touch the floor (scene ``segment_shape``: box or capsule).
+SEGMENT_GEOM_TYPES = (mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_CAPSULE)
 
 
 def add(spec: mujoco.MjSpec, arena: Arena) -> None:
@@ -34,7 +36,7 @@ def add(spec: mujoco.MjSpec, arena: Arena) -> None:
         condim=3,
     )
     for geom in spec.geoms:
-        if geom.name != FLOOR_GEOM and geom.type == mujoco.mjtGeom.mjGEOM_BOX:
+        if geom.name != FLOOR_GEOM and geom.type in SEGMENT_GEOM_TYPES:
             geom.conaffinity |= FLOOR_BIT
             geom.solref = [arena.contact_timeconst_s, 1.0]
             geom.solimp = list(CONTACT_SOLIMP)
