@@ -65,12 +65,13 @@ def scene_speed(name: str, steps: int, with_statics: bool = True) -> dict:
     return row
 
 
-def env_overhead(env_id: str, steps: int) -> dict:
+def env_overhead(env_id: str, steps: int, **env_kwargs: object) -> dict:
     """env.step against frame_skip x mj_step on the same model, from the same saved state
-    (so both follow the same trajectory), alternating, best of 3."""
+    (so both follow the same trajectory), alternating, best of 3. ``env_kwargs`` go to
+    gym.make (e.g. segment_shape="capsule") and are named in the row's ``env``."""
     import gymnasium as gym
 
-    env = gym.make(env_id, max_episode_steps=10**9)  # no truncation inside a timing
+    env = gym.make(env_id, max_episode_steps=10**9, **env_kwargs)  # no truncation inside a timing
     env.reset(seed=0)
     raw = env.unwrapped
     m, d, skip = raw.model, raw.data, int(raw.frame_skip)
@@ -102,8 +103,11 @@ def env_overhead(env_id: str, steps: int) -> dict:
         t_bare = min(t_bare, best_wall_s(lambda n=n: _bare(m, d, skip, n), 1) / n)
     finite = bool(np.isfinite(d.qpos).all())
     env.close()
+    label = env_id + "".join(f" ({k}={v})" for k, v in env_kwargs.items())
     return {
-        "env": env_id,
+        "env": label,
+        "env_id": env_id,
+        "env_kwargs": dict(env_kwargs),
         "frame_skip": skip,
         "timestep_s": float(m.opt.timestep),
         "nv": int(m.nv),
@@ -142,12 +146,15 @@ def run_speed(quick: bool = False, progress: Callable[[str], None] = lambda _m: 
         ids = []
         notes.append(f"magbots.gym not available ({e}): env rows skipped")
     env_steps = 100 if quick else 300
-    for env_id in [*ids, "Swimmer-v5"]:
-        progress(f"env {env_id}")
+    runs: list[tuple[str, dict]] = [(i, {}) for i in ids]
+    if "magbots/Crawler-v0" in ids:  # the capsule chain beside the box one (docs/dynamics.md)
+        runs.append(("magbots/Crawler-v0", {"segment_shape": "capsule"}))
+    for env_id, kwargs in [*runs, ("Swimmer-v5", {})]:
+        progress(f"env {env_id} {kwargs or ''}")
         try:
-            envs.append(env_overhead(env_id, env_steps))
+            envs.append(env_overhead(env_id, env_steps, **kwargs))
         except Exception as e:
-            notes.append(f"env {env_id}: {type(e).__name__}: {e}")
+            notes.append(f"env {env_id} {kwargs or ''}: {type(e).__name__}: {e}")
     return {"scenes": scenes, "envs": envs, "notes": notes}
 
 

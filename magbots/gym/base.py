@@ -31,7 +31,7 @@ from magbots.diagnostics import collect_warnings, reset_warnings
 from magbots.errors import InputError
 from magbots.locomotion import DEFAULT_DAMPING_TIME_S, apply_joint_damping
 from magbots.presets import get_preset
-from magbots.scene import Scene, load_scene
+from magbots.scene import SEGMENT_SHAPES, Scene, load_scene
 
 _AXIS_INDEX = {"x": 0, "z": 2}
 
@@ -130,6 +130,7 @@ class MagbotsEnv(gym.Env, EzPickle):
     | field_update_dt_s | how often the ramping field is written during a step (s) |
     | damping_time_s | elastomer loss time, hinge damping b = k * tau (s) |
     | substrate_friction | override of the scene's friction (None: keep) |
+    | segment_shape | override of the scene's ``segment_shape``, "box" or "capsule" (None: keep) |
     | progress_reward_weight, field_cost_weight | reward weights |
     | reset_noise_scale | hinge angles and velocities get U(-s, s) noise (rad, rad/s) at reset |
     | cycle_period_s | period of the observation's phase clock (s); 0 turns it off |
@@ -161,6 +162,7 @@ class MagbotsEnv(gym.Env, EzPickle):
         field_update_dt_s: float = 1e-3,
         damping_time_s: float = DEFAULT_DAMPING_TIME_S,
         substrate_friction: float | None = None,
+        segment_shape: str | None = None,
         progress_reward_weight: float = 1.0,
         field_cost_weight: float = 0.01,
         reset_noise_scale: float = 0.01,
@@ -181,6 +183,7 @@ class MagbotsEnv(gym.Env, EzPickle):
             field_update_dt_s=field_update_dt_s,
             damping_time_s=damping_time_s,
             substrate_friction=substrate_friction,
+            segment_shape=segment_shape,
             progress_reward_weight=progress_reward_weight,
             field_cost_weight=field_cost_weight,
             reset_noise_scale=reset_noise_scale,
@@ -195,6 +198,10 @@ class MagbotsEnv(gym.Env, EzPickle):
             scene_obj = dataclasses.replace(
                 scene_obj, arena=dataclasses.replace(scene_obj.arena, substrate_friction=friction)
             )
+        if segment_shape is not None:
+            if segment_shape not in SEGMENT_SHAPES:
+                raise InputError("segment_shape", segment_shape, '"box" or "capsule" (or None: the scene\'s)')
+            scene_obj = dataclasses.replace(scene_obj, segment_shape=segment_shape)
         preset_obj = get_preset(preset or scene_obj.preset)
         changes: dict[str, object] = {}
         if timestep_s is not None:
@@ -224,7 +231,10 @@ class MagbotsEnv(gym.Env, EzPickle):
                 raise InputError(name, value, "an integer >= 2 (pixels)")
 
         self.scene: Scene = scene_obj
-        self.built: BuiltModel = build(scene_obj, preset_obj)
+        # the largest |B| an action can ask for: stabilizer dampers that would switch on only
+        # above it are left out of the model (identical dynamics, cheaper steps)
+        max_field_T = self.coil_limit_mT * 1e-3 * math.sqrt(len(scene_obj.field.axes))
+        self.built: BuiltModel = build(scene_obj, preset_obj, max_field_T=max_field_T)
         apply_joint_damping(self.built, damping_time_s)
         self.damping_time_s = float(damping_time_s)
         self.model: mujoco.MjModel = self.built.model

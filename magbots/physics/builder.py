@@ -53,8 +53,11 @@ def _configure_options(spec: mujoco.MjSpec, preset: Preset) -> None:
     opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
 
 
-def build(scene: Scene, preset: Preset | str | None = None) -> BuiltModel:
-    """Compile a scene. ``preset`` overrides the scene's own solver preset."""
+def build(scene: Scene, preset: Preset | str | None = None, max_field_T: float | None = None) -> BuiltModel:
+    """Compile a scene. ``preset`` overrides the scene's own solver preset. ``max_field_T``
+    (optional): the largest |B| the model will ever be given (e.g. an env's coil limit);
+    segments whose magnetic stabilizer would switch on only above it get none (the
+    dynamics under that bound are exactly the same, and each step is cheaper)."""
     if preset is None:
         preset = scene.preset
     if isinstance(preset, str):
@@ -91,8 +94,10 @@ def build(scene: Scene, preset: Preset | str | None = None) -> BuiltModel:
     if not (scene.has("substrate") or scene.has("cell-contact")):
         spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     field_names = magnetic.add(spec, chain.magnetic_segments, scene.field.axes)
+    stabilized = [s for s in chain.magnetic_segments
+                  if max_field_T is None or chain.stabilizer_onset_estimate_T(s) < max_field_T]
     stabilizer_names = (
-        magnetic.add_stabilizer(spec, chain.magnetic_segments, chain.pitch_paths,
+        magnetic.add_stabilizer(spec, stabilized, chain.pitch_paths,
                                 preset.timestep_s, preset.magnetic_damping)
         if preset.magnetic_damping > 0.0 else []
     )
@@ -176,6 +181,19 @@ class _Chain:
                 parent, (pci, psi) = body, (ci, si)
                 k += direction
         self.segment_records.sort(key=lambda r: (r[1], int(r[0].split("s")[1])))
+
+    def stabilizer_onset_estimate_T(self, seg: magnetic.MagneticSegment) -> float:
+        """|B| above which this segment's stabilizer would be on, before compiling: the
+        formula of magnetic.stabilizer_onset_T with the segment's pitch inertia
+        rho l W T (l^2 + T^2) / 12 (a box's, which a capsule segment is given too)."""
+        ci = int(seg.name[1:].split("s")[0])
+        cell = self.scene.structure.cells[ci]
+        rho = get_material(cell.material).density_kg_per_m3
+        length, width, thick = seg.length_m, cell.width_m, cell.thickness_m
+        inertia = rho * length * width * thick * (length**2 + thick**2) / 12.0
+        moment = float(np.linalg.norm(seg.moment_body_Am2))
+        onset, h = self.preset.magnetic_damping_onset, self.preset.timestep_s
+        return onset**2 * inertia / (h**2 * moment)
 
     def solid_masses(self) -> list[tuple[str, str, float]]:
         """(body name, material, mass kg) of every segment's solid box."""
