@@ -33,6 +33,9 @@ Problems (each row names its ``problem``):
   1/2, 1/4, 1/8 of its timestep. It needs the elastomer loss time of 6e-4 s: at 3e-4 s the
   fine-step gait is chaotic and has no reference (locomotion.DEFAULT_DAMPING_TIME_S).
 
+Output: ``rows`` (every setting) and ``preset_rows``: one ``{problem, preset, error,
+wall_s_per_sim_s, cost_kind}`` per problem and shipped preset, for scripts.
+
 Cost: ``wall_s_per_sim_s`` is wall time per simulated second for dynamics rows; for statics
 rows (``cost_kind = "static_solve_wall_s"``) it is the wall time of one static solve, say so
 wherever it is quoted. Times are the best of a few repeats (the machine is shared).
@@ -40,9 +43,11 @@ wherever it is quoted. Times are the best of a few repeats (the machine is share
 Presets are picked from candidates (segments per cell, static shape tolerance, timestep,
 integrator): a candidate's error (the targets' error) is the worst over the static reference
 problems (cantilever small and large deflection, eight-cell chain); its dynamic trajectory
-error (cantilever-dynamic) is reported beside it, not folded in: it is dominated by the
-time integration (the ``discrete`` integrator's numerical dissipation), which no affordable
-preset brings under 2 % (see README). Cost: the eight-cell chain's dynamics, wall s per
+error (cantilever-dynamic) is reported beside it, not folded in. Under ``discrete`` that error
+is mostly the integrator's own damping (a loss time of about h on the slow modes), which
+``Preset.damping_compensation`` takes back out of the hinges' b = k tau; the dynamic rows
+sweep it (COMPENSATIONS) and candidates under ``discrete`` use f = 1 (docs/dynamics.md).
+Cost: the eight-cell chain's dynamics, wall s per
 simulated s (the model locomotion runs on; a candidate whose probe diverges is dropped).
 ``accurate`` = the cheapest candidate under 0.5 %, ``balanced`` under 2 %, ``fast`` under
 10 % and at most a tenth of accurate's cost.
