@@ -82,3 +82,17 @@ def test_capsule_statics_close_to_box_statics(field_T):
     a_cap, e_cap = _statics("capsule", field_T)
     assert a_cap == pytest.approx(a_box, rel=0.03)
     assert e_cap == pytest.approx(e_box, rel=0.08)
+
+
+def test_env_takes_the_segment_shape():
+    import gymnasium as gym
+
+    import magbots.gym  # noqa: F401  (registers the envs)
+    from magbots.errors import InputError
+
+    env = gym.make("magbots/Crawler-v0", disable_env_checker=True, segment_shape="capsule")
+    m = env.unwrapped.model
+    assert int(np.sum(m.geom_type == mujoco.mjtGeom.mjGEOM_CAPSULE)) == len(env.unwrapped.built.segments)
+    env.close()
+    with pytest.raises(InputError, match="segment_shape"):
+        gym.make("magbots/Crawler-v0", disable_env_checker=True, segment_shape="sphere")
