@@ -14,17 +14,27 @@ from magbots.gym.base import MagbotsEnv, _check_number
 from magbots.profiles import CRAWLERS
 
 
-def lowest_point_m(model: mujoco.MjModel, data: mujoco.MjData, geom_ids: np.ndarray) -> float:
-    """The lowest world z (m) of the given box and capsule geoms, from the current
-    geom_xpos / geom_xmat (call after kinematics): box centre z - sum |R_2j| size_j; capsule
-    (axis = local z) centre z - |R_22| half-length - radius."""
-    z = data.geom_xpos[geom_ids, 2]
-    rz = np.abs(data.geom_xmat[geom_ids, 6:9])  # row 2 of each rotation: world z of local axes
-    size = model.geom_size[geom_ids]
-    box = np.sum(rz * size, axis=1)
-    capsule = rz[:, 2] * size[:, 1] + size[:, 0]
-    is_capsule = model.geom_type[geom_ids] == mujoco.mjtGeom.mjGEOM_CAPSULE
-    return float(np.min(z - np.where(is_capsule, capsule, box)))
+class LowestPoint:
+    """The lowest world z (m) of a set of box and capsule geoms, from the current geom_xpos /
+    geom_xmat (call after kinematics): a box's centre z - sum_j |R_2j| size_j, a capsule's
+    (axis = local z) centre z - |R_22| half-length - radius. The per-geom extents are looked
+    up once (this runs every env step)."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, geom_ids: np.ndarray):
+        ids = np.asarray(geom_ids, dtype=int)
+        size = model.geom_size[ids]
+        capsule = model.geom_type[ids] == mujoco.mjtGeom.mjGEOM_CAPSULE
+        self._extent = np.where(capsule[:, None], np.c_[0 * size[:, :2], size[:, 1]], size)
+        self._offset = np.where(capsule, size[:, 0], 0.0)
+        contiguous = len(ids) > 0 and np.array_equal(ids, np.arange(ids[0], ids[0] + len(ids)))
+        self._rows = slice(int(ids[0]), int(ids[0]) + len(ids)) if contiguous else ids
+        self._xpos, self._xmat = data.geom_xpos, data.geom_xmat  # live views
+
+    def __call__(self) -> float:
+        rows = self._rows
+        z = self._xpos[rows, 2]
+        reach = np.einsum("ij,ij->i", np.abs(self._xmat[rows, 6:9]), self._extent)
+        return float(np.min(z - reach - self._offset))
 
 
 class _CrawlerBase(MagbotsEnv):
@@ -54,11 +64,13 @@ class _CrawlerBase(MagbotsEnv):
             if max_flight_height_mm is None
             else _check_number("max_flight_height_mm", max_flight_height_mm, 0.0, lo_open=True)
         )
+        self._step_flight_mm: float | None = None  # this step's h, computed once (reward)
         super().__init__(**kwargs)
         bodies = {s.body_id for s in self.built.segments}
         self._segment_geoms = np.array(
             [g for g in range(self.model.ngeom) if int(self.model.geom_bodyid[g]) in bodies], dtype=int
         )
+        self._lowest_point = LowestPoint(self.model, self.data, self._segment_geoms)
         EzPickle.__init__(
             self,
             forward_direction=forward_direction,
@@ -70,22 +82,37 @@ class _CrawlerBase(MagbotsEnv):
     def flight_height_mm(self) -> float:
         """How far the body's lowest point is above the substrate (mm; 0 when it touches,
         slightly negative within the contact's penetration)."""
-        return lowest_point_m(self.model, self.data, self._segment_geoms) * 1e3
+        return self._lowest_point() * 1e3
 
     def _reward_terms(
         self, com_before_m: np.ndarray, com_after_m: np.ndarray, field_mT: np.ndarray
     ) -> dict[str, float]:
         terms = super()._reward_terms(com_before_m, com_after_m, field_mT)
-        terms["flight"] = -self.flight_penalty_weight * max(self.flight_height_mm(), 0.0)
+        h = self._step_flight_mm = self.flight_height_mm()
+        terms["flight"] = -self.flight_penalty_weight * max(h, 0.0)
         return terms
 
     def _task_terminated(self) -> bool:
         limit = self.max_flight_height_mm
-        return limit is not None and self.flight_height_mm() > limit
+        return limit is not None and self._current_flight_mm() > limit
+
+    def _current_flight_mm(self) -> float:
+        """h of the current state: this step's (from the reward), else computed now."""
+        if self._step_flight_mm is None:
+            self._step_flight_mm = self.flight_height_mm()
+        return self._step_flight_mm
+
+    def set_state(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        super().set_state(qpos, qvel)
+        self._step_flight_mm = None
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        self._step_flight_mm = None
+        return super().reset(seed=seed, options=options)
 
     def _info(self, unstable: bool = False, warnings: list[str] | None = None) -> dict[str, Any]:
         info = super()._info(unstable, warnings)
-        height = self.flight_height_mm() if hasattr(self, "_segment_geoms") else math.nan
+        height = self._current_flight_mm() if hasattr(self, "_segment_geoms") else math.nan
         info["flight_height_mm"] = height
         limit = self.max_flight_height_mm
         info["flight_terminated"] = bool(limit is not None and height > limit)
