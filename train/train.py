@@ -2,6 +2,7 @@
 
     python train/train.py --env magbots/Crawler-v0 --algo ppo [--timesteps N] [--seed S]
         [--n-envs K] [--out DIR] [--video] [--env-kwargs k=v ...] [--init-from DIR]
+        [--variant NAME] [--hp k=v ...] [--eval-cycles N]
 
 A thin entry over :func:`magbots.training.run.train`; hyperparameters come from
 train/hyperparams/<algo>.yml (keyed by env id). Writes DIR/model.zip, run.json, eval.json,
@@ -39,6 +40,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (0, 1, 2)")
     p.add_argument("--init-from", default=None, metavar="DIR",
                    help="continue a saved run: train --timesteps more from DIR's model")
+    p.add_argument("--variant", default=None,
+                   help="a variant of the env's entry (e.g. crawl: the crawl-keeping option)")
+    p.add_argument("--hp", nargs="*", default=[], metavar="K=V",
+                   help="hyperparameter overrides (Python literals), e.g. n_steps=128")
+    p.add_argument("--eval-cycles", type=int, default=None,
+                   help="paper cycles in the evaluation window (default: the robot's)")
     args = p.parse_args(argv)
 
     from magbots.errors import MagbotsError
@@ -49,6 +56,8 @@ def main(argv: list[str] | None = None) -> int:
             args.env, args.algo, timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
             env_kwargs=parse_env_kwargs(args.env_kwargs), hyperparams_dir=args.hyperparams_dir,
             vec_env=args.vec_env, torch_threads=args.torch_threads, video=args.video,
+            variant=args.variant, hp_overrides=parse_env_kwargs(args.hp, "--hp"),
+            eval_cycles=args.eval_cycles,
         )
     except (MagbotsError, FileNotFoundError) as e:
         print(f"train.py: error: {e}", file=sys.stderr)

@@ -83,19 +83,39 @@ def max_slew_mT_per_s(profile: Any, samples: int = 4000) -> float:
     return float(np.max(np.abs(np.diff(profile.samples_mT(t)))) / (t[1] - t[0]))
 
 
-def pitch_range_deg(env: Any, profile: Any, duration_s: float) -> tuple[float, float]:
-    """The body pitch range (deg) under ``profile`` with crawl()'s rollout (same model,
-    damping and control step), for the gait check."""
-    from magbots.physics.builder import build
+def gait_of(env: Any, profile: Any, duration_s: float) -> dict[str, Any]:
+    """How the body moves under ``profile`` with crawl()'s rollout (same model, damping and
+    control step), for the gait check: ``pitch_range_deg`` (min, max; (0, 0) for a clamped
+    root) and ``max_com_height_mm`` (the centre of mass above z = 0, every 5 ms)."""
     from magbots.locomotion import Rollout
+    from magbots.physics.builder import build
 
     q = env._pitch_qpos
-    if q < 0:
-        return (0.0, 0.0)
     rollout = Rollout(build(env.scene, env.built.preset), damping_time_s=env.damping_time_s)
     pitch: list[float] = [0.0]
-    rollout.run(profile, duration_s, record_every=5, on_step=lambda d: pitch.append(d.qpos[q]))
-    return (math.degrees(min(pitch)), math.degrees(max(pitch)))
+    on_step = (lambda d: pitch.append(d.qpos[q])) if q >= 0 else None
+    result = rollout.run(profile, duration_s, record_every=5, on_step=on_step)
+    return {"pitch_range_deg": [math.degrees(min(pitch)), math.degrees(max(pitch))],
+            "max_com_height_mm": float(np.max(result.com_m[:, 2]) * 1e3)}
+
+
+def pitch_range_deg(env: Any, profile: Any, duration_s: float) -> tuple[float, float]:
+    """The body pitch range (deg) under ``profile`` (see :func:`gait_of`)."""
+    lo, hi = gait_of(env, profile, duration_s)["pitch_range_deg"]
+    return (lo, hi)
+
+
+def gait_violation(
+    gait: dict[str, Any], max_pitch_deg: float | None, max_com_height_mm: float | None
+) -> str | None:
+    """Why a gait is not a crawl under the checks (None: it passes)."""
+    lo, hi = gait["pitch_range_deg"]
+    if max_pitch_deg is not None and max(abs(lo), abs(hi)) > max_pitch_deg:
+        return f"pitch {lo:.0f}..{hi:.0f} deg: not a crawl"
+    height = gait["max_com_height_mm"]
+    if max_com_height_mm is not None and height > max_com_height_mm:
+        return f"centre of mass up to {height:.1f} mm > {max_com_height_mm:g} mm: it flies"
+    return None
 
 
 def _shares_fit(values: dict[str, float], names: tuple[str, ...]) -> None:
@@ -149,8 +169,13 @@ def optimize(
     time_limit_s: float | None = None,
     checkpoint: str | None = None,
     max_pitch_deg: float | None = None,
+    max_com_height_mm: float | None = None,
+    window_cycles: int | None = None,
+    variant: str | None = None,
 ) -> dict:
-    """Optimize the paper profile's parameters on the env for its speed metric.
+    """Optimize the paper profile's parameters on the env for its speed metric, along the
+    env's rewarded direction (a crawler with ``forward_direction = -1``: crawl()'s speed
+    with its sign flipped; ``best``'s speed is that, its ``result`` crawl()'s own output).
 
     Returns a JSON-able dict: ``best`` (parameters and the full crawl()/swim() result),
     ``paper`` (the paper profile's result over the same window), ``space``, ``method``,
@@ -161,25 +186,35 @@ def optimize(
     improvement, so an interrupted search leaves its best behind. With ``max_pitch_deg``
     (the policy's gait guard) a candidate that would become the best is first rolled out
     once more to check that the body pitch stays within +/- that; one that does not (it
-    hops or tumbles rather than crawls) is rejected.
+    hops or tumbles rather than crawls) is rejected; likewise with ``max_com_height_mm``
+    (the crawl-keeping variant's check: a gait whose centre of mass rises above that, mm,
+    flies rather than crawls). ``window_cycles``: paper cycles in the window (None: the
+    evaluation's, :data:`~magbots.training.evaluate.EVAL_CYCLES`; smoke runs use 1).
+    ``variant`` is only recorded (the caller has merged its env kwargs and checks).
     """
     from scipy.optimize import differential_evolution, minimize
 
     from magbots.io import atomic_write_json
     from magbots.training.evaluate import EVAL_CYCLES, make_env, paper_profile_of, robot_kind
+    from magbots.training.run import git_state
+
+    git = git_state()
 
     if method not in METHODS:
         raise InputError("method", method, ", ".join(METHODS))
     env = make_env(env_id, env_kwargs or {}, reset_noise_scale=0.0).unwrapped
     kind = robot_kind(env)
     space = parameter_space(kind, env.coil_limit_mT)
-    window_s = EVAL_CYCLES[kind] * paper_profile_of(env).period_s
+    cycles = EVAL_CYCLES[kind] if window_cycles is None else int(window_cycles)
+    window_s = cycles * paper_profile_of(env).period_s
     key = speed_key(kind)
     history: list[dict[str, Any]] = []
     best: dict[str, Any] = {"speed": -math.inf}
     start = time.perf_counter()
 
     slew_limit = float(getattr(env, "field_slew_mT_per_s", math.inf))
+    # crawl() measures along the scene's forward; the env may reward the other way
+    direction = int(getattr(env, "forward_direction", 1)) if kind == "crawler" else 1
 
     def objective(x: np.ndarray) -> float:
         if time_limit_s is not None and time.perf_counter() - start > time_limit_s:
@@ -194,18 +229,20 @@ def optimize(
         except InputError as e:  # e.g. a profile outside the scene's limits: not allowed
             history.append({"params": ov, "speed": None, "error": str(e)})
             return 1e6
-        speed = r[key] if r["completed"] and r[key] is not None else -math.inf
+        speed = direction * r[key] if r["completed"] and r[key] is not None else -math.inf
         entry: dict[str, Any] = {"params": ov, "speed": speed if math.isfinite(speed) else None}
         history.append(entry)
-        pitch = None
-        if speed > best["speed"] and max_pitch_deg is not None:
-            pitch = pitch_range_deg(env, make_profile(env, ov), r["duration_s"])
-            entry["pitch_range_deg"] = list(pitch)
-            if max(abs(pitch[0]), abs(pitch[1])) > max_pitch_deg:
-                entry["error"] = f"pitch {pitch[0]:.0f}..{pitch[1]:.0f} deg: not a crawl"
+        gait = None
+        checked = max_pitch_deg is not None or max_com_height_mm is not None
+        if speed > best["speed"] and checked:
+            gait = gait_of(env, make_profile(env, ov), r["duration_s"])
+            entry.update(gait)
+            why = gait_violation(gait, max_pitch_deg, max_com_height_mm)
+            if why is not None:
+                entry["error"] = why
                 return 1e6
         if speed > best["speed"]:
-            best.update(speed=speed, params=ov, result=r, pitch_range_deg=pitch)
+            best.update(speed=speed, params=ov, result=r, gait=gait)
             if log is not None:
                 log(f"[{len(history)}] {key} = {speed:.3f}: "
                     + ", ".join(f"{k}={v:.4g}" for k, v in ov.items()))
@@ -216,10 +253,15 @@ def optimize(
     x0 = paper_vector(kind, env, space)
     paper: dict[str, Any] = {}
 
+    sign = getattr(paper_profile_of(env), "sign", None)
+
     def result(stopped: str) -> dict:
+        gait = best.get("gait") or {}
         return {
             "env_id": env_id,
             "env_kwargs": dict(env_kwargs or {}),
+            "variant": variant,
+            **git,
             "robot": kind,
             "metric": key,
             "window_s": window_s,
@@ -230,10 +272,15 @@ def optimize(
                          "time_limit_s": time_limit_s},
             "stopped": stopped,
             "space": [asdict(p) for p in space],
-            "paper": {"params": profile_overrides(kind, x0, space), "result": paper},
+            "paper": {"params": profile_overrides(kind, x0, space), "result": paper,
+                      key: direction * paper[key] if paper.get(key) is not None else None},
             "max_pitch_deg": max_pitch_deg,
+            "max_com_height_mm": max_com_height_mm,
+            "profile_sign": sign,
+            "direction": direction,
             "best": {"params": best.get("params"), "result": best.get("result"),
-                     "pitch_range_deg": best.get("pitch_range_deg"),
+                     "pitch_range_deg": gait.get("pitch_range_deg"),
+                     "max_com_height_mm": gait.get("max_com_height_mm"),
                      key: best["speed"] if math.isfinite(best["speed"]) else None},
             "evaluations": len(history),
             "wall_s": time.perf_counter() - start,
@@ -272,8 +319,9 @@ def best_profile(result: dict):
 
     params = result["best"]["params"]
     if result["robot"] == "crawler":
-        scene = result["best"]["result"]["scene"]
-        sign = paper_profile(scene).sign  # type: ignore[attr-defined]
+        sign = result.get("profile_sign")  # the sign optimized (older files: the scene's)
+        if sign is None:
+            sign = paper_profile(result["best"]["result"]["scene"]).sign  # type: ignore[attr-defined]
         return CrawlerCycle(sign=sign, **params)
     from magbots.swimming import swimmer_profile
 

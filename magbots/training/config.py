@@ -19,8 +19,17 @@ An entry's keys:
 | env_kwargs | keyword arguments of the env (``--env-kwargs k=v`` overrides or adds) |
 | policy | the SB3 policy name (MlpPolicy) |
 | max_pitch_deg | gait guard: an episode ends once the body pitch leaves +/- this (deg) |
+| variants | mapping: variant name -> its changes (below; ``--variant NAME``) |
 | policy_kwargs | mapping: net_arch, activation_fn (a name), log_std_init, ortho_init, ... |
 | every other key | a keyword argument of the SB3 algorithm (learning_rate, n_steps, ...) |
+
+A variant (``variants.<name>``, chosen with ``--variant NAME``; none: the entry as it is)
+holds ``env_kwargs`` merged over the entry's (the command line's ``--env-kwargs`` still win),
+``optimizer``: keyword arguments of :func:`magbots.training.baseline_opt.optimize` for the
+optimized profile of that variant (e.g. ``max_com_height_mm``; training ignores them), and
+any other key, which replaces the entry's. The crawler entries of ppo.yml define the
+variant ``crawl`` (the crawl-keeping option of the crawler envs) from one anchor,
+``_crawl_keeping``: the single place that names its env kwargs.
 """
 
 from __future__ import annotations
@@ -42,8 +51,11 @@ HYPERPARAMS_DIR = Path(__file__).resolve().parents[2] / "train" / "hyperparams"
 
 #: Keys of a hyperparameter entry that configure the run, not the SB3 algorithm.
 RUN_KEYS = (
-    "n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "policy", "max_pitch_deg"
+    "n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "policy", "max_pitch_deg",
+    "variants",
 )
+#: Keys of a variant that are not hyperparameters (see the module docstring).
+VARIANT_KEYS = ("env_kwargs", "optimizer")
 
 #: ``policy_kwargs.activation_fn`` names -> torch.nn class names.
 ACTIVATIONS = {"tanh": "Tanh", "relu": "ReLU", "elu": "ELU", "leaky_relu": "LeakyReLU"}
@@ -90,6 +102,39 @@ def load_hyperparams(
     return copy.deepcopy(entries[env_id])
 
 
+def variant_spec(entry: dict[str, Any], variant: str | None, where: str = "") -> dict[str, Any]:
+    """The changes of ``variant`` in one env entry (``{}`` for None), validated: a mapping
+    whose ``env_kwargs`` and ``optimizer`` are mappings."""
+    if variant is None:
+        return {}
+    variants = entry.get("variants") or {}
+    if not isinstance(variants, dict):
+        raise InputError(f"variants{where}", variants, "a mapping of name -> changes")
+    if variant not in variants:
+        allowed = ", ".join(map(str, variants)) or "none: this entry defines no variants"
+        raise InputError(f"--variant{where}", variant, allowed)
+    spec = variants[variant]
+    if not isinstance(spec, dict):
+        raise InputError(f"variants.{variant}{where}", spec, "a mapping")
+    for key in VARIANT_KEYS:
+        if not isinstance(spec.get(key) or {}, dict):
+            raise InputError(f"variants.{variant}.{key}{where}", spec[key], "a mapping")
+    return copy.deepcopy(spec)
+
+
+def load_variant(
+    algo: str, env_id: str, variant: str | None, directory: str | Path | None = None
+) -> dict[str, Any]:
+    """:func:`variant_spec` of ``env_id``'s entry in ``algo``'s file."""
+    entry = load_hyperparams(algo, env_id, directory)
+    return variant_spec(entry, variant, f" (of {env_id} in {algo}.yml)")
+
+
+def variant_names(algo: str, env_id: str, directory: str | Path | None = None) -> list[str]:
+    """The variants ``env_id``'s entry defines (may be empty)."""
+    return list(load_hyperparams(algo, env_id, directory).get("variants") or {})
+
+
 def parse_value(text: str) -> Any:
     """A command-line value: a Python literal (``ast.literal_eval``: numbers, strings,
     True/False/None, tuples, lists, dicts), else the text itself. Never ``eval``."""
@@ -99,14 +144,14 @@ def parse_value(text: str) -> Any:
         return text
 
 
-def parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
+def parse_env_kwargs(items: list[str] | None, option: str = "--env-kwargs") -> dict[str, Any]:
     """``["k=v", ...]`` -> ``{k: parse_value(v)}`` (``k`` must be an identifier)."""
     out: dict[str, Any] = {}
     for item in items or []:
         key, sep, value = item.partition("=")
         key = key.strip()
         if not sep or not key.isidentifier():
-            raise InputError("--env-kwargs", item, "KEY=VALUE with KEY an identifier")
+            raise InputError(option, item, "KEY=VALUE with KEY an identifier")
         out[key] = parse_value(value.strip())
     return out
 
@@ -175,6 +220,7 @@ class TrainConfig:
         max_pitch_deg: training-time gait guard (None: off).
         eval_cycles: paper cycles in the evaluation window (None: the robot's default,
             :data:`magbots.training.evaluate.EVAL_CYCLES`; smoke tests use fewer).
+        variant: the hyperparameter file's variant applied (None: the plain entry).
     """
 
     env_id: str
@@ -192,6 +238,7 @@ class TrainConfig:
     video: bool = False
     eval_cycles: int | None = None
     max_pitch_deg: float | None = None
+    variant: str | None = None
 
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
@@ -230,6 +277,7 @@ class TrainConfig:
             "video": self.video,
             "eval_cycles": self.eval_cycles,
             "max_pitch_deg": self.max_pitch_deg,
+            "variant": self.variant,
         }
 
     @classmethod
@@ -258,12 +306,23 @@ def make_config(
     vec_env: str | None = None,
     torch_threads: int = 1,
     video: bool = False,
+    variant: str | None = None,
+    hp_overrides: dict[str, Any] | None = None,
+    eval_cycles: int | None = None,
 ) -> TrainConfig:
-    """The run's configuration: the file's entry for ``env_id``, overridden by the
-    arguments that are not None (``env_kwargs`` are merged into the file's)."""
+    """The run's configuration: the file's entry for ``env_id``, changed by ``variant``
+    (see the module docstring), then overridden by the arguments that are not None
+    (``env_kwargs`` are merged into the file's and the variant's; ``hp_overrides``
+    replace entries' keys, e.g. ``{"n_steps": 128}`` for a smoke run)."""
     hp = load_hyperparams(algo, env_id, hyperparams_dir)
+    spec = variant_spec(hp, variant, f" (of {env_id} in {algo}.yml)")
+    variant_env = spec.pop("env_kwargs", None) or {}
+    spec.pop("optimizer", None)
+    hp.update(spec)
+    hp.update(copy.deepcopy(hp_overrides or {}))
     run = {k: hp.pop(k) for k in RUN_KEYS if k in hp}
     kwargs = dict(run.get("env_kwargs") or {})
+    kwargs.update(variant_env)
     kwargs.update(env_kwargs or {})
     total = timesteps if timesteps is not None else run.get("n_timesteps")
     if total is None:
@@ -283,6 +342,8 @@ def make_config(
         hyperparams_file=str(hyperparams_path(algo, hyperparams_dir)),
         torch_threads=torch_threads,
         video=video,
+        eval_cycles=eval_cycles,
+        variant=variant,
     )
 
 

@@ -114,15 +114,79 @@ def guard_env(env: Any, max_pitch_deg: float | None) -> Any:
     return _pitch_guard_class()(env, max_pitch_deg)
 
 
+#: Crawler scenes the paper drives with a "switching field" (SPEC 2.4: the dual-direction
+#: crawler, 30 mT peak, "it crawls either way"): the same cycle, its sign switched to choose
+#: the direction. Which sign drives which way is a property of the model, not a convention
+#: (at the revision of this writing the upward storage field crawls towards -x although
+#: ``CRAWLERS["dual-crawler"]`` names +x forward), so it is measured: see
+#: :func:`switching_choice`.
+SWITCHING_CRAWLERS = frozenset({"dual-crawler"})
+#: Paper cycles over which :func:`switching_choice` compares the two signs (the evaluation's).
+SWITCHING_CHOICE_CYCLES = EVAL_CYCLES["crawler"]
+_SWITCHING_CACHE: dict[tuple, dict] = {}
+
+
+def switching_choice(env: Any) -> dict:
+    """The switching field's sign for this env's rewarded direction: ``crawl()`` of the paper
+    cycle with both signs over :data:`SWITCHING_CHOICE_CYCLES` cycles on the env's scene,
+    preset and damping; the sign that moves the body further the rewarded way is the
+    paper's profile for that direction (the operator switches the field to pick a way).
+
+    Returns ``{"reverse": bool (relative to the scene's storage sign), "sign": +1/-1,
+    "speed_mm_s": {"scene_sign": v, "reversed": v}}`` (speeds along the rewarded
+    direction). Cached per scene, preset, damping and direction."""
+    from magbots.locomotion import crawl
+    from magbots.profiles import paper_profile
+
+    key = (repr(env.scene), repr(env.built.preset), float(env.damping_time_s),
+           int(env.forward_direction))
+    if key not in _SWITCHING_CACHE:
+        paper = paper_profile(env.scene.name)
+        speeds = {}
+        for name, reverse in (("scene_sign", False), ("reversed", True)):
+            r = crawl(env.scene, peak_mT=paper.peak_mT, frequency_hz=paper.frequency_hz,
+                      cycles=SWITCHING_CHOICE_CYCLES, reverse=reverse, preset=env.built.preset,
+                      damping_time_s=env.damping_time_s)
+            ok = r["completed"] and math.isfinite(r["speed_mm_s"])
+            speeds[name] = env.forward_direction * r["speed_mm_s"] if ok else -math.inf
+        reverse = speeds["reversed"] > speeds["scene_sign"]
+        _SWITCHING_CACHE[key] = {
+            "reverse": bool(reverse),
+            "sign": int(-paper.sign if reverse else paper.sign),
+            "speed_mm_s": {k: (v if math.isfinite(v) else None) for k, v in speeds.items()},
+            "cycles": SWITCHING_CHOICE_CYCLES,
+        }
+    return dict(_SWITCHING_CACHE[key])
+
+
 def paper_profile_of(env: Any):
-    """The paper's profile on this env: the scene's, reversed for a crawler rewarded
-    backwards (``forward_direction = -1``)."""
+    """The paper's profile on this env: the scene's; for the one-way crawler reversed when
+    rewarded backwards (``forward_direction = -1``); for a switching crawler
+    (:data:`SWITCHING_CRAWLERS`) the sign that drives it the rewarded way
+    (:func:`switching_choice`)."""
     from magbots.profiles import paper_profile
 
     profile = paper_profile(env.scene.name)
-    if robot_kind(env) == "crawler" and env.forward_direction < 0:
-        profile = profile.reversed()
-    return profile
+    if robot_kind(env) != "crawler":
+        return profile
+    if env.scene.name in SWITCHING_CRAWLERS:
+        reverse = switching_choice(env)["reverse"]
+    else:
+        reverse = env.forward_direction < 0
+    return profile.reversed() if reverse else profile
+
+
+def paper_profile_record(env: Any) -> dict:
+    """What eval.json says about the baseline profile: its class and parameters, and for a
+    switching crawler how its sign was chosen."""
+    from dataclasses import asdict, is_dataclass
+
+    profile = paper_profile_of(env)
+    out: dict[str, Any] = {"class": type(profile).__name__,
+                           "params": asdict(profile) if is_dataclass(profile) else {}}
+    if robot_kind(env) == "crawler" and env.scene.name in SWITCHING_CRAWLERS:
+        out["switching"] = switching_choice(env)
+    return out
 
 
 def eval_cycles_of(env: Any, cycles: int | None = None) -> int:
@@ -140,6 +204,7 @@ def baseline_result(env: Any, cycles: int | None = None, **profile_overrides: An
     """The full ``crawl()`` / ``swim()`` result of the paper profile (with overrides, e.g.
     an optimized one) on the env's scene, preset and damping."""
     from magbots.locomotion import crawl
+    from magbots.profiles import paper_profile
     from magbots.swimming import swim
 
     kind = robot_kind(env)
@@ -150,7 +215,7 @@ def baseline_result(env: Any, cycles: int | None = None, **profile_overrides: An
         return crawl(
             env.scene,
             cycles=cycles,
-            reverse=env.forward_direction < 0,
+            reverse=paper.sign != paper_profile(env.scene.name).sign,
             preset=env.built.preset,
             damping_time_s=env.damping_time_s,
             **kw,
@@ -391,6 +456,7 @@ def evaluate_policy_and_baseline(
             "paper_peak_mT": float(profile.peak_abs_mT),
             "policy_peak_mT": float(np.max(np.abs(record.field_mT))),
             "reset_noise_scale": 0.0,
+            "paper_profile": paper_profile_record(base),
         },
     }
     return result, record, env
@@ -473,6 +539,17 @@ def _subsample(n: int, dt_s: float, fps: float) -> np.ndarray:
     return idx
 
 
+def _camera_kwargs(render_trajectory: Any) -> dict:
+    """``track=True`` (a camera that follows the robot) where ``render_trajectory`` has it."""
+    import inspect
+
+    if "track" in inspect.signature(render_trajectory).parameters:
+        return {"track": True}
+    # TODO(api11): render_trajectory(..., track=True) comes with branch api11; until it is
+    # merged the videos use the fixed default camera (this branch then needs no change).
+    return {}
+
+
 def render_policy_video(
     env: Any, record: EnvRecord, path: str | Path, fps: float = 30.0,
     width: int = 640, height: int = 480,
@@ -486,15 +563,16 @@ def render_policy_video(
     texts = [f"policy  t = {record.times_s[i]:.2f} s  B = {record.field_mT[i]:+.1f} mT" for i in idx]
     real_fps = 1.0 / (env.dt * max(1, round(1.0 / (fps * env.dt))))
     return render_trajectory(env.model, record.qpos[idx], path, fps=real_fps,
-                             field_frames_T=fields, texts=texts, width=width, height=height)
+                             field_frames_T=fields, texts=texts, width=width, height=height,
+                             **_camera_kwargs(render_trajectory))
 
 
 def render_baseline_video(
     env: Any, path: str | Path, fps: float = 30.0, duration_s: float | None = None
 ) -> Path:
     """baseline.mp4: the paper profile over the evaluation window (Rollout, as crawl())."""
-    from magbots.physics.builder import build
     from magbots.locomotion import Rollout
+    from magbots.physics.builder import build
     from magbots.render import render_trajectory
 
     profile = paper_profile_of(env)
@@ -519,6 +597,7 @@ def render_baseline_video(
         fps=1.0 / (every * rollout.control_dt_s),
         field_frames_T=fields,
         texts=texts,
+        **_camera_kwargs(render_trajectory),
     )
 
 

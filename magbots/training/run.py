@@ -56,17 +56,45 @@ def package_versions() -> dict[str, str | None]:
     return out
 
 
-def git_revision(cwd: str | Path | None = None) -> str | None:
-    """``git rev-parse HEAD`` of the source tree, or None (no git, not a checkout)."""
+#: Paths whose changes do not make the source tree "dirty": what training runs write
+#: (results, run folders), not code (:func:`git_dirty`).
+RESULT_PATHS = ("docs/training", "runs")
+
+
+def _git(args: list[str], cwd: str | Path | None) -> str | None:
     where = Path(cwd) if cwd is not None else Path(__file__).resolve().parent
     try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=where, capture_output=True, text=True, timeout=10
-        )
+        out = subprocess.run(["git", *args], cwd=where, capture_output=True, text=True,
+                             timeout=10)
     except (OSError, subprocess.SubprocessError):
         return None
-    rev = out.stdout.strip()
-    return rev if out.returncode == 0 and rev else None
+    return out.stdout if out.returncode == 0 else None
+
+
+def git_revision(cwd: str | Path | None = None) -> str | None:
+    """``git rev-parse HEAD`` of the source tree (the full 40-hex commit hash), or None (no
+    git, not a checkout)."""
+    out = _git(["rev-parse", "HEAD"], cwd)
+    rev = (out or "").strip()
+    return rev or None
+
+
+def git_dirty(cwd: str | Path | None = None) -> bool | None:
+    """Whether the source tree differs from :func:`git_revision`: modified, staged or
+    untracked files (``git status --porcelain``), ignoring :data:`RESULT_PATHS` (what the
+    runs themselves write). None outside a checkout."""
+    top = _git(["rev-parse", "--show-toplevel"], cwd)
+    if top is None:
+        return None
+    excludes = [f":(exclude){p}" for p in RESULT_PATHS]
+    out = _git(["status", "--porcelain", "--", ".", *excludes], top.strip())
+    return None if out is None else bool(out.strip())
+
+
+def git_state(cwd: str | Path | None = None) -> dict[str, Any]:
+    """``{"git_revision": hash | None, "git_dirty": bool | None}``, as run.json records it.
+    A dirty tree's results were not made by the commit named: the re-run refuses one."""
+    return {"git_revision": git_revision(cwd), "git_dirty": git_dirty(cwd)}
 
 
 def _env_factory(
@@ -195,7 +223,7 @@ def train(
         "command_line": shlex.join(argv) if argv is not None else shlex.join(sys.argv),
         "seed": config.seed,
         "versions": package_versions(),
-        "git_revision": git_revision(),
+        **git_state(),
         "vec_env": {"chosen": vec_kind, "measured_step_s": step_s,
                     "subproc_threshold_s": SUBPROC_THRESHOLD_S},
         "started_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),

@@ -10,6 +10,21 @@
 # Swimmers: field_slew_mT_per_s = 10000 lets the coils follow the paper's stroke (it ramps
 # 190 mT in 21 ms, 9000 mT/s; the env's default 2000 mT/s would not).
 
+# =========================================================================================
+# THE CRAWL-KEEPING OPTION: the one place to edit when branch dyn12 is merged.
+# dyn12 gives the crawler envs an option that keeps the task a crawl (a flight penalty or a
+# flight termination, documented in magbots/gym/crawler.py). Put its env kwargs, names and
+# values, into `env_kwargs` below; every crawler entry's variant `crawl` (`--variant crawl`
+# of train/train.py and train/optimize_baseline.py, the "+crawl" rows of the re-run) takes
+# them from here. `optimizer.max_com_height_mm` is the optimized profile's version of the
+# same check (candidates whose centre of mass rises higher are rejected): set it to the
+# env's flight height. While env_kwargs is empty the variant trains the plain env, and
+# `python -m magbots.training.rerun` refuses it outside --smoke (docs/training-rerun.md).
+_crawl_keeping: &crawl_keeping
+  env_kwargs: {}   # TODO(merge dyn12): the flight option's env kwargs, e.g. {KWARG: VALUE}
+  optimizer: {max_com_height_mm: 10.0}
+# =========================================================================================
+
 _defaults: &defaults
   policy: MlpPolicy
   n_envs: 4
@@ -55,10 +70,15 @@ magbots/Crawler-v0:
   # cycle_period_s: the observation's phase clock at 5 Hz, the frequency the optimized
   # baseline prefers (train/optimize_baseline.py); physics and baseline are unaffected.
   env_kwargs: {coil_limit_mT: 28.0, cycle_period_s: 0.2}
+  variants: {crawl: *crawl_keeping}
 
 magbots/DualCrawler-v0:
   <<: *crawler
+  # 30 mT: the paper's switching field (SPEC 2.4). forward_direction (+1: reward +x, -1: -x)
+  # is not observed, so each direction is its own run (`--env-kwargs forward_direction=-1`);
+  # its paper profile is the cycle's sign that crawls that way (evaluate.switching_choice).
   env_kwargs: {coil_limit_mT: 30.0}
+  variants: {crawl: *crawl_keeping}
 
 magbots/FrogSwimmer-v0:
   <<: *swimmer
