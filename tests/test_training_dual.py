@@ -181,6 +181,7 @@ def test_rerun_steps_resume_and_fill_the_table(tmp_path, capsys):
     paper = json.loads((out / "dual-fwd-paper.json").read_text())
     assert paper["paper_profile"]["switching"]["sign"] == paper["paper_profile"]["params"]["sign"]
     assert paper["baseline"]["speed_mm_s"] > 0 and "git_dirty" in paper
+    assert paper["command_line"].startswith("train/paper_baseline.py --env magbots/DualCrawler-v0")
     steps = json.loads((out / "steps.json").read_text())
     assert steps["dual-fwd-paper"]["status"] == "done"
     capsys.readouterr()

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import sys
 from pathlib import Path
 
@@ -76,7 +77,10 @@ def main(argv: list[str] | None = None) -> int:
                       checkpoint=str(out), max_pitch_deg=max_pitch,
                       max_com_height_mm=max_height, window_cycles=args.window_cycles,
                       variant=args.variant)
-    result["command_line"] = " ".join([sys.argv[0], *(argv if argv is not None else sys.argv[1:])])
+    # the script by its path in the repository (sys.argv[0] is the caller's when
+    # magbots.training.rerun runs this main() in its own process)
+    result["command_line"] = shlex.join(
+        ["train/optimize_baseline.py", *(argv if argv is not None else sys.argv[1:])])
     atomic_write_json(out, result)
     key = result["metric"]
     print(f"{out}: {key} paper {result['paper'][key]:+.2f}, "

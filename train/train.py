@@ -65,7 +65,9 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or os.path.join(
         "runs", f"{args.env.replace('/', '_')}-{args.algo}-s{args.seed}"
     )
-    result = train(config, out, argv=[sys.argv[0], *argv], arguments=vars(args),
+    # the script by its path in the repository (sys.argv[0] is the caller's when
+    # magbots.training.rerun runs this main() in its own process)
+    result = train(config, out, argv=["train/train.py", *argv], arguments=vars(args),
                    verbose=args.verbose, init_from=args.init_from)
     print(f"{out}: {summary_line(result)}")
     return 0

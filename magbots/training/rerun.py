@@ -2,7 +2,7 @@
 
     python -m magbots.training.rerun [--target crawler|dual|swimmer ...] [--smoke]
         [--out DIR] [--only GLOB ...] [--dry-run] [--table-only] [--allow-dirty]
-        [--no-crawl-variant]
+        [--no-crawl-variant] [--estimate]
     train/rerun_all.sh [the same options]
 
 Runs, in this order, each step a command of train/ called in this process (the command is
@@ -281,6 +281,67 @@ def run_steps(steps: list[Step], out_dir: Path, log=print) -> list[dict[str, Any
     return out
 
 
+# -- the wall-time estimate -------------------------------------------------------------------
+
+#: PPO steps timed per env by :func:`estimate` (one update: 4 envs x 512 steps).
+ESTIMATE_TIMESTEPS = 2048
+#: Evaluations of the default differential evolution: popsize x parameters x (maxiter + 1)
+#: + 1 (optimize_baseline.py's defaults: 5, 6, 4; plus the paper profile first).
+DE_EVALUATIONS = 5 * 6 * (4 + 1) + 1
+
+
+def estimate(out_dir: Path, groups: tuple[str, ...] = GROUPS, log=print) -> dict[str, Any]:
+    """The full re-run's wall time on this machine, extrapolated: per env, PPO for
+    :data:`ESTIMATE_TIMESTEPS` steps with the file's settings (train_wall_s, eval_wall_s of
+    its run.json) and one optimizer evaluation (a crawl() / swim() over the window);
+    then every step of :func:`plan` scaled from those. Writes ``out_dir/estimate.json``."""
+    from magbots.training.config import load_hyperparams, make_config
+    from magbots.training.evaluate import baseline_result, make_env, paper_profile_of
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rates: dict[str, dict[str, float]] = {}
+    for group in groups:
+        t = next(t for t in TARGETS if t.group == group)
+        run_dir = out_dir / f"{t.name}-ppo-{ESTIMATE_TIMESTEPS}"
+        argv = ["--env", t.env_id, *_kwargs_args(dict(t.env_kwargs)), "--algo", "ppo",
+                "--timesteps", str(ESTIMATE_TIMESTEPS), "--out", _path_arg(run_dir)]
+        if not step_done("ppo", run_dir):
+            log(f"estimate {group}: python train/train.py {shlex.join(argv)}")
+            _script_main("ppo")(argv)
+        info = json.loads((run_dir / "run.json").read_text())
+        kwargs = {**(load_hyperparams("ppo", t.env_id).get("env_kwargs") or {}),
+                  **dict(t.env_kwargs)}
+        env = make_env(t.env_id, kwargs, reset_noise_scale=0.0).unwrapped
+        paper_profile_of(env)  # the switching field's choice first (cached): not timed
+        start = time.perf_counter()
+        baseline_result(env)
+        rates[group] = {"ppo_s_per_step": info["train_wall_s"] / info["trained_timesteps"],
+                        "ppo_eval_s": info["eval_wall_s"],
+                        "baseline_run_s": time.perf_counter() - start}
+        env.close()
+    rows = []
+    for step in plan(out_dir, groups):
+        r = rates[step.target.group]
+        if step.stage == "paper":
+            # crawl()/swim(), the env rollout, the gait (and the switching field's 2 runs)
+            switching = step.target.group == "dual"
+            seconds = (5 if switching else 3) * r["baseline_run_s"]
+        elif step.stage == "opt":
+            seconds = DE_EVALUATIONS * r["baseline_run_s"]
+        else:
+            steps_n = (SWIMMER_FT_TIMESTEPS if step.stage == "ppo-ft" else
+                       make_config(step.target.env_id, "ppo", variant=step.variant).total_timesteps)
+            seconds = steps_n * r["ppo_s_per_step"] + r["ppo_eval_s"]
+        rows.append({"step": step.name, "estimated_s": seconds})
+    result = {"rates": rates, "steps": rows, "total_s": sum(r["estimated_s"] for r in rows),
+              "estimate_timesteps": ESTIMATE_TIMESTEPS, "de_evaluations": DE_EVALUATIONS}
+    atomic_write_json(out_dir / "estimate.json", result)
+    for r in rows:
+        log(f"| {r['step']} | {r['estimated_s'] / 60:.1f} min |")
+    log(f"total: {result['total_s'] / 3600:.2f} h")
+    return result
+
+
 # -- the table ------------------------------------------------------------------------------
 
 
@@ -424,6 +485,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="run from a dirty tree (results go to ...-dirty)")
     p.add_argument("--no-crawl-variant", action="store_true",
                    help="leave the crawl-keeping variant's steps out")
+    p.add_argument("--estimate", action="store_true",
+                   help=f"time {ESTIMATE_TIMESTEPS} PPO steps and one baseline run per env "
+                        "and extrapolate every step's wall time (into OUT/estimate)")
     args = p.parse_args(argv)
 
     from magbots.training.run import git_state
@@ -436,6 +500,9 @@ def main(argv: list[str] | None = None) -> int:
         steps = [s for s in steps if any(fnmatch.fnmatch(s.name, g) for g in args.only)]
     print(f"git revision {state['git_revision']} (dirty: {state['git_dirty']}); "
           f"results in {out_dir}")
+    if args.estimate:
+        estimate(out_dir / "estimate", groups)
+        return 0
     if args.dry_run:
         for s in steps:
             print(f"{s.name}{' (done)' if s.done() else ''}: {s.command()}")
