@@ -12,16 +12,16 @@
 
 # =========================================================================================
 # THE CRAWL-KEEPING OPTION: the one place to edit when branch dyn12 is merged.
-# dyn12 gives the crawler envs an option that keeps the task a crawl (a flight penalty or a
-# flight termination, documented in magbots/gym/crawler.py). Put its env kwargs, names and
-# values, into `env_kwargs` below; every crawler entry's variant `crawl` (`--variant crawl`
-# of train/train.py and train/optimize_baseline.py, the "+crawl" rows of the re-run) takes
-# them from here. `optimizer.max_com_height_mm` is the optimized profile's version of the
-# same check (candidates whose centre of mass rises higher are rejected): set it to the
-# env's flight height. While env_kwargs is empty the variant trains the plain env, and
-# `python -m magbots.training.rerun` refuses it outside --smoke (docs/training-rerun.md).
+# The crawl-keeping variant (`--variant crawl` of train/train.py and train/optimize_baseline.py,
+# the "+crawl" rows of the re-run) takes its env kwargs from here; `optimizer.max_com_height_mm`
+# is the optimized profile's version of the same check (candidates whose centre of mass rises
+# higher are rejected; the paper gait's centre of mass reaches 7.2 / 7.8 mm).
 _crawl_keeping: &crawl_keeping
-  env_kwargs: {}   # TODO(merge dyn12): the flight option's env kwargs, e.g. {KWARG: VALUE}
+  # The crawler envs' crawl-keeping option (magbots/gym/crawler.py, docs/dynamics.md): an episode
+  # ends once the body's lowest point is 2 mm above the floor. The paper profile's own gait
+  # lifts its lowest point at most 0.011 mm (crawler, 28 mT) / 0.019 mm (dual, 30 mT) over 3 s
+  # at balanced (measured with the env's info['flight_height_mm']); the former PPO gait bounded 19 mm.
+  env_kwargs: {max_flight_height_mm: 2.0}
   optimizer: {max_com_height_mm: 10.0}
 # =========================================================================================
 
