@@ -36,6 +36,7 @@ def static_point(built: BuiltModel, solver: StaticSolver, result: StaticResult) 
         "converged": bool(result.converged),
         "relaxation_steps": int(result.steps),
         "static_method": result.method,
+        "static_fallback": result.fallback,
         "force_residual": float(result.residual) if np.isfinite(result.residual) else None,
         "warnings": list(result.warnings),
         "wall_s": float(result.wall_s),

@@ -18,6 +18,17 @@ A solve that reaches ``static_max_steps`` first returns ``converged = False``; M
 warnings and non-finite state are reported, never
 hidden. A sweep warm-starts each field from the previous equilibrium (so a sweep up and a
 sweep down can differ: hysteresis, snap-through).
+
+Methods (``StaticSolver(built, method=...)``, CLI ``--method``):
+- ``relaxation``: the dynamic relaxation above, the reference;
+- ``newton``: energy minimization with exact Hessians. Clamped chains without contact use
+  Newton on the joint angles (below); structures on a floor use the contact-aware solver of
+  magbots.statics_contact on the closed-form problem of magbots.statics_problem: the total
+  potential energy with the floor gaps as unilateral constraints (augmented Lagrangian),
+  frictionless, the horizontal translation held where the solve starts, and only stable
+  equilibria accepted (docs/statics.md). No fallback: a failure is reported.
+- ``auto`` (default): ``newton`` where it applies, the relaxation where it does not or
+  where it fails (``StaticResult.fallback`` says why).
 """
 
 from __future__ import annotations
@@ -31,10 +42,12 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from magbots.physics.magnetic import stable_timestep_s
-from magbots.physics.model import BuiltModel
+from magbots import statics_contact
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
 from magbots.errors import InputError
+from magbots.physics.magnetic import stable_timestep_s
+from magbots.physics.model import BuiltModel
+from magbots.statics_problem import ChainProblem, NotPlanar
 
 #: Relaxation damping time: each hinge gets b = k * STATIC_DAMPING_TIME_S. Near-critical for
 #: the slow modes of the chains here (measured: fewest steps to converge on the eight-cell).
@@ -54,6 +67,16 @@ SHAPE_WINDOW = 100
 NEWTON_MAX_ITERATIONS = 30
 NEWTON_FD_STEP_RAD = 1e-7
 NEWTON_MAX_STEP_RAD = 0.5
+#: The static methods (module docstring).
+METHODS = ("auto", "newton", "relaxation")
+#: Contact solver (magbots.statics_contact): the largest penetration and the largest gap of
+#: a contact that carries force (MuJoCo's soft contact rests about 5 um deep here), and the
+#: augmented-Lagrangian penalty rho = CONTACT_PENALTY_FACTOR x (the stiffest spring or field
+#: stiffness) / (the shortest segment)^2: a contact spring 1e3 times stiffer than anything
+#: it acts against, so the multipliers converge about 1e3-fold per update while the Newton
+#: matrices stay well conditioned (about 1e7 against the softest film hinge).
+CONTACT_GAP_TOLERANCE_M = 1e-9
+CONTACT_PENALTY_FACTOR = 1e3
 
 
 @dataclass
@@ -68,12 +91,18 @@ class StaticResult:
     warnings: list[str] = field(default_factory=list)
     wall_s: float = 0.0
     method: str = "relaxation"
+    #: why ``auto`` used the relaxation (None when it did not fall back)
+    fallback: str | None = None
 
 
 class StaticSolver:
-    """Relaxes one BuiltModel; keeps its own MjData so sweeps warm-start."""
+    """Solves one BuiltModel for its static equilibria; keeps its own MjData (and the contact
+    multipliers) so sweeps warm-start. ``method``: one of METHODS (module docstring)."""
 
-    def __init__(self, built: BuiltModel):
+    def __init__(self, built: BuiltModel, method: str = "auto"):
+        if method not in METHODS:
+            raise InputError("method", method, ", ".join(METHODS))
+        self.method = method
         scene = built.scene
         if scene.arena.support == "free" and scene.has("gravity") and not scene.has("substrate"):
             raise InputError(
@@ -113,6 +142,10 @@ class StaticSolver:
         )
         mujoco.mj_forward(self.model, self.data)
         self._energy = _PlanarChainEnergy.of(self) if self._newton_applies else None
+        self._contact_problem, self._contact_reason = self._contact_problem_of()
+        self._contact_lam: np.ndarray | None = None
+        #: the contact solver's last outcome (magbots.statics_contact.Solution), if any
+        self.last_contact_solution: statics_contact.Solution | None = None
         # stable_timestep_s scales as |B|^(-1/2): evaluate it once, at 1 T
         self._magnetic_limit_at_1T = stable_timestep_s(
             self.model, built.segments, 1.0, STATIC_MAGNETIC_SAFETY
@@ -150,14 +183,31 @@ class StaticSolver:
         )
         reset_warnings(d)
         d.qvel[:] = 0.0
-        method = "relaxation"
+        method, fallback, early = "relaxation", None, []
+        if self.method != "relaxation" and self.has_contact:
+            tol = preset.static_tolerance if tolerance is None else tolerance
+            if self._contact_problem is not None:
+                result = self._solve_contact(field_T, tol, t0)
+                if result.converged or self.method == "newton":
+                    return result
+                fallback = f"the contact Newton solve failed ({'; '.join(result.warnings)})"
+                early = [f"fell back to relaxation: {fallback}"]
+            elif self.method == "newton":
+                raise InputError("method", "newton", f"auto or relaxation for scene "
+                                 f"{self.built.scene.name!r} ({self._contact_reason})")
+            else:
+                fallback = f"no energy solver for this scene ({self._contact_reason})"
         if self.has_contact:
             tol = preset.static_shape_tolerance_rad if tolerance is None else tolerance
             converged, steps = self._relax_to_stationary_shape(tol, max_steps)
         else:
             tol = preset.static_tolerance if tolerance is None else tolerance
             converged, steps = False, 0
-            if self._newton_applies:
+            if self.method == "newton" and not self._newton_applies:
+                raise InputError("method", "newton", f"auto or relaxation for scene "
+                                 f"{self.built.scene.name!r} (Newton covers clamped chains "
+                                 "without contact and structures on a floor)")
+            if self._newton_applies and self.method != "relaxation":
                 converged, steps = self._newton_force_balance(tol)
                 method = "newton" if converged else method
             if not converged:
@@ -165,7 +215,7 @@ class StaticSolver:
                 steps += relax
         mujoco.mj_forward(m, d)
         residual = force_residual(d, self._load_scale) if state_is_finite(d) else math.inf
-        warnings = collect_warnings(d)
+        warnings = early + collect_warnings(d)
         if not state_is_finite(d):
             converged = False
             warnings.append(f"non-finite state after {steps} relaxation steps")
@@ -182,7 +232,90 @@ class StaticSolver:
             warnings,
             time.perf_counter() - t0,
             method,
+            fallback,
         )
+
+    def _contact_problem_of(self) -> tuple[ChainProblem | None, str]:
+        """The closed-form energy and floor constraints of this model, or None and why not."""
+        scene = self.built.scene
+        if scene.has("cell-contact"):
+            return None, "cell-cell contact is not modelled by the energy solver"
+        if not scene.has("substrate"):
+            return None, "no floor"
+        moments = [(s.body_id, s.moment_body_Am2) for s in self.built.segments
+                   if np.any(s.moment_body_Am2)]
+        try:
+            problem = ChainProblem.of_model(self.model, moments, self.model.geom("floor").id)
+        except (NotPlanar, KeyError) as e:
+            return None, str(e)
+        return problem, ""
+
+    def _contact_settings(self, field_magnitude_T: float, tol: float) -> statics_contact.Settings:
+        m, problem = self.model, self._contact_problem
+        slide = m.jnt_type[m.dof_jntid] == mujoco.mjtJoint.mjJNT_SLIDE
+        length = self.built.scene.structure.cells[0].length_m
+        scale = np.where(slide, length, 1.0)
+        # frictionless: the energy does not change under a horizontal translation, so the
+        # horizontal slides stay where the solve starts (docs/statics.md, "Friction")
+        axes = m.jnt_axis[m.dof_jntid]
+        free = ~(slide & (np.abs(axes[:, 2]) < 1e-12))
+        stiffest = max(float(np.max(problem.stiffness, initial=0.0)),
+                       float(np.max(problem.tendon_stiffness, initial=0.0)),
+                       field_magnitude_T * self._max_segment_moment)
+        shortest = min(g.length_m for g in self.built.segments)
+        return statics_contact.Settings(
+            force_tol_Nm=tol * self._load_scale,
+            gap_tol_m=CONTACT_GAP_TOLERANCE_M,
+            penalty_N_per_m=CONTACT_PENALTY_FACTOR * stiffest / shortest**2,
+            scale=scale,
+            free=free,
+        )
+
+    def _solve_contact(self, field_T: np.ndarray, tol: float, t0: float) -> StaticResult:
+        """The contact-aware energy solve (magbots.statics_contact) from the current state,
+        checked against MuJoCo's own forces; on failure the state is left where it started."""
+        m, d, problem = self.model, self.data, self._contact_problem
+        q0 = d.qpos.copy()
+        warnings: list[str] = []
+        if not np.all(np.isfinite(q0)):
+            return StaticResult(field_T, False, 0, math.inf, ["non-finite state before the solve"],
+                                time.perf_counter() - t0, "newton")
+        problem.field_T = field_T
+        settings = self._contact_settings(float(np.linalg.norm(field_T)), tol)
+        sol = statics_contact.solve(problem, q0, settings, self._contact_lam)
+        self.last_contact_solution = sol
+        residual = math.inf
+        if np.all(np.isfinite(sol.q)):
+            d.qpos[:] = sol.q
+            d.qvel[:] = 0.0
+            mujoco.mj_forward(m, d)
+            residual = self._mujoco_contact_residual(sol, settings)
+        converged = sol.converged and residual < 10.0 * tol
+        if not sol.converged:
+            warnings.append(sol.reason)
+        elif not converged:
+            warnings.append(f"MuJoCo's forces disagree with the energy solve (residual "
+                            f"{residual:.2e})")
+        if converged:
+            self._contact_lam = sol.lam
+            warnings += collect_warnings(d)
+        else:
+            d.qpos[:] = q0
+            mujoco.mj_forward(m, d)
+        return StaticResult(np.asarray(field_T, dtype=float), converged, sol.iterations, residual,
+                            warnings, time.perf_counter() - t0, "newton")
+
+    def _mujoco_contact_residual(self, sol: statics_contact.Solution,
+                                 settings: statics_contact.Settings) -> float:
+        """max |MuJoCo's net static force + the solver's contact forces| on the free
+        coordinates, relative to the load scale: qfrc_actuator + qfrc_passive - qfrc_bias at
+        zero velocity is -dE/dq computed by MuJoCo itself."""
+        d = self.data
+        active = np.flatnonzero(sol.lam > 0.0)
+        jac = self._contact_problem.inequality_jacobian(sol.q, active)
+        force = d.qfrc_actuator + d.qfrc_passive - d.qfrc_bias + jac.T @ sol.lam[active]
+        force = (force * settings.scale)[settings.free]
+        return float(np.max(np.abs(force), initial=0.0)) / max(self._load_scale, 1e-300)
 
     def _relax_to_force_balance(self, tol: float, max_steps: int) -> tuple[bool, int]:
         m, d = self.model, self.data

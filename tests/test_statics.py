@@ -101,7 +101,7 @@ def test_eight_cell_modes():
 
 def test_non_convergence_is_reported():
     built = build(load_scene("eight-cell"), "fast")
-    result = StaticSolver(built).solve(np.array([0.0, 0.0, 0.01]), max_steps=200)
+    result = StaticSolver(built, method="relaxation").solve(np.array([0.0, 0.0, 0.01]), max_steps=200)
     assert not result.converged
     assert any("did not converge" in w for w in result.warnings)
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from magbots.physics import build
 from magbots.commands._common import add_preset, check_output_path, emit, field_mT, positive_int
-from magbots.commands.static import field_vector_T
+from magbots.commands.static import add_method, field_vector_T
 from magbots.io import atomic_path
 from magbots.reports import static_point
 from magbots.scene import load_scene
@@ -40,6 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--steps", type=positive_int, required=True, help="number of field steps (>= 1)"
     )
     add_preset(parser)
+    add_method(parser)
     parser.add_argument("--json", action="store_true", help='print {"points": [...]} as JSON')
     parser.add_argument("--csv", metavar="F", help="write a CSV table")
     parser.add_argument("--plot", metavar="F.png", help="write a plot of amplitude and energies")
@@ -52,9 +53,10 @@ def sweep_points(
     steps: int,
     preset: str | None,
     progress: bool = False,
+    method: str = "auto",
 ) -> list[dict]:
     built = build(load_scene(scene_arg), preset)
-    solver = StaticSolver(built)
+    solver = StaticSolver(built, method)  # one solver: each point warm-starts the next
     fields = np.linspace(start_mT, stop_mT, steps + 1)
     iterator = fields
     if progress:
@@ -108,7 +110,8 @@ def run(args: argparse.Namespace) -> int:
     check_output_path(args.csv, "--csv")
     check_output_path(args.plot, "--plot")
     points = sweep_points(
-        args.scene, args.from_mt, args.to_mt, args.steps, args.preset, progress=sys.stderr.isatty()
+        args.scene, args.from_mt, args.to_mt, args.steps, args.preset, progress=sys.stderr.isatty(),
+        method=args.method,
     )
     if args.csv:
         write_csv(args.csv, points)

@@ -1,0 +1,405 @@
+"""Stable equilibria of a conservative structure with unilateral contact: minimize the total
+potential energy E(q) subject to g(q) >= 0 (contact gaps) and c(q) = 0 (e.g. loop closure),
+with some coordinates held fixed (docs/statics.md).
+
+Method: the augmented Lagrangian (method of multipliers, as in finite-element contact:
+Simo and Laursen 1992), with a Newton inner solve on exact Hessians:
+
+    L(q; lam, mu) = E + sum_i (max(0, lam_i - rho g_i)^2 - lam_i^2) / (2 rho)
+                      + mu . c + rho/2 |c|^2
+    inner:  minimize L over the free coordinates (Newton; where the Hessian is not positive
+            definite, its eigenvalues are replaced by their absolute values and a direction
+            of negative curvature is followed out of a saddle; Armijo backtracking on L);
+    outer:  lam <- max(0, lam - rho g),  mu <- mu + rho c,   until the KKT conditions hold:
+            stationarity |dE/dq - J^T lam + A^T mu| <= tol x load scale (N m), no gap below
+            -gap_tol, no active contact (lam > 0) with a gap above gap_tol, |c| <= gap_tol.
+Multipliers are contact forces (N for a gap in m) and nonnegative by construction.
+
+Stability: a KKT point is accepted only if the Hessian of the Lagrangian,
+d2E - sum lam_i d2g_i + sum mu_j d2c_j, is positive definite on the null space of the
+strongly active constraints (lam_i > 0), the equalities and the fixed coordinates (the
+second-order sufficient condition for a strict local minimum). Otherwise the solve follows
+the most negative curvature direction out and goes on (at most MAX_ESCAPES times); a saddle
+or maximum is never returned as converged.
+
+The problem is any object with the StaticProblem interface below (magbots.statics_problem.
+ChainProblem implements it for planar chains on a floor).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import scipy.linalg
+
+#: Newton iterations per inner solve, outer multiplier updates, saddle escapes.
+MAX_INNER = 60
+MAX_OUTER = 25
+MAX_ESCAPES = 3
+#: Largest step of any coordinate per Newton iteration, in units of its scale (rad for a
+#: hinge; the length scale for a slide).
+MAX_STEP = 0.5
+#: Relative eigenvalue floor: Hessian eigenvalues below EIG_FLOOR x the largest are treated
+#: as zero (modified Newton), and the reduced Hessian must exceed it to be called definite.
+EIG_FLOOR = 1e-10
+#: Armijo sufficient-decrease constant and the number of halvings tried.
+ARMIJO = 1e-4
+MAX_HALVINGS = 40
+#: The penalty starts PENALTY_START times below its final value (from cold: a soft floor
+#: whose kinks barely cut Newton's steps) and grows PENALTY_GROWTH-fold per update.
+PENALTY_START = 1e3
+#: Diagonal shifts tried on an indefinite Newton matrix (_direction), and the scaled step
+#: below which an indefinite point counts as near-stationary (the saddle treatment).
+SHIFTS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0, 100.0)
+SADDLE_STEP = 0.05
+#: Passes of the contact-aware Newton step (_contact_aware_direction).
+MAX_MODEL_PASSES = 8
+PENALTY_GROWTH = 10.0
+#: a list to append (iteration, rho, L, |grad|, definite, |step|, slope, alpha, accepted,
+#: active, min gap) to per Newton iteration, for debugging; None: off
+TRACE: list | None = None
+
+
+class StaticProblem(Protocol):
+    """What the solver needs (units: q in rad or m, E in J, g and c in m)."""
+
+    n: int
+
+    def energy(self, q: np.ndarray) -> float: ...
+
+    def energy_derivatives(self, q: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]: ...
+
+    def inequalities(self, q: np.ndarray) -> np.ndarray: ...
+
+    def inequality_jacobian(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray: ...
+
+    def inequality_directional(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray: ...
+
+    def inequality_curvature(self, q: np.ndarray, lam: np.ndarray) -> np.ndarray: ...
+
+    def equalities(self, q: np.ndarray) -> np.ndarray: ...
+
+    def equality_jacobian(self, q: np.ndarray) -> np.ndarray: ...
+
+    def equality_curvature(self, q: np.ndarray, mu: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass
+class Settings:
+    """Tolerances and scales of one solve.
+
+    Attributes:
+        force_tol_Nm: stationarity tolerance on each generalized force (N m; a slide's force
+            is multiplied by its coordinate scale).
+        gap_tol_m: largest penetration, and largest gap of a contact carrying force.
+        penalty_N_per_m: rho, the augmented Lagrangian's penalty.
+        scale: (n,) coordinate scales (1 for angles, a length in m for slides).
+        free: (n,) bool, the coordinates solved for (the others stay at q0).
+    """
+
+    force_tol_Nm: float
+    gap_tol_m: float
+    penalty_N_per_m: float
+    scale: np.ndarray
+    free: np.ndarray
+
+
+@dataclass
+class Solution:
+    """The outcome. ``converged`` means a KKT point that passed the stability test."""
+
+    q: np.ndarray
+    lam: np.ndarray  # inequality multipliers (N), >= 0
+    mu: np.ndarray  # equality multipliers
+    converged: bool
+    stable: bool
+    iterations: int  # Newton iterations, all inner solves together
+    outer: int
+    stationarity_Nm: float
+    penetration_m: float
+    min_reduced_eigenvalue: float  # of the scaled reduced Hessian (< 0: unstable)
+    escapes: int
+    reason: str
+
+
+def solve(problem: StaticProblem, q0: np.ndarray, settings: Settings,
+          lam0: np.ndarray | None = None, mu0: np.ndarray | None = None) -> Solution:
+    """Minimize ``problem``'s energy from ``q0`` (see the module docstring)."""
+    q = np.array(q0, dtype=float)
+    free = settings.free
+    g0 = problem.inequalities(q)
+    c0 = problem.equalities(q)
+    lam = np.zeros(len(g0)) if lam0 is None or len(lam0) != len(g0) else np.maximum(lam0, 0.0)
+    mu = np.zeros(len(c0)) if mu0 is None or len(mu0) != len(c0) else np.array(mu0, dtype=float)
+    rho = settings.penalty_N_per_m / PENALTY_START
+    iterations, escapes = 0, 0
+    for outer in range(1, MAX_OUTER + 1):
+        q, n_inner, ok = _minimize(problem, q, lam, mu, rho, settings)
+        iterations += n_inner
+        if not ok:
+            return _finish(problem, q, lam, mu, settings, iterations, outer, escapes, False,
+                           f"the inner Newton solve did not converge in {MAX_INNER} iterations")
+        state = _Eval(problem, q, lam, mu, rho, free)
+        g, c = state.g, state.c
+        lam = np.maximum(lam - rho * g, 0.0)
+        mu = mu + rho * c
+        violation = max(float(np.max(-g, initial=0.0)),
+                        float(np.max(np.abs(g[lam > 0.0]), initial=0.0)),
+                        float(np.max(np.abs(c), initial=0.0)))
+        if violation <= settings.gap_tol_m:
+            stable, eig, direction = reduced_stability(problem, q, lam, mu, settings)
+            if stable:
+                return _finish(problem, q, lam, mu, settings, iterations, outer, escapes, True, "",
+                               (stable, eig))
+            if escapes >= MAX_ESCAPES or direction is None:
+                return _finish(problem, q, lam, mu, settings, iterations, outer, escapes, False,
+                               f"an unstable equilibrium (reduced Hessian eigenvalue {eig:.2e})")
+            escapes += 1
+            q = _escape(problem, q, lam, mu, rho, settings, direction)
+            continue
+        # the multipliers converge at a rate ~ stiffness / rho: stiffen towards the final
+        # penalty (a soft start keeps the first, far-from-contact Newton steps long)
+        rho = min(rho * PENALTY_GROWTH, settings.penalty_N_per_m)
+    return _finish(problem, q, lam, mu, settings, iterations, MAX_OUTER, escapes, False,
+                   f"the contact multipliers did not converge in {MAX_OUTER} updates")
+
+
+class _Eval:
+    """L, its gradient and Hessian on the free coordinates at one q."""
+
+    def __init__(self, problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
+                 rho: float, free: np.ndarray, derivatives: bool = True):
+        if derivatives:
+            e, grad, hess = problem.energy_derivatives(q)
+        else:
+            e = problem.energy(q)
+        g, c = problem.inequalities(q), problem.equalities(q)
+        self.g, self.c = g, c
+        lam_hat = np.maximum(lam - rho * g, 0.0)
+        mu_hat = mu + rho * c
+        self.value = (e + float(np.sum(lam_hat**2 - lam**2)) / (2.0 * rho)
+                      + float(mu @ c) + 0.5 * rho * float(c @ c))
+        if not derivatives:
+            return
+        # touching counts as active (the floor's side of the kink): its rows enter Newton's
+        # matrix, so a chain resting on the floor has the floor's stiffness from the start
+        self.active = lam - rho * g >= 0.0
+        active = np.flatnonzero(self.active)
+        jac = problem.inequality_jacobian(q, active)
+        a = problem.equality_jacobian(q)
+        grad = grad - jac.T @ lam_hat[active] + a.T @ mu_hat
+        hess = (hess - problem.inequality_curvature(q, lam_hat)
+                + problem.equality_curvature(q, mu_hat)
+                + rho * (jac.T @ jac) + rho * (a.T @ a))
+        self.grad = grad[free]
+        self.hess = hess[np.ix_(free, free)]
+
+
+def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
+              rho: float, settings: Settings) -> tuple[np.ndarray, int, bool]:
+    """Newton on L(.; lam, mu) over the free coordinates from q; (q, iterations, converged)."""
+    free, scale = settings.free, settings.scale[settings.free]
+    q = q.copy()
+    for it in range(1, MAX_INNER + 1):
+        ev = _Eval(problem, q, lam, mu, rho, free)
+        gs = ev.grad * scale  # N m per coordinate
+        if float(np.max(np.abs(gs), initial=0.0)) <= settings.force_tol_Nm:
+            return q, it - 1, True
+        hs = ev.hess * np.outer(scale, scale)
+        step, definite = _contact_aware_direction(problem, q, ev, lam, rho, settings, hs, gs)
+        largest = float(np.max(np.abs(step), initial=0.0))
+        if not math.isfinite(largest):
+            return q, it, False
+        trial = q.copy()
+        if definite and largest < 1e-4:  # the quadratic region: take the full step
+            trial[free] += step * scale
+            q = trial
+            continue
+        slope = float(gs @ step) + min(0.0, 0.5 * float(step @ hs @ step)) * (not definite)
+        alpha, accepted = 1.0, False
+        for _ in range(MAX_HALVINGS):
+            trial[free] = q[free] + alpha * step * scale
+            value = _Eval(problem, trial, lam, mu, rho, free, derivatives=False).value
+            if value <= ev.value + ARMIJO * alpha * min(slope, 0.0):
+                accepted = True
+                break
+            alpha *= 0.5
+        if TRACE is not None:
+            TRACE.append((it, rho, ev.value, float(np.max(np.abs(gs))), definite, largest,
+                          slope, alpha, accepted, int(ev.active.sum()), float(ev.g.min())))
+        if not accepted:
+            # no decrease within rounding: converged as far as L can tell, unless the force
+            # is still well above tolerance
+            return q, it, float(np.max(np.abs(gs))) <= 1e3 * settings.force_tol_Nm
+        q = trial.copy()
+    ev = _Eval(problem, q, lam, mu, rho, free)
+    return q, MAX_INNER, float(np.max(np.abs(ev.grad * scale), initial=0.0)) <= settings.force_tol_Nm
+
+
+def _contact_aware_direction(problem: StaticProblem, q: np.ndarray, ev: _Eval, lam: np.ndarray,
+                             rho: float, settings: Settings, hs: np.ndarray,
+                             gs: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Newton's step on the piecewise-quadratic model of L: the contacts that the step
+    would push through the floor (linearized gap below lam / rho) join the model's active
+    set and the step is solved again (a primal-dual active-set pass), so a chain lifting off
+    or falling back lands on its contacts instead of the line search cutting the step by the
+    stiffness ratio. At most MAX_MODEL_PASSES passes; the step is limited to MAX_STEP
+    (scaled)."""
+    free, scale = settings.free, settings.scale[settings.free]
+    candidates = np.flatnonzero(~ev.active)
+    base, definite, _ = _direction(hs, gs)
+    step, joined, rows_all = base, np.zeros(0, dtype=int), None
+    for _ in range(MAX_MODEL_PASSES):
+        if len(candidates) == 0 or not np.all(np.isfinite(step)):
+            break
+        full = np.zeros(problem.n)
+        full[free] = step * scale
+        predicted = ev.g[candidates] + problem.inequality_directional(q, full)[candidates]
+        now = candidates[lam[candidates] - rho * predicted > 0.0]
+        if np.array_equal(now, joined):  # consistent: the model's own minimizer
+            break
+        joined = now
+        if rows_all is None:
+            rows_all = problem.inequality_jacobian(q, candidates)[:, free] * scale
+        rows = rows_all[np.searchsorted(candidates, joined)]
+        step, _, _ = _direction(hs + rho * (rows.T @ rows),
+                                           gs - rows.T @ (lam - rho * ev.g)[joined])
+    else:
+        step = base  # the passes cycled: the plain step, and the line search
+    if not (np.all(np.isfinite(step)) and float(gs @ step) < 0.0):
+        step, joined = base, np.zeros(0, dtype=int)
+    largest = float(np.max(np.abs(step), initial=0.0))
+    if math.isfinite(largest) and largest > MAX_STEP:
+        step = step * (MAX_STEP / largest)
+    # the blocking contact: a step that would carry a contact left out of the model through
+    # its kink (gap lam / rho) stops just past it, as in an active-set method; the next
+    # Newton matrix then holds that contact's stiffness (a chain above the floor, whose
+    # vertical translation no energy term resists, lands on its first contact)
+    others = np.setdiff1d(candidates, joined, assume_unique=True)
+    if len(others) and np.all(np.isfinite(step)):
+        full = np.zeros(problem.n)
+        full[free] = step * scale
+        rate = problem.inequality_directional(q, full)[others]
+        room = ev.g[others] - lam[others] / rho  # > 0 for a contact out of the model
+        closing = rate < 0.0
+        if np.any(closing):
+            alpha = float(np.min(room[closing] / -rate[closing]))
+            if alpha < 1.0:
+                step = step * max(alpha * (1.0 + 1e-6), 1e-12)
+    return step, definite
+
+
+def _direction(hs: np.ndarray, gs: np.ndarray) -> tuple[np.ndarray, bool, float]:
+    """A descent direction for the scaled Hessian and gradient: Newton's when the Hessian is
+    positive definite (Cholesky). Otherwise, away from a stationary point, Newton's on the
+    Hessian shifted by delta x its diagonal's magnitudes, delta raised tenfold until the
+    Cholesky factorization succeeds (cheap, and each coordinate is shifted in its own
+    units); near a stationary point (|step| under SADDLE_STEP), the absolute-eigenvalue
+    Newton step plus the most negative curvature direction, which leaves a saddle.
+    Returns (step, definite, the smallest eigenvalue where it was computed, else 0)."""
+    try:
+        factor = scipy.linalg.cho_factor(hs, check_finite=False)
+        return scipy.linalg.cho_solve(factor, -gs, check_finite=False), True, 0.0
+    except np.linalg.LinAlgError:
+        pass
+    diagonal = np.maximum(np.abs(np.diag(hs)), EIG_FLOOR * float(np.max(np.abs(hs))) + 1e-300)
+    for delta in SHIFTS:
+        try:
+            factor = scipy.linalg.cho_factor(hs + np.diag(delta * diagonal), check_finite=False)
+        except np.linalg.LinAlgError:
+            continue
+        step = scipy.linalg.cho_solve(factor, -gs, check_finite=False)
+        if float(np.max(np.abs(step), initial=0.0)) >= SADDLE_STEP:
+            return step, False, 0.0
+        break
+    w, v = scipy.linalg.eigh(hs, check_finite=False)
+    top = float(np.max(np.abs(w), initial=0.0))
+    floor = max(EIG_FLOOR * top, 1e-300)
+    coefficients = (v.T @ gs) / np.maximum(np.abs(w), floor)
+    step = -v @ coefficients
+    if w[0] < -floor:
+        direction = v[:, 0]
+        if float(direction @ gs) > 0.0:
+            direction = -direction
+        size = float(np.max(np.abs(step), initial=0.0))
+        if size < SADDLE_STEP:  # near a saddle the gradient step is small: leave along the curvature
+            step = step + SADDLE_STEP * direction / float(np.max(np.abs(direction)))
+    return step, False, float(w[0])
+
+
+def reduced_stability(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
+                      settings: Settings) -> tuple[bool, float, np.ndarray | None]:
+    """Second-order test at a KKT point: the Lagrangian's Hessian on the null space of the
+    strongly active constraints (lam > 0), the equalities and the fixed coordinates.
+    Returns (positive definite, its smallest eigenvalue relative to the largest, and a full
+    (n,) direction of most negative curvature when not definite)."""
+    free, scale = settings.free, settings.scale[settings.free]
+    _, _, hess = problem.energy_derivatives(q)
+    active = np.flatnonzero(lam > 0.0)
+    jac = problem.inequality_jacobian(q, active)
+    a = problem.equality_jacobian(q)
+    hl = hess - problem.inequality_curvature(q, np.where(lam > 0.0, lam, 0.0))
+    hl = hl + problem.equality_curvature(q, mu)
+    hs = hl[np.ix_(free, free)] * np.outer(scale, scale)
+    rows = np.vstack([jac, a])[:, free] * scale
+    z = null_space(rows, len(scale))
+    if z.shape[1] == 0:
+        return True, math.inf, None
+    reduced = z.T @ hs @ z
+    reduced = 0.5 * (reduced + reduced.T)
+    top = max(float(np.max(np.abs(np.diag(hs)), initial=0.0)), 1e-300)
+    # positive definite with a margin: K - EIG_FLOOR top I admits a Cholesky factor
+    try:
+        scipy.linalg.cho_factor(reduced - EIG_FLOOR * top * np.eye(len(reduced)),
+                                check_finite=False)
+        definite = True
+    except np.linalg.LinAlgError:
+        definite = False
+    w, v = scipy.linalg.eigh(reduced, check_finite=False, subset_by_index=[0, 0])
+    relative = float(w[0]) / top
+    if definite:
+        return True, relative, None
+    direction = np.zeros(problem.n)
+    direction[free] = (z @ v[:, 0]) * scale
+    return False, relative, direction
+
+
+def null_space(rows: np.ndarray, n: int) -> np.ndarray:
+    """Orthonormal basis (n, k) of the null space of ``rows`` (r, n) by SVD."""
+    if rows.shape[0] == 0:
+        return np.eye(n)
+    _, s, vt = np.linalg.svd(rows)
+    rank = int(np.sum(s > 1e-10 * max(float(s[0]), 1e-300)))
+    return vt[rank:].T
+
+
+def _escape(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray, rho: float,
+            settings: Settings, direction: np.ndarray) -> np.ndarray:
+    """Leave an unstable equilibrium along ``direction`` (either sign: the lower L)."""
+    free = settings.free
+    size = float(np.max(np.abs(direction[free] / settings.scale[free]), initial=0.0))
+    d = direction * (0.05 / max(size, 1e-300))
+    candidates = [q + d, q - d]
+    values = [_Eval(problem, x, lam, mu, rho, free, derivatives=False).value for x in candidates]
+    return candidates[int(np.argmin(values))]
+
+
+def _finish(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
+            settings: Settings, iterations: int, outer: int, escapes: int, converged: bool,
+            reason: str, stability: tuple[bool, float] | None = None) -> Solution:
+    _, grad, _ = problem.energy_derivatives(q)
+    g = problem.inequalities(q)
+    active = np.flatnonzero(lam > 0.0)
+    jac = problem.inequality_jacobian(q, active)
+    a = problem.equality_jacobian(q)
+    force = (grad - jac.T @ lam[active] + a.T @ mu)[settings.free] * settings.scale[settings.free]
+    stationarity = float(np.max(np.abs(force), initial=0.0))
+    stable, eig = stability or reduced_stability(problem, q, lam, mu, settings)[:2]
+    ok = converged and stable and stationarity <= 10.0 * settings.force_tol_Nm
+    if converged and not ok and not reason:
+        reason = f"KKT check failed (stationarity {stationarity:.2e} N m)"
+    return Solution(q, lam, mu, ok, stable, iterations, outer, stationarity,
+                    float(np.max(-g, initial=0.0)), eig, escapes, reason)

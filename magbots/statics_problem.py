@@ -1,0 +1,515 @@
+"""The static problem of a planar hinge structure in closed form: total potential energy of
+the generalized coordinates and the unilateral contact constraints, with exact first and
+second derivatives (docs/statics.md).
+
+The generalized coordinates q are MuJoCo's ``qpos`` (hinges and slides only, nq = nv).
+Kinematics is the product of exponentials of a planar tree: every hinge turns about an axis
+normal to the plane (x-z with normal -y for the 1D chains; x-y with normal +z for rings),
+every slide translates in the plane and sits before any hinge on its path (a root's
+translations). A point p of body b with reference position p0 (q = 0) is then
+
+    p(q) = U q + c + sum_h R(phi_h) d_h,        phi_h = C_h . q,
+
+over the hinges h on b's path, with d_h the reference vector from the anchor of h to the
+next anchor (or to p0), C_h the cumulative hinge-sign row (phi_h is the pitch of h's body)
+and U the slides' in-plane axes. Its Jacobian and Hessian follow in closed form and cost a
+few dense (points x hinges) products per evaluation.
+
+Energy (J):
+    E(q) = sum_dof 1/2 k (q - q_ref)^2                    joint springs (film, cells)
+         + sum_tendon 1/2 k (L - clamp(L, lo, hi))^2      dead-band stops, L = J_t q
+         + g sum_b m_b z_com,b(q)                          gravity (in the plane's "up")
+         - sum_s m_s(q) . B                                the field on each moment
+Inequalities g(q) >= 0 (m): the floor gap of each contact point, z(p) - r - z_floor
+(box: its four corners in the plane, r = 0; capsule: its two end-sphere centres, r = its
+radius; sphere: its centre, r = its radius).
+Equalities c(q) = 0: none for open chains (a ring's loop closure is one, see docs).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from magbots.errors import MagbotsError
+
+#: the in-plane axes (e1, e2) and the normal n = e1 x e2 of each supported plane; a hinge
+#: about +n turns e1 towards e2 (counter-clockwise in the plane)
+PLANES = {
+    "xz": (np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]), np.array([0.0, -1.0, 0.0])),
+    "xy": (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])),
+}
+
+
+class NotPlanar(MagbotsError):
+    """The model is outside what the closed-form static problem covers (the reason says
+    what); the caller falls back to relaxation."""
+
+
+class PlanarKinematics:
+    """Closed-form kinematics of the planar tree of ``model`` (see the module docstring)."""
+
+    def __init__(self, model: mujoco.MjModel, plane: str = "xz"):
+        if plane not in PLANES:
+            raise ValueError(f"plane {plane!r}: one of {', '.join(PLANES)}")
+        self.model, self.plane = model, plane
+        self.e1, self.e2, self.normal = PLANES[plane]
+        if model.nq != model.nv:
+            raise NotPlanar("a ball or free joint (nq != nv)")
+        m = model
+        data = mujoco.MjData(m)
+        data.qpos[:] = 0.0  # the reference: slides at 0, hinges at 0 (the builders' flat pose)
+        mujoco.mj_kinematics(m, data)
+        self._reference = data
+        self.hinges = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+        slides = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE]
+        if len(self.hinges) + len(slides) != m.njnt:
+            raise NotPlanar("a joint that is neither a hinge nor a slide")
+        self._hinge_index = {j: i for i, j in enumerate(self.hinges)}
+        self.sign = np.zeros(len(self.hinges))
+        for i, j in enumerate(self.hinges):
+            axis = data.xaxis[j]
+            s = float(axis @ self.normal)
+            if abs(abs(s) - 1.0) > 1e-9:
+                raise NotPlanar(f"hinge {m.joint(j).name!r} is not normal to the {plane} plane")
+            self.sign[i] = np.sign(s)
+        for j in slides:
+            if abs(float(data.xaxis[j] @ self.normal)) > 1e-9:
+                raise NotPlanar(f"slide {m.joint(j).name!r} leaves the {plane} plane")
+        self.nv = m.nv
+        self._path = [self._joint_path(b) for b in range(m.nbody)]
+        # cumulative hinge-sign rows: C[h] . q is the in-plane angle of h's body
+        self.C = np.zeros((len(self.hinges), m.nv))
+        for b in range(m.nbody):
+            row = np.zeros(m.nv)
+            for j in self._path[b]:
+                if j in self._hinge_index:
+                    row[m.jnt_dofadr[j]] += self.sign[self._hinge_index[j]]
+                    self.C[self._hinge_index[j]] = row
+        self.body_angle_rows = np.array([self._angle_row(b) for b in range(m.nbody)])
+
+    def _joint_path(self, body: int) -> list[int]:
+        """Joints from the root to ``body`` inclusive, in MuJoCo's order of application."""
+        m = self.model
+        chain = []
+        while body > 0:
+            chain.append(body)
+            body = int(m.body_parentid[body])
+        out: list[int] = []
+        for b in reversed(chain):
+            out += list(range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]))
+        return out
+
+    def _angle_row(self, body: int) -> np.ndarray:
+        hinges = [j for j in self._path[body] if j in self._hinge_index]
+        return self.C[self._hinge_index[hinges[-1]]].copy() if hinges else np.zeros(self.nv)
+
+    def to_plane(self, p_world: np.ndarray) -> np.ndarray:
+        """World 3-vectors (..., 3) to in-plane coordinates (..., 2)."""
+        p = np.asarray(p_world, dtype=float)
+        return np.stack([p @ self.e1, p @ self.e2], axis=-1)
+
+    def _hinge_tree(self) -> None:
+        """Per hinge: its parent hinge (the previous one on its path, -1 if none), its
+        reference anchor, the slides before it, and the ancestor-or-self relation."""
+        m, ref = self.model, self._reference
+        nh = len(self.hinges)
+        self.parent = np.full(nh, -1)
+        self.anchor0 = np.array([self.to_plane(ref.xanchor[j]) for j in self.hinges]).reshape(nh, 2)
+        self.ancestor = np.zeros((nh, nh), dtype=bool)  # [j, k]: j on k's path (or j = k)
+        self.anchor_slides = np.zeros((nh, 2, self.nv))
+        self.hinge_dofs = np.array([m.jnt_dofadr[j] for j in self.hinges], dtype=int)
+        for h, j in enumerate(self.hinges):
+            path = self._path[m.jnt_bodyid[j]]
+            before = path[: path.index(j)]
+            hinges_before = [self._hinge_index[i] for i in before if i in self._hinge_index]
+            self.parent[h] = hinges_before[-1] if hinges_before else -1
+            self.ancestor[[*hinges_before, h], h] = True
+            self.anchor_slides[h] = self._slides(before)
+        self._ancestor_f = self.ancestor.astype(float)
+        self._ancestor_t = self.ancestor.T.astype(float)
+        self._sign_outer = np.outer(self.sign, self.sign)
+        self._hinge_block = np.ix_(self.hinge_dofs, self.hinge_dofs)
+        self.base = self.anchor0.copy()  # the reference anchor of the first hinge on the path
+        self.lever0 = np.zeros((nh, 2))  # anchor(h) - anchor(parent(h)), reference
+        for h in range(nh):
+            if self.parent[h] >= 0:
+                self.lever0[h] = self.anchor0[h] - self.anchor0[self.parent[h]]
+                first = np.flatnonzero(self.ancestor[:, h])[0]
+                self.base[h] = self.anchor0[first]
+
+    def _slides(self, joints: list[int]) -> np.ndarray:
+        """(2, nv) in-plane translation per unit q of the slides among ``joints`` (which
+        must all come before any hinge on the path)."""
+        m, out, seen_hinge = self.model, np.zeros((2, self.nv)), False
+        for j in joints:
+            if j in self._hinge_index:
+                seen_hinge = True
+            else:
+                if seen_hinge:
+                    raise NotPlanar(f"slide {m.joint(j).name!r} after a hinge on its path")
+                out[:, m.jnt_dofadr[j]] = self.to_plane(self._reference.xaxis[j])
+        return out
+
+    def anchors(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(hinge angles phi (nh,), hinge anchors A (nh, 2)) at q."""
+        phi = self.C @ q
+        pa = np.where(self.parent >= 0, phi[np.maximum(self.parent, 0)], 0.0)
+        c, s = np.cos(pa), np.sin(pa)
+        lx, lz = self.lever0[:, 0], self.lever0[:, 1]
+        rotated = np.empty((len(pa), 2))
+        rotated[:, 0] = c * lx - s * lz
+        rotated[:, 1] = s * lx + c * lz
+        # A_h = base + sum over the hinges on h's path of their rotated levers + slides
+        return phi, self.base + self._ancestor_t @ rotated + self.anchor_slides @ q
+
+    def hessian_of_moments(self, moment: np.ndarray) -> np.ndarray:
+        """(nv, nv) from per-hinge moments M_k = sum_i w_i . (p_i - A_k) over the points
+        beyond hinge k: the entry of hinges j, k (k the distal one) is -s_j s_k M_k."""
+        m = self._ancestor_f * moment[None, :] + self._ancestor_t * moment[:, None]
+        m.flat[:: len(moment) + 1] -= moment
+        out = np.zeros((self.nv, self.nv))
+        out[self._hinge_block] = -self._sign_outer * m
+        return out
+
+    def points(self, bodies: np.ndarray, reference_world: np.ndarray) -> PointSet:
+        """A set of material points: ``bodies[i]`` carries the point at world position
+        ``reference_world[i]`` (m, shape (n, 3)) in the reference pose q = 0."""
+        if not hasattr(self, "ancestor"):
+            self._hinge_tree()
+        bodies = np.asarray(bodies, dtype=int)
+        p0 = self.to_plane(np.asarray(reference_world, dtype=float).reshape(-1, 3))
+        n = len(bodies)
+        last = np.full(n, -1)
+        local = p0.copy()
+        slides = np.zeros((n, 2, self.nv))
+        for i, b in enumerate(bodies):
+            path = self._path[b]
+            hinges = [self._hinge_index[j] for j in path if j in self._hinge_index]
+            slides[i] = self._slides(path)
+            if hinges:
+                last[i] = hinges[-1]
+                local[i] = p0[i] - self.anchor0[hinges[-1]]
+        mask = np.zeros((n, len(self.hinges)))
+        has = last >= 0
+        mask[has] = self.ancestor[:, last[has]].T
+        return PointSet(self, last, local, slides, mask)
+
+
+@dataclass
+class PointSet:
+    """Material points of a PlanarKinematics, evaluated together. In-plane coordinates
+    (u, v) = (e1, e2) components, m. Each point rides on the last hinge of its path:
+    p = A_last(q) + R(phi_last) r; a hinge j on its path moves it at s_j perp(p - A_j)."""
+
+    kinematics: PlanarKinematics
+    last: np.ndarray  # (n,) the last hinge on each point's path (-1: none)
+    local: np.ndarray  # (n, 2) p0 - anchor0[last] (p0 itself where there is no hinge)
+    slides: np.ndarray  # (n, 2, nv) the slides' in-plane axes on each point's path
+    mask: np.ndarray  # (n, nh) 1 where hinge h is on the point's path
+
+    def __post_init__(self) -> None:
+        self._q: bytes | None = None
+        self._has = self.last >= 0
+        self._last = np.maximum(self.last, 0)
+
+    def _at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(positions (n, 2), hinge angles, anchors), cached for the last q."""
+        key = q.tobytes()
+        if key != self._q:
+            phi, anchors = self.kinematics.anchors(q)
+            a = np.where(self._has, phi[self._last], 0.0)
+            c, s = np.cos(a), np.sin(a)
+            lx, lz = self.local[:, 0], self.local[:, 1]
+            pos = np.empty((len(a), 2))
+            pos[:, 0] = c * lx - s * lz
+            pos[:, 1] = s * lx + c * lz
+            pos[self._has] += anchors[self.last[self._has]]  # the anchors carry the slides
+            pos[~self._has] += self.slides[~self._has] @ q
+            self._q, self._cache = key, (pos, phi, anchors)
+        return self._cache
+
+    def positions(self, q: np.ndarray) -> np.ndarray:
+        """(n, 2) in-plane positions."""
+        return self._at(q)[0]
+
+    def height(self, q: np.ndarray) -> np.ndarray:
+        """(n,) e2 coordinate (the height, for the x-z plane)."""
+        return self._at(q)[0][:, 1]
+
+    def jacobian(self, q: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """(k, 2, nv): d p / d q of the points ``rows`` (all if None)."""
+        pos, _, anchors = self._at(q)
+        kin = self.kinematics
+        rows = np.arange(len(self.last)) if rows is None else np.asarray(rows)
+        mask = self.mask[rows] * kin.sign
+        out = self.slides[rows].copy()
+        rel_u = pos[rows, 0][:, None] - anchors[None, :, 0]
+        rel_v = pos[rows, 1][:, None] - anchors[None, :, 1]
+        out[:, 0, kin.hinge_dofs] += -mask * rel_v  # perp(p - A) = (-dv, du)
+        out[:, 1, kin.hinge_dofs] += mask * rel_u
+        return out
+
+    def height_jacobian(self, q: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """(k, nv): d height / d q of the points ``rows`` (all if None)."""
+        pos, _, anchors = self._at(q)
+        kin = self.kinematics
+        rows = np.arange(len(self.last)) if rows is None else np.asarray(rows)
+        out = self.slides[rows, 1].copy()
+        out[:, kin.hinge_dofs] += self.mask[rows] * kin.sign * (
+            pos[rows, 0][:, None] - anchors[None, :, 0])
+        return out
+
+    def height_directional(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """(n,): d height / d q . dq of every point, without forming the Jacobian."""
+        pos, _, anchors = self._at(q)
+        kin = self.kinematics
+        turn = kin.sign * dq[kin.hinge_dofs]  # (nh,)
+        return (self.slides[:, 1] @ dq + pos[:, 0] * (self.mask @ turn)
+                - self.mask @ (turn * anchors[:, 0]))
+
+    def weighted_gradient(self, q: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """sum_i w_i d height_i / dq (nv,) without forming the Jacobian."""
+        pos, _, anchors = self._at(q)
+        kin = self.kinematics
+        out = w @ self.slides[:, 1]
+        per_hinge = self.mask.T @ (w * pos[:, 0]) - anchors[:, 0] * (self.mask.T @ w)
+        out[kin.hinge_dofs] += kin.sign * per_hinge
+        return out
+
+    def hinge_moments(self, q: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """(nh,) M_k = sum over the points beyond hinge k of w_i . (p_i - A_k), for weights
+        (n,) on the heights or (n, 2) on both coordinates."""
+        pos, _, anchors = self._at(q)
+        w = np.asarray(w, dtype=float)
+        if w.ndim == 1:
+            return self.mask.T @ (w * pos[:, 1]) - anchors[:, 1] * (self.mask.T @ w)
+        total = self.mask.T @ w  # (nh, 2) the weights beyond each hinge
+        return self.mask.T @ np.sum(w * pos, axis=1) - np.sum(total * anchors, axis=1)
+
+    def weighted_hessian(self, q: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """sum_i w_i . d^2 p_i / dq^2 (nv, nv) for weights ``w``: shape (n,) on the heights
+        only, or (n, 2) on both coordinates. Of hinges j, k on a point's path (k the distal
+        one) it is -s_j s_k (p - A_k) . w; slides are linear and add nothing."""
+        return self.kinematics.hessian_of_moments(self.hinge_moments(q, w))
+
+
+@dataclass
+class ContactPoints:
+    """The floor's contact points: body, reference world position, radius (m)."""
+
+    bodies: np.ndarray
+    reference_world: np.ndarray  # (n, 3)
+    radius_m: np.ndarray
+    geoms: np.ndarray  # the geom each point belongs to
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel, floor_geom: int) -> ContactPoints:
+        """Every geom that can touch the floor plane (MuJoCo's contype/conaffinity rule),
+        as points: a box's corners, a capsule's end-sphere centres, a sphere's centre."""
+        m = model
+        if m.geom_type[floor_geom] != mujoco.mjtGeom.mjGEOM_PLANE:
+            raise NotPlanar("the floor is not a plane")
+        data = mujoco.MjData(m)
+        data.qpos[:] = 0.0
+        mujoco.mj_kinematics(m, data)
+        if np.linalg.norm(data.geom_xmat[floor_geom].reshape(3, 3)[:, 2] - [0.0, 0.0, 1.0]) > 1e-12:
+            raise NotPlanar("the floor's normal is not +z")
+        bodies, points, radii, geoms = [], [], [], []
+        ft, fa = int(m.geom_contype[floor_geom]), int(m.geom_conaffinity[floor_geom])
+        for g in range(m.ngeom):
+            if g == floor_geom or not ((m.geom_contype[g] & fa) or (m.geom_conaffinity[g] & ft)):
+                continue
+            kind, size = m.geom_type[g], m.geom_size[g]
+            rot, centre = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
+            if kind == mujoco.mjtGeom.mjGEOM_BOX:
+                local = [(sx * size[0], sy * size[1], sz * size[2])
+                         for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
+                r = 0.0
+            elif kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+                local, r = [(0.0, 0.0, -size[1]), (0.0, 0.0, size[1])], float(size[0])
+            elif kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+                local, r = [(0.0, 0.0, 0.0)], float(size[0])
+            else:
+                raise NotPlanar(f"geom {m.geom(g).name!r} touches the floor and is not a box, "
+                                "capsule or sphere")
+            world = centre + np.asarray(local) @ rot.T
+            # corners that differ only out of the plane (a box's width) are one in-plane point
+            _, keep = np.unique(np.round(world[:, [0, 2]] / 1e-12), axis=0, return_index=True)
+            for p in world[np.sort(keep)]:
+                bodies.append(int(m.geom_bodyid[g]))
+                points.append(p)
+                radii.append(r)
+                geoms.append(g)
+        return cls(np.array(bodies, dtype=int), np.array(points).reshape(-1, 3),
+                   np.array(radii), np.array(geoms, dtype=int))
+
+
+@dataclass
+class ChainProblem:
+    """E(q), its gradient and Hessian, and the floor gaps g(q) >= 0 with their Jacobian and
+    curvature, for a planar hinge structure built by magbots (or any model meeting
+    PlanarKinematics' conditions). Implements the StaticProblem interface of
+    magbots.statics_contact. ``field_T`` (world, tesla) is set by the caller per solve."""
+
+    kinematics: PlanarKinematics
+    stiffness: np.ndarray  # (nv,) joint springs, N m/rad or N/m
+    reference: np.ndarray  # (nv,)
+    tendon_jacobian: np.ndarray  # (nt, nv) fixed tendons with a spring (the stops)
+    tendon_stiffness: np.ndarray  # (nt,)
+    tendon_band: np.ndarray  # (nt, 2) dead band (lo, hi)
+    moment_angle_rows: np.ndarray  # (nm, nv): the pitch of each magnetic body
+    moment_plane: np.ndarray  # (nm, 2) reference in-plane moments, A m^2
+    gravity_up_m_s2: float  # g along -e2 (0: none)
+    masses: np.ndarray  # (nb,) kg
+    com_points: PointSet | None
+    contact: PointSet | None
+    contact_radius: np.ndarray  # (nc,)
+    floor_height_m: float = 0.0
+    field_T: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self) -> None:
+        self._lo = self.tendon_band[:, 0].copy()  # the band holds lo <= hi
+        self._hi = self.tendon_band[:, 1].copy()
+
+    @classmethod
+    def of_model(cls, model: mujoco.MjModel, moments: list[tuple[int, np.ndarray]],
+                 floor_geom: int | None = None, plane: str = "xz") -> ChainProblem:
+        """From a compiled model: ``moments`` are (body id, body-frame moment A m^2) pairs;
+        ``floor_geom`` is the floor plane's geom id (None: no floor)."""
+        m = model
+        kin = PlanarKinematics(m, plane)
+        ref = kin._reference
+        stiffness = m.jnt_stiffness[m.dof_jntid].copy()
+        reference = m.qpos_spring[m.jnt_qposadr[m.dof_jntid]].copy()
+        springs = np.flatnonzero(m.tendon_stiffness > 0.0)
+        tj = np.zeros((len(springs), m.nv))
+        for row, t in enumerate(springs):
+            for w in range(m.tendon_adr[t], m.tendon_adr[t] + m.tendon_num[t]):
+                if m.wrap_type[w] != mujoco.mjtWrap.mjWRAP_JOINT:
+                    raise NotPlanar(f"tendon {m.tendon(t).name!r} is not a fixed tendon")
+                tj[row, m.jnt_dofadr[m.wrap_objid[w]]] += m.wrap_prm[w]
+        band = m.tendon_lengthspring.reshape(-1, 2)[springs].copy()
+        rows, planar = [], []
+        for body, moment in moments:
+            world = ref.xmat[body].reshape(3, 3) @ np.asarray(moment, dtype=float)
+            if abs(float(world @ kin.normal)) > 1e-12 * max(np.linalg.norm(world), 1e-300):
+                raise NotPlanar("a magnetic moment out of the plane")
+            rows.append(kin.body_angle_rows[body])
+            planar.append(kin.to_plane(world))
+        gravity = np.asarray(m.opt.gravity, dtype=float)
+        if m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_GRAVITY:
+            gravity = np.zeros(3)
+        g_up = -float(gravity @ kin.e2)
+        if np.linalg.norm(gravity + g_up * kin.e2) > 1e-12:
+            raise NotPlanar("gravity is not along the plane's e2 axis")
+        bodies = np.arange(1, m.nbody)
+        masses = m.body_mass[bodies].copy()
+        com = kin.points(bodies, ref.xipos[bodies]) if g_up != 0.0 else None
+        contact, radius, floor_z = None, np.zeros(0), 0.0
+        if floor_geom is not None:
+            if plane != "xz":
+                raise NotPlanar("a floor under a structure in the x-y plane")
+            pts = ContactPoints.of(m, floor_geom)
+            contact = kin.points(pts.bodies, pts.reference_world)
+            radius, floor_z = pts.radius_m, float(ref.geom_xpos[floor_geom][2])
+        return cls(kin, stiffness, reference, tj, m.tendon_stiffness[springs].copy(), band,
+                   np.array(rows).reshape(-1, m.nv), np.array(planar).reshape(-1, 2),
+                   g_up, masses, com, contact, radius, floor_z)
+
+    @property
+    def n(self) -> int:
+        return self.kinematics.nv
+
+    @property
+    def n_inequalities(self) -> int:
+        return 0 if self.contact is None else len(self.contact_radius)
+
+    def _field_plane(self) -> tuple[float, float]:
+        b = np.asarray(self.field_T, dtype=float)
+        if abs(float(b @ self.kinematics.normal)) > 0.0:
+            raise NotPlanar("a field component normal to the plane")
+        return float(b @ self.kinematics.e1), float(b @ self.kinematics.e2)
+
+    def energy(self, q: np.ndarray) -> float:
+        """E(q) in J."""
+        e = 0.5 * float(self.stiffness @ (q - self.reference) ** 2)
+        if len(self.tendon_stiffness):
+            length = self.tendon_jacobian @ q
+            stretch = (np.maximum(length - self._hi, 0.0) + np.minimum(length - self._lo, 0.0))
+            e += 0.5 * float(self.tendon_stiffness @ stretch**2)
+        if self.com_points is not None:
+            e += self.gravity_up_m_s2 * float(self.masses @ self.com_points.height(q))
+        if len(self.moment_plane):
+            bu, bv = self._field_plane()
+            theta = self.moment_angle_rows @ q
+            c, s = np.cos(theta), np.sin(theta)
+            mu, mv = self.moment_plane[:, 0], self.moment_plane[:, 1]
+            e -= float(np.sum(bu * (c * mu - s * mv) + bv * (s * mu + c * mv)))
+        return e
+
+    def energy_derivatives(self, q: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """(E, dE/dq, d2E/dq2), J and J per unit q."""
+        dq = q - self.reference
+        e = 0.5 * float(self.stiffness @ dq**2)
+        grad = self.stiffness * dq
+        hess = np.diag(self.stiffness)
+        if len(self.tendon_stiffness):
+            length = self.tendon_jacobian @ q
+            stretch = (np.maximum(length - self._hi, 0.0) + np.minimum(length - self._lo, 0.0))
+            active = self.tendon_stiffness * (stretch != 0.0)
+            e += 0.5 * float(self.tendon_stiffness @ stretch**2)
+            grad += self.tendon_jacobian.T @ (self.tendon_stiffness * stretch)
+            hess += (self.tendon_jacobian.T * active) @ self.tendon_jacobian
+        if self.com_points is not None:
+            weights = self.gravity_up_m_s2 * self.masses
+            e += float(weights @ self.com_points.height(q))
+            grad += self.com_points.weighted_gradient(q, weights)
+            hess += self.com_points.weighted_hessian(q, weights)
+        if len(self.moment_plane):
+            bu, bv = self._field_plane()
+            rows = self.moment_angle_rows
+            theta = rows @ q
+            c, s = np.cos(theta), np.sin(theta)
+            mu, mv = self.moment_plane[:, 0], self.moment_plane[:, 1]
+            wu, wv = c * mu - s * mv, s * mu + c * mv  # the moments in the plane now
+            e -= float(np.sum(bu * wu + bv * wv))
+            grad += rows.T @ (bu * wv - bv * wu)
+            hess += (rows.T * (bu * wu + bv * wv)) @ rows
+        return e, grad, hess
+
+    def inequalities(self, q: np.ndarray) -> np.ndarray:
+        """Floor gaps g (m,) >= 0, m."""
+        if self.contact is None:
+            return np.zeros(0)
+        return self.contact.height(q) - self.contact_radius - self.floor_height_m
+
+    def inequality_jacobian(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """d g / d q of the gaps ``rows`` (len(rows), nv)."""
+        if self.contact is None:
+            return np.zeros((0, self.n))
+        return self.contact.height_jacobian(q, rows)
+
+    def inequality_directional(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """d g / d q . dq of every gap (m,)."""
+        if self.contact is None:
+            return np.zeros(0)
+        return self.contact.height_directional(q, dq)
+
+    def inequality_curvature(self, q: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """sum_i lam_i d2 g_i / dq2 (nv, nv)."""
+        if self.contact is None or not np.any(lam):
+            return np.zeros((self.n, self.n))
+        return self.contact.weighted_hessian(q, lam)
+
+    def equalities(self, q: np.ndarray) -> np.ndarray:
+        """No equality constraints on an open chain: c (0,)."""
+        return np.zeros(0)
+
+    def equality_jacobian(self, q: np.ndarray) -> np.ndarray:
+        return np.zeros((0, self.n))
+
+    def equality_curvature(self, q: np.ndarray, mu: np.ndarray) -> np.ndarray:
+        return np.zeros((self.n, self.n))
