@@ -132,6 +132,9 @@ class PlanarKinematics:
         self._ancestor_t = self.ancestor.T.astype(float)
         self._sign_outer = np.outer(self.sign, self.sign)
         self._hinge_block = np.ix_(self.hinge_dofs, self.hinge_dofs)
+        first = int(self.hinge_dofs[0]) if nh else 0
+        contiguous = nh and np.array_equal(self.hinge_dofs, np.arange(first, first + nh))
+        self._hinge_slice = slice(first, first + nh) if contiguous else None
         self.base = self.anchor0.copy()  # the reference anchor of the first hinge on the path
         self.lever0 = np.zeros((nh, 2))  # anchor(h) - anchor(parent(h)), reference
         for h in range(nh):
@@ -154,7 +157,14 @@ class PlanarKinematics:
         return out
 
     def anchors(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(hinge angles phi (nh,), hinge anchors A (nh, 2)) at q."""
+        """(hinge angles phi (nh,), hinge anchors A (nh, 2)) at q (cached for the last q:
+        every point set of this tree shares them)."""
+        key = q.tobytes()
+        if key != getattr(self, "_anchors_key", None):
+            self._anchors_key, self._anchors = key, self._anchors_at(q)
+        return self._anchors
+
+    def _anchors_at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         phi = self.C @ q
         pa = np.where(self.parent >= 0, phi[np.maximum(self.parent, 0)], 0.0)
         c, s = np.cos(pa), np.sin(pa)
@@ -171,7 +181,10 @@ class PlanarKinematics:
         m = self._ancestor_f * moment[None, :] + self._ancestor_t * moment[:, None]
         m.flat[:: len(moment) + 1] -= moment
         out = np.zeros((self.nv, self.nv))
-        out[self._hinge_block] = -self._sign_outer * m
+        if self._hinge_slice is not None:
+            out[self._hinge_slice, self._hinge_slice] = -self._sign_outer * m
+        else:
+            out[self._hinge_block] = -self._sign_outer * m
         return out
 
     def points(self, bodies: np.ndarray, reference_world: np.ndarray) -> PointSet:
@@ -212,22 +225,35 @@ class PointSet:
 
     def __post_init__(self) -> None:
         self._q: bytes | None = None
-        self._has = self.last >= 0
-        self._last = np.maximum(self.last, 0)
+        has = self.last >= 0
+        self._hinged = np.flatnonzero(has)
+        self._hinged_last = self.last[has]
+        self._all_hinged = bool(np.all(has))
+        self._unhinged = np.flatnonzero(~has)
+        self._unhinged_slides = self.slides[~has]
+        self._slides_v = self.slides[:, 1].copy()  # (n, nv)
+        self._lx, self._lz = self.local[:, 0].copy(), self.local[:, 1].copy()
+        self._mask_t = self.mask.T.copy()
 
     def _at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(positions (n, 2), hinge angles, anchors), cached for the last q."""
         key = q.tobytes()
         if key != self._q:
             phi, anchors = self.kinematics.anchors(q)
-            a = np.where(self._has, phi[self._last], 0.0)
+            if self._all_hinged:
+                a = phi[self.last]
+            else:
+                a = np.zeros(len(self.last))
+                a[self._hinged] = phi[self._hinged_last]
             c, s = np.cos(a), np.sin(a)
-            lx, lz = self.local[:, 0], self.local[:, 1]
             pos = np.empty((len(a), 2))
-            pos[:, 0] = c * lx - s * lz
-            pos[:, 1] = s * lx + c * lz
-            pos[self._has] += anchors[self.last[self._has]]  # the anchors carry the slides
-            pos[~self._has] += self.slides[~self._has] @ q
+            pos[:, 0] = c * self._lx - s * self._lz
+            pos[:, 1] = s * self._lx + c * self._lz
+            if self._all_hinged:
+                pos += anchors[self.last]  # the anchors carry the slides
+            else:
+                pos[self._hinged] += anchors[self._hinged_last]
+                pos[self._unhinged] += self._unhinged_slides @ q
             self._q, self._cache = key, (pos, phi, anchors)
         return self._cache
 
@@ -267,15 +293,15 @@ class PointSet:
         pos, _, anchors = self._at(q)
         kin = self.kinematics
         turn = kin.sign * dq[kin.hinge_dofs]  # (nh,)
-        return (self.slides[:, 1] @ dq + pos[:, 0] * (self.mask @ turn)
+        return (self._slides_v @ dq + pos[:, 0] * (self.mask @ turn)
                 - self.mask @ (turn * anchors[:, 0]))
 
     def weighted_gradient(self, q: np.ndarray, w: np.ndarray) -> np.ndarray:
         """sum_i w_i d height_i / dq (nv,) without forming the Jacobian."""
         pos, _, anchors = self._at(q)
         kin = self.kinematics
-        out = w @ self.slides[:, 1]
-        per_hinge = self.mask.T @ (w * pos[:, 0]) - anchors[:, 0] * (self.mask.T @ w)
+        out = w @ self._slides_v
+        per_hinge = self._mask_t @ (w * pos[:, 0]) - anchors[:, 0] * (self._mask_t @ w)
         out[kin.hinge_dofs] += kin.sign * per_hinge
         return out
 
@@ -285,9 +311,9 @@ class PointSet:
         pos, _, anchors = self._at(q)
         w = np.asarray(w, dtype=float)
         if w.ndim == 1:
-            return self.mask.T @ (w * pos[:, 1]) - anchors[:, 1] * (self.mask.T @ w)
-        total = self.mask.T @ w  # (nh, 2) the weights beyond each hinge
-        return self.mask.T @ np.sum(w * pos, axis=1) - np.sum(total * anchors, axis=1)
+            return self._mask_t @ (w * pos[:, 1]) - anchors[:, 1] * (self._mask_t @ w)
+        total = self._mask_t @ w  # (nh, 2) the weights beyond each hinge
+        return self._mask_t @ np.sum(w * pos, axis=1) - np.sum(total * anchors, axis=1)
 
     def weighted_hessian(self, q: np.ndarray, w: np.ndarray) -> np.ndarray:
         """sum_i w_i . d^2 p_i / dq^2 (nv, nv) for weights ``w``: shape (n,) on the heights

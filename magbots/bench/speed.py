@@ -4,8 +4,10 @@ every scene, and the Gymnasium envs' overhead over bare physics.
 - physics: ``mujoco.mj_step(model, data, nstep)`` under a 10 mT field (on the scene's
   first field axis) at the scene's own preset, after a short settling run; the real-time
   factor is simulated seconds per wall second on one core (single-threaded MuJoCo).
-- statics: one ``StaticSolver.solve`` at +10 mT from flat, at the scene's own preset (a
-  scene with no static equilibrium, e.g. a free swimmer under gravity, says so instead).
+- statics: one ``StaticSolver.solve`` (method auto) at +10 mT from flat, at the scene's
+  own preset (a scene with no static equilibrium, e.g. a free swimmer under gravity, says
+  so instead); and, in ``statics``, newton against relaxation solve for solve on the 1D
+  chains and the crawler (magbots.bench.statics_speed).
 - envs (``magbots.gym``, ids magbots/*): ``env.step`` with a fixed in-range action
   against ``frame_skip`` x ``mj_step`` on the same model and data, each run from the same
   saved state (so both follow one trajectory), measured alternately in one run; the ratio
@@ -61,7 +63,8 @@ def scene_speed(name: str, steps: int, with_statics: bool = True) -> dict:
             row["static_note"] = str(e)
             return row
         r = solver.solve(_field(scene))
-        row.update({"static_wall_s": r.wall_s, "static_converged": r.converged, "static_steps": r.steps})
+        row.update({"static_wall_s": r.wall_s, "static_converged": r.converged, "static_steps": r.steps,
+                    "static_method": r.method})
     return row
 
 
@@ -148,7 +151,13 @@ def run_speed(quick: bool = False, progress: Callable[[str], None] = lambda _m: 
             envs.append(env_overhead(env_id, env_steps))
         except Exception as e:
             notes.append(f"env {env_id}: {type(e).__name__}: {e}")
-    return {"scenes": scenes, "envs": envs, "notes": notes}
+    statics: list[dict] = []
+    if not quick:
+        from magbots.bench import statics_speed
+
+        statics, static_notes = statics_speed.run(progress=progress)
+        notes += static_notes
+    return {"scenes": scenes, "envs": envs, "statics": statics, "notes": notes}
 
 
 def table(result: dict) -> str:
@@ -181,7 +190,13 @@ def table(result: dict) -> str:
         for r in result["scenes"]
         if r.get("static_note")
     ]
-    return "\n".join([s, *statics, "", e, *(f"note: {n}" for n in result["notes"])])
+    compared = []
+    if result.get("statics"):
+        from magbots.bench import statics_speed
+
+        compared = ["", "static solve, newton against relaxation (same run):",
+                    statics_speed.table(result["statics"])]
+    return "\n".join([s, *statics, *compared, "", e, *(f"note: {n}" for n in result["notes"])])
 
 
 #: The issue's target for env.step / (frame_skip x mj_step).

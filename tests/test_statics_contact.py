@@ -1,0 +1,306 @@
+"""The contact-aware static solver (issue 12 item 1; docs/statics.md): the closed-form
+energy against MuJoCo's own forces, the floor constraints against MuJoCo's geometry, the
+equilibria against the converged relaxation, the stability test on a saddle, the KKT
+conditions of the contact solution, the equality-constraint path and the CLI contract."""
+
+from __future__ import annotations
+
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from magbots import measure, statics_contact
+from magbots.physics import build
+from magbots.scene import load_scene, scene_from_dict
+from magbots.statics import StaticSolver
+from magbots.statics_problem import ChainProblem
+
+
+def _problem(built, model=None) -> ChainProblem:
+    model = built.model if model is None else model
+    moments = [(s.body_id, s.moment_body_Am2) for s in built.segments if np.any(s.moment_body_Am2)]
+    floor = model.geom("floor").id if built.scene.has("substrate") else None
+    return ChainProblem.of_model(model, moments, floor)
+
+
+def _random_pose(rng, nv: int) -> np.ndarray:
+    q = rng.uniform(-1.2, 1.2, nv)  # far enough to engage the stops
+    q[:2] = rng.uniform(-0.01, 0.01, 2)  # the root slides (m)
+    return q
+
+
+def test_energy_gradient_is_minus_mujocos_generalized_force():
+    """dE/dq = -(qfrc_actuator + qfrc_passive - qfrc_bias) at zero velocity (springs, dead-band
+    stops, gravity, m x B couples) at random poses of a free chain, and the Hessian is the
+    derivative of that gradient."""
+    built = build(load_scene("four-cell-sas"), "fast")
+    m, d = built.model, mujoco.MjData(built.model)
+    problem = _problem(built)
+    field = np.array([0.0, 0.0, -0.03])
+    problem.field_T = field
+    built.set_field(d, field)
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        q = _random_pose(rng, m.nv)
+        d.qpos[:], d.qvel[:] = q, 0.0
+        mujoco.mj_forward(m, d)
+        force = d.qfrc_actuator + d.qfrc_passive - d.qfrc_bias
+        energy, grad, hess = problem.energy_derivatives(q)
+        assert energy == pytest.approx(problem.energy(q), rel=1e-12)
+        np.testing.assert_allclose(grad, -force, rtol=1e-9, atol=1e-12 * np.max(np.abs(force)))
+        h = 1e-7
+        fd = np.column_stack([(problem.energy_derivatives(q + h * e)[1] - grad) / h
+                              for e in np.eye(m.nv)])
+        np.testing.assert_allclose(hess, fd, rtol=1e-4, atol=1e-5 * np.max(np.abs(hess)))
+
+
+def test_floor_gaps_are_mujocos_box_corners_with_exact_derivatives():
+    built = build(load_scene("four-cell-sss"), "fast")
+    m, d = built.model, mujoco.MjData(built.model)
+    problem = _problem(built)
+    rng = np.random.default_rng(4)
+    q = _random_pose(rng, m.nv)
+    d.qpos[:] = q
+    mujoco.mj_forward(m, d)
+    corners = []
+    for seg in built.segments:
+        g = [i for i in range(m.ngeom) if m.geom_bodyid[i] == seg.body_id][0]
+        rot, size = d.geom_xmat[g].reshape(3, 3), m.geom_size[g]
+        corners += [(d.geom_xpos[g] + rot @ [sx * size[0], 0.0, sz * size[2]])[2]
+                    for sx in (-1, 1) for sz in (-1, 1)]
+    gaps = problem.inequalities(q)
+    assert len(gaps) == 4 * len(built.segments)
+    np.testing.assert_allclose(np.sort(gaps), np.sort(corners), atol=1e-15)
+    rows = np.arange(len(gaps))
+    jac = problem.inequality_jacobian(q, rows)
+    h = 1e-7
+    fd = np.column_stack([(problem.inequalities(q + h * e) - gaps) / h for e in np.eye(m.nv)])
+    np.testing.assert_allclose(jac, fd, atol=1e-7)
+    lam = rng.uniform(0.0, 1.0, len(gaps))
+    curvature = problem.inequality_curvature(q, lam)
+    fd = np.column_stack([(problem.inequality_jacobian(q + h * e, rows).T @ lam - jac.T @ lam) / h
+                          for e in np.eye(m.nv)])
+    np.testing.assert_allclose(curvature, fd, atol=1e-6 * np.max(np.abs(curvature)))
+    dq = rng.normal(size=m.nv)
+    np.testing.assert_allclose(problem.inequality_directional(q, dq), jac @ dq, atol=1e-15)
+
+
+def test_capsule_segments_touch_the_floor_at_their_end_sphere_bottoms():
+    """A capsule segment's floor contact points are its end-sphere centres less the radius:
+    the gaps equal MuJoCo's own capsule geometry at a random pose."""
+    built = build(load_scene("two-cell-s"), "fast")
+    spec = built.spec.copy() if hasattr(built.spec, "copy") else built.spec
+    for g in spec.geoms:
+        if g.type == mujoco.mjtGeom.mjGEOM_BOX:
+            half_length, half_thickness = float(g.size[0]), float(g.size[2])
+            g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+            g.size = [half_thickness, half_length, 0.0]
+            g.quat = [np.cos(np.pi / 4), 0.0, np.sin(np.pi / 4), 0.0]  # local z along x
+    model = spec.compile()
+    problem = _problem(built, model)
+    d = mujoco.MjData(model)
+    q = _random_pose(np.random.default_rng(5), model.nv)
+    d.qpos[:] = q
+    mujoco.mj_forward(model, d)
+    expected = []
+    for g in range(model.ngeom):
+        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE:
+            axis = d.geom_xmat[g].reshape(3, 3)[:, 2]
+            radius, half = model.geom_size[g][:2]
+            expected += [(d.geom_xpos[g] + s * half * axis)[2] - radius for s in (-1, 1)]
+    gaps = problem.inequalities(q)
+    assert len(gaps) == 2 * len(built.segments)
+    np.testing.assert_allclose(np.sort(gaps), np.sort(expected), atol=1e-15)
+
+
+@pytest.mark.parametrize("field_mT", [10.0, -10.0])
+def test_newton_agrees_with_the_converged_relaxation(field_mT):
+    """The issue's tolerances: amplitude within 1 %, total strain energy within 2 %, and the
+    same mode at every joint (M under +B, W-like under -B on S-A-S: SPEC 2.1), against a
+    converged relaxation: at the fast preset's own shape tolerance (2e-4 rad) the relaxation
+    stops 2.8 % short in energy at +10 mT and approaches the Newton answer as the tolerance
+    tightens (0.04 % at 2e-6 rad; docs/statics.md), so it relaxes to 1e-5 rad here."""
+    built = build(load_scene("four-cell-sas"), "fast")
+    field = np.array([0.0, 0.0, field_mT * 1e-3])
+    out = {}
+    for method in ("newton", "relaxation"):
+        solver = StaticSolver(built, method)
+        result = solver.solve(field, tolerance=1e-5 if method == "relaxation" else None,
+                              max_steps=100_000)
+        assert result.converged and result.method == method, result.warnings
+        out[method] = (
+            measure.amplitude_m(measure.centerline(built, solver.data)),
+            measure.energies(built, solver.data).strain_J,
+            measure.joint_modes(built, solver.data),
+        )
+    (a_n, e_n, modes_n), (a_r, e_r, modes_r) = out["newton"], out["relaxation"]
+    assert modes_n == modes_r
+    assert a_n == pytest.approx(a_r, rel=0.01)
+    assert e_n == pytest.approx(e_r, rel=0.02)
+
+
+def test_contact_solution_meets_the_kkt_conditions():
+    """No penetration beyond the tolerance, nonnegative contact forces carried only where the
+    gap is closed, zero net generalized force on the free coordinates, and the contact forces
+    carry exactly the weight (a uniform field exerts no net force)."""
+    built = build(load_scene("eight-cell"), "fast")
+    solver = StaticSolver(built, "newton")
+    result = solver.solve(np.array([0.0, 0.0, 0.01]))
+    assert result.converged and result.method == "newton", result.warnings
+    sol = solver.last_contact_solution
+    problem = solver._contact_problem
+    gaps = problem.inequalities(sol.q)
+    tol = 1e-9
+    assert gaps.min() >= -tol
+    assert np.all(sol.lam >= 0.0)
+    carrying = sol.lam > 0.0
+    assert 2 <= carrying.sum() < len(gaps)  # the zigzag stands on a few corners
+    assert np.all(np.abs(gaps[carrying]) <= tol)
+    weight = float(np.sum(built.model.body_mass)) * 9.81
+    assert float(np.sum(sol.lam)) == pytest.approx(weight, rel=1e-6)
+    _, grad, _ = problem.energy_derivatives(sol.q)
+    active = np.flatnonzero(carrying)
+    residual = grad - problem.inequality_jacobian(sol.q, active).T @ sol.lam[active]
+    free = ~np.isin(np.arange(problem.n), [0])  # root_x is held (frictionless floor)
+    assert np.max(np.abs(residual[free])) < 1e-6 * solver._load_scale
+    assert sol.stable and sol.min_reduced_eigenvalue > 0.0
+    assert result.residual < 1e-6  # and MuJoCo's own forces agree (StaticResult.residual)
+
+
+def _straight_clamped_chain():
+    return scene_from_dict({
+        "name": "straight-clamped",
+        "structure": {"cells": 2, "joints": "S", "sides": "+", "magnetization": ["+x", "+x"]},
+        "arena": {"support": "clamped"},
+        "field": {"axes": ["x", "z"]},
+        "effects": {"names": ["magnetic-torque"]},
+    })
+
+
+def test_a_saddle_is_never_returned_as_a_stable_equilibrium():
+    """A straight clamped chain magnetized along +x in a strong field along -x is a balance
+    (every couple m x B vanishes) but a saddle: the solver started exactly there must leave
+    it along negative curvature and return a stable, lower-energy equilibrium."""
+    built = build(_straight_clamped_chain(), "fast")
+    problem = _problem(built)
+    problem.field_T = np.array([-0.05, 0.0, 0.0])
+    n = problem.n
+    q0 = np.zeros(n)
+    _, grad, _ = problem.energy_derivatives(q0)
+    assert np.max(np.abs(grad)) < 1e-15  # a balance
+    settings = statics_contact.Settings(force_tol_Nm=1e-12, gap_tol_m=1e-9, penalty_N_per_m=1.0,
+                                        scale=np.ones(n), free=np.ones(n, dtype=bool))
+    stable, eigenvalue, direction = statics_contact.reduced_stability(
+        problem, q0, np.zeros(0), np.zeros(0), settings)
+    assert not stable and eigenvalue < 0.0 and direction is not None
+    sol = statics_contact.solve(problem, q0, settings)
+    assert sol.escapes >= 1
+    assert sol.converged and sol.stable and sol.min_reduced_eigenvalue > 0.0
+    assert np.max(np.abs(sol.q)) > 0.5  # it left the straight state
+    assert problem.energy(sol.q) < problem.energy(q0)
+
+
+class _QuadraticWithConstraints:
+    """E = 1/2 q.K q - f.q with one linear equality a.q = b and bounds q_i >= l_i: a QP whose
+    exact KKT point is known, through the StaticProblem interface (how a ring's loop closure
+    enters the solver)."""
+
+    def __init__(self):
+        self.n = 3
+        self.K = np.array([[4.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 2.0]])
+        self.f = np.array([1.0, -2.0, 3.0])
+        self.a, self.b = np.array([1.0, 1.0, 1.0]), 0.5
+        self.low = np.array([-10.0, 0.0, -10.0])
+
+    def energy(self, q):
+        return 0.5 * q @ self.K @ q - self.f @ q
+
+    def energy_derivatives(self, q):
+        return self.energy(q), self.K @ q - self.f, self.K.copy()
+
+    def inequalities(self, q):
+        return q - self.low
+
+    def inequality_jacobian(self, q, rows):
+        return np.eye(self.n)[rows]
+
+    def inequality_directional(self, q, dq):
+        return dq.copy()
+
+    def inequality_curvature(self, q, lam):
+        return np.zeros((self.n, self.n))
+
+    def equalities(self, q):
+        return np.array([self.a @ q - self.b])
+
+    def equality_jacobian(self, q):
+        return self.a[None, :]
+
+    def equality_curvature(self, q, mu):
+        return np.zeros((self.n, self.n))
+
+
+def test_equality_and_bound_constraints_reach_the_exact_kkt_point():
+    p = _QuadraticWithConstraints()
+    settings = statics_contact.Settings(force_tol_Nm=1e-12, gap_tol_m=1e-12, penalty_N_per_m=1e3,
+                                        scale=np.ones(3), free=np.ones(3, dtype=bool))
+    sol = statics_contact.solve(p, np.zeros(3), settings)
+    assert sol.converged, sol.reason
+    # the unconstrained-in-q1 optimum would have q1 < 0: the bound q1 >= 0 is active
+    kkt = np.block([[p.K, -np.eye(3)[[1]].T, p.a[:, None]],
+                    [np.eye(3)[[1]], np.zeros((1, 2))],
+                    [p.a[None, :], np.zeros((1, 2))]])
+    exact = np.linalg.solve(kkt, np.concatenate([p.f, [0.0], [p.b]]))
+    np.testing.assert_allclose(sol.q, exact[:3], atol=1e-9)
+    assert sol.lam[1] == pytest.approx(exact[3], rel=1e-7) and exact[3] > 0.0
+    assert sol.lam[0] == 0.0 and sol.lam[2] == 0.0
+    assert sol.mu[0] == pytest.approx(exact[4], rel=1e-7)  # stationarity: dE + A^T mu - lam = 0
+
+
+def test_a_sweep_warm_starts_and_follows_the_cold_solves():
+    built = build(load_scene("four-cell-sss"), "fast")
+    sweep = StaticSolver(built, "newton")
+    fields = [np.array([0.0, 0.0, b * 1e-3]) for b in (0.0, 5.0, 10.0)]
+    results = sweep.sweep(fields)
+    assert all(r.converged and r.method == "newton" for r in results)
+    cold = StaticSolver(built, "newton")
+    r_cold = cold.solve(fields[-1])
+    assert results[-1].steps < r_cold.steps
+    hinges = built.hinge_dofs
+    np.testing.assert_allclose(sweep.data.qpos[hinges], cold.data.qpos[hinges], atol=1e-6)
+
+
+def test_auto_falls_back_to_relaxation_and_says_why():
+    """Cell-cell contact is outside the energy solver: auto relaxes and names the reason;
+    newton refuses with an input error."""
+    scene = scene_from_dict({
+        "name": "with-cell-contact",
+        "structure": {"cells": 2, "joints": "S", "sides": "+", "magnetization": "alternating"},
+        "arena": {"support": "free"},
+        "field": {"axes": ["z"]},
+        "effects": {"names": ["magnetic-torque", "gravity", "substrate", "cell-contact"]},
+    })
+    built = build(scene, "fast")
+    result = StaticSolver(built, "auto").solve(np.array([0.0, 0.0, 0.005]))
+    assert result.method == "relaxation" and "cell-cell contact" in result.fallback
+    with pytest.raises(ValueError, match="method"):
+        StaticSolver(built, "newton").solve(np.array([0.0, 0.0, 0.005]))
+    with pytest.raises(ValueError, match="method"):
+        StaticSolver(built, "simplex")
+
+
+def test_cli_static_method_contract(capsys):
+    from magbots.cli import main
+
+    assert main(["static", "two-cell-a", "--field-mt", "-5", "--preset", "fast", "--json"]) == 0
+    auto = json.loads(capsys.readouterr().out)
+    assert auto["static_method"] == "newton" and auto["static_fallback"] is None
+    assert auto["converged"]
+    assert main(["static", "two-cell-a", "--field-mt", "-5", "--preset", "fast", "--json",
+                 "--method", "relaxation"]) == 0
+    relax = json.loads(capsys.readouterr().out)
+    assert relax["static_method"] == "relaxation"
+    assert set(relax) == set(auto)  # the same keys either way
+    assert auto["amplitude_mm"] == pytest.approx(relax["amplitude_mm"], rel=0.01)
