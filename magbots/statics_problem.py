@@ -23,7 +23,8 @@ Energy (J):
 Inequalities g(q) >= 0 (m): the floor gap of each contact point, z(p) - r - z_floor
 (box: its four corners in the plane, r = 0; capsule: its two end-sphere centres, r = its
 radius; sphere: its centre, r = its radius).
-Equalities c(q) = 0: none for open chains (a ring's loop closure is one, see docs).
+Equalities c(q) = 0: point coincidences (PointCoincidence: a ring's loop closure); none on
+the open chains built today.
 """
 
 from __future__ import annotations
@@ -374,6 +375,38 @@ class ContactPoints:
 
 
 @dataclass
+class PointCoincidence:
+    """Equality constraints c(q) = p_a(q) - p_b(q) = 0 between pairs of material points
+    (2 rows per pair, in-plane, m): a ring's loop closure (the last segment's end on the
+    first segment's start), or a point held at a world point (a point of body 0)."""
+
+    points: PointSet  # 2k points: a_0, b_0, a_1, b_1, ...
+
+    @classmethod
+    def of(cls, kinematics: PlanarKinematics, pairs) -> PointCoincidence:
+        """``pairs``: ((body_a, world_a), (body_b, world_b)) with the points' world positions
+        (m) in the reference pose q = 0."""
+        bodies = [b for pair in pairs for b, _ in pair]
+        where = [np.asarray(p, dtype=float) for pair in pairs for _, p in pair]
+        return cls(kinematics.points(np.array(bodies, dtype=int), np.array(where)))
+
+    def values(self, q: np.ndarray) -> np.ndarray:
+        pos = self.points.positions(q)
+        return (pos[0::2] - pos[1::2]).ravel()
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        jac = self.points.jacobian(q)
+        return (jac[0::2] - jac[1::2]).reshape(-1, jac.shape[2])
+
+    def curvature(self, q: np.ndarray, mu: np.ndarray) -> np.ndarray:
+        """sum_j mu_j d2 c_j / dq2."""
+        w = np.zeros((len(self.points.last), 2))
+        w[0::2] = mu.reshape(-1, 2)
+        w[1::2] = -mu.reshape(-1, 2)
+        return self.points.weighted_hessian(q, w)
+
+
+@dataclass
 class ChainProblem:
     """E(q), its gradient and Hessian, and the floor gaps g(q) >= 0 with their Jacobian and
     curvature, for a planar hinge structure built by magbots (or any model meeting
@@ -395,6 +428,7 @@ class ChainProblem:
     contact_radius: np.ndarray  # (nc,)
     floor_height_m: float = 0.0
     field_T: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    closure: PointCoincidence | None = None
 
     def __post_init__(self) -> None:
         self._lo = self.tendon_band[:, 0].copy()  # the band holds lo <= hi
@@ -402,9 +436,11 @@ class ChainProblem:
 
     @classmethod
     def of_model(cls, model: mujoco.MjModel, moments: list[tuple[int, np.ndarray]],
-                 floor_geom: int | None = None, plane: str = "xz") -> ChainProblem:
+                 floor_geom: int | None = None, plane: str = "xz",
+                 closures=()) -> ChainProblem:
         """From a compiled model: ``moments`` are (body id, body-frame moment A m^2) pairs;
-        ``floor_geom`` is the floor plane's geom id (None: no floor)."""
+        ``floor_geom`` is the floor plane's geom id (None: no floor); ``closures`` are
+        point pairs held together (PointCoincidence.of)."""
         m = model
         kin = PlanarKinematics(m, plane)
         ref = kin._reference
@@ -441,9 +477,10 @@ class ChainProblem:
             pts = ContactPoints.of(m, floor_geom)
             contact = kin.points(pts.bodies, pts.reference_world)
             radius, floor_z = pts.radius_m, float(ref.geom_xpos[floor_geom][2])
+        closure = PointCoincidence.of(kin, closures) if len(closures) else None
         return cls(kin, stiffness, reference, tj, m.tendon_stiffness[springs].copy(), band,
                    np.array(rows).reshape(-1, m.nv), np.array(planar).reshape(-1, 2),
-                   g_up, masses, com, contact, radius, floor_z)
+                   g_up, masses, com, contact, radius, floor_z, closure=closure)
 
     @property
     def n(self) -> int:
@@ -531,11 +568,14 @@ class ChainProblem:
         return self.contact.weighted_hessian(q, lam)
 
     def equalities(self, q: np.ndarray) -> np.ndarray:
-        """No equality constraints on an open chain: c (0,)."""
-        return np.zeros(0)
+        """c (k,) = 0, m: the closures' point gaps (none on an open chain)."""
+        return np.zeros(0) if self.closure is None else self.closure.values(q)
 
     def equality_jacobian(self, q: np.ndarray) -> np.ndarray:
-        return np.zeros((0, self.n))
+        return np.zeros((0, self.n)) if self.closure is None else self.closure.jacobian(q)
 
     def equality_curvature(self, q: np.ndarray, mu: np.ndarray) -> np.ndarray:
-        return np.zeros((self.n, self.n))
+        """sum_j mu_j d2 c_j / dq2 (nv, nv)."""
+        if self.closure is None or not np.any(mu):
+            return np.zeros((self.n, self.n))
+        return self.closure.curvature(q, mu)

@@ -66,7 +66,7 @@ def test_floor_gaps_are_mujocos_box_corners_with_exact_derivatives():
     mujoco.mj_forward(m, d)
     corners = []
     for seg in built.segments:
-        g = [i for i in range(m.ngeom) if m.geom_bodyid[i] == seg.body_id][0]
+        g = next(i for i in range(m.ngeom) if m.geom_bodyid[i] == seg.body_id)
         rot, size = d.geom_xmat[g].reshape(3, 3), m.geom_size[g]
         corners += [(d.geom_xpos[g] + rot @ [sx * size[0], 0.0, sz * size[2]])[2]
                     for sx in (-1, 1) for sz in (-1, 1)]
@@ -304,3 +304,63 @@ def test_cli_static_method_contract(capsys):
     assert relax["static_method"] == "relaxation"
     assert set(relax) == set(auto)  # the same keys either way
     assert auto["amplitude_mm"] == pytest.approx(relax["amplitude_mm"], rel=0.01)
+
+
+def _ring_arm_in_the_xy_plane(n_links: int = 4, link_m: float = 0.01) -> mujoco.MjModel:
+    """A clamped chain of hinges about +z in the x-y plane (as a ring's cells lie), with
+    joint springs, built directly with MjSpec."""
+    spec = mujoco.MjSpec()
+    spec.compiler.degree = False
+    parent = spec.worldbody
+    for i in range(n_links):
+        body = parent.add_body(name=f"b{i}", pos=[link_m if i else 0.0, 0.0, 0.0])
+        body.add_joint(name=f"h{i}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0],
+                       stiffness=[1e-4 * (i + 1), 0.0, 0.0])
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[link_m / 2, 1e-3, 1e-3],
+                      pos=[link_m / 2, 0.0, 0.0], contype=0, conaffinity=0)
+        parent = body
+    spec.option.gravity = [0.0, 0.0, 0.0]
+    return spec.compile()
+
+
+def test_xy_plane_kinematics_and_a_closure_constraint():
+    """The x-y plane (2D rings): positions and Jacobians against MuJoCo's, and a tip held at
+    a world point by a PointCoincidence equality (a loop closure's form): the solve meets
+    c = 0 and the KKT conditions, and matches scipy's SLSQP on the same energy."""
+    from scipy.optimize import minimize
+
+    model = _ring_arm_in_the_xy_plane()
+    d = mujoco.MjData(model)
+    link = 0.01
+    tip_body = model.nbody - 1
+    tip_world = np.array([4 * link, 0.0, 0.0])  # the tip in the reference pose
+    target = np.array([2.5 * link, 1.5 * link, 0.0])
+    moments = [(b, np.array([0.02, 0.0, 0.0])) for b in range(1, model.nbody)]
+    problem = ChainProblem.of_model(model, moments, plane="xy",
+                                    closures=[((tip_body, tip_world), (0, target))])
+    problem.field_T = np.array([0.0, 0.01, 0.0])
+    q = np.random.default_rng(6).uniform(-1.0, 1.0, model.nv)
+    d.qpos[:] = q
+    mujoco.mj_forward(model, d)
+    pts = problem.closure.points
+    tip = d.xpos[tip_body] + d.xmat[tip_body].reshape(3, 3)[:, 0] * link  # MuJoCo's
+    np.testing.assert_allclose(pts.positions(q)[0], tip[:2], atol=1e-15)
+    jac = np.zeros((3, model.nv))
+    mujoco.mj_jac(model, d, jac, None, tip, tip_body)
+    np.testing.assert_allclose(pts.jacobian(q)[0], jac[:2], atol=1e-15)
+    h = 1e-7
+    mu = np.array([0.3, -0.7])
+    base = problem.equality_jacobian(q).T @ mu
+    fd = np.column_stack([(problem.equality_jacobian(q + h * e).T @ mu - base) / h
+                          for e in np.eye(model.nv)])
+    np.testing.assert_allclose(problem.equality_curvature(q, mu), fd, atol=1e-6)
+    settings = statics_contact.Settings(force_tol_Nm=1e-13, gap_tol_m=1e-11, penalty_N_per_m=10.0,
+                                        scale=np.ones(model.nv), free=np.ones(model.nv, dtype=bool))
+    sol = statics_contact.solve(problem, np.zeros(model.nv), settings)
+    assert sol.converged and sol.stable, sol.reason
+    assert np.max(np.abs(problem.equalities(sol.q))) < 1e-11
+    reference = minimize(problem.energy, sol.q + 0.05, jac=lambda x: problem.energy_derivatives(x)[1],
+                         constraints=[{"type": "eq", "fun": problem.equalities,
+                                       "jac": problem.equality_jacobian}],
+                         method="SLSQP", options={"ftol": 1e-15, "maxiter": 500})
+    np.testing.assert_allclose(sol.q, reference.x, atol=1e-6)

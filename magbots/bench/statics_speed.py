@@ -61,7 +61,7 @@ def compare(scene_name: str, field_mT: float, preset: str | None = None, repeats
             best[method] = min(best[method], wall)
             last[method] = (result, solver)
     shape, energy, modes = {}, {}, {}
-    for method, (result, solver) in last.items():
+    for method, (_, solver) in last.items():
         shape[method] = measure.amplitude_m(measure.centerline(built, solver.data))
         energy[method] = measure.energies(built, solver.data).strain_J
         modes[method] = measure.joint_modes(built, solver.data)
@@ -130,3 +130,32 @@ def table(rows: list[dict]) -> str:
     for r in rows:
         r.pop("_target")
     return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m magbots.bench.statics_speed [--json] [--repeats N] [--preset P]
+    [SCENE:FIELD_MT ...]``: the comparison alone (``magbots bench speed`` runs it too)."""
+    import argparse
+    import json
+    import sys
+
+    parser = argparse.ArgumentParser(prog="python -m magbots.bench.statics_speed")
+    parser.add_argument("cases", nargs="*", help="SCENE:FIELD_MT (default: the issue's set)")
+    parser.add_argument("--json", action="store_true")
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--preset", default=None)
+    args = parser.parse_args(argv)
+    cases = [(c.split(":")[0], float(c.split(":")[1])) for c in args.cases] or DEFAULT_CASES
+    rows, notes = run(cases, args.preset, args.repeats,
+                      progress=lambda m: print(m, file=sys.stderr, flush=True))
+    if args.json:
+        print(json.dumps({"statics": rows, "notes": notes}, indent=1))
+    else:
+        print(table(rows))
+        for n in notes:
+            print(f"note: {n}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
