@@ -50,7 +50,7 @@ ARMIJO = 1e-4
 MAX_HALVINGS = 40
 #: The penalty starts PENALTY_START times below its final value (from cold: a soft floor
 #: whose kinks barely cut Newton's steps) and grows PENALTY_GROWTH-fold per update.
-PENALTY_START = 1e3
+PENALTY_START = 1e4
 #: Diagonal shifts tried on an indefinite Newton matrix (_direction), and the scaled step
 #: below which an indefinite point counts as near-stationary (the saddle treatment).
 SHIFTS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0, 100.0)
@@ -58,6 +58,7 @@ SADDLE_STEP = 0.05
 #: Passes of the contact-aware Newton step (_contact_aware_direction).
 MAX_MODEL_PASSES = 8
 PENALTY_GROWTH = 10.0
+PENALTY_RATE = 0.1
 #: a list to append (iteration, rho, L, |grad|, definite, |step|, slope, alpha, accepted,
 #: active, min gap) to per Newton iteration, for debugging; None: off
 TRACE: list | None = None
@@ -135,7 +136,7 @@ def solve(problem: StaticProblem, q0: np.ndarray, settings: Settings,
     lam = np.zeros(len(g0)) if lam0 is None or len(lam0) != len(g0) else np.maximum(lam0, 0.0)
     mu = np.zeros(len(c0)) if mu0 is None or len(mu0) != len(c0) else np.array(mu0, dtype=float)
     rho = settings.penalty_N_per_m / PENALTY_START
-    iterations, escapes = 0, 0
+    iterations, escapes, previous_violation = 0, 0, math.inf
     for outer in range(1, MAX_OUTER + 1):
         q, n_inner, ok = _minimize(problem, q, lam, mu, rho, settings)
         iterations += n_inner
@@ -160,9 +161,12 @@ def solve(problem: StaticProblem, q0: np.ndarray, settings: Settings,
             escapes += 1
             q = _escape(problem, q, lam, mu, rho, settings, direction)
             continue
-        # the multipliers converge at a rate ~ stiffness / rho: stiffen towards the final
-        # penalty (a soft start keeps the first, far-from-contact Newton steps long)
-        rho = min(rho * PENALTY_GROWTH, settings.penalty_N_per_m)
+        # the multipliers converge at a rate ~ stiffness / rho: where an update did not cut
+        # the violation tenfold, stiffen towards the final penalty (a soft start keeps the
+        # first, far-from-contact Newton steps long)
+        if violation > PENALTY_RATE * previous_violation:
+            rho = min(rho * PENALTY_GROWTH, settings.penalty_N_per_m)
+        previous_violation = violation
     return _finish(problem, q, lam, mu, settings, iterations, MAX_OUTER, escapes, False,
                    f"the contact multipliers did not converge in {MAX_OUTER} updates")
 
