@@ -158,6 +158,13 @@ class StaticSolver:
     def solve(
         self, field_T: np.ndarray, tolerance: float | None = None, max_steps: int | None = None
     ) -> StaticResult:
+        """The equilibrium at ``field_T`` (world, tesla), from the current state.
+
+        ``tolerance``: the Newton solvers' force tolerance relative to the load scale
+        (default: the preset's ``static_tolerance``), and the relaxation's criterion (with
+        contact: ``static_shape_tolerance_rad``, in rad; without: the force residual).
+        ``max_steps`` bounds the relaxation's steps only (the Newton solvers have their own
+        iteration limits)."""
         t0 = time.perf_counter()
         preset = self.built.preset
         max_steps = preset.static_max_steps if max_steps is None else max_steps
@@ -209,8 +216,14 @@ class StaticSolver:
                                  "without contact and structures on a floor)")
             if self._newton_applies and self.method != "relaxation":
                 converged, steps = self._newton_force_balance(tol)
-                method = "newton" if converged else method
-            if not converged:
+                if converged or self.method == "newton":
+                    method = "newton"
+                else:
+                    fallback = "the clamped Newton solve found no stable balance"
+            elif self.method == "auto":
+                fallback = ("no energy solver for this scene (Newton covers clamped chains "
+                            "without contact and structures on a floor)")
+            if not converged and method != "newton":
                 converged, relax = self._relax_to_force_balance(tol, max_steps)
                 steps += relax
         mujoco.mj_forward(m, d)

@@ -86,6 +86,68 @@ def compare(scene_name: str, field_mT: float, preset: str | None = None, repeats
     }
 
 
+#: the sweeps compared (scene, last field mT, steps from 0): the issue's M/W checks
+DEFAULT_SWEEPS: tuple[tuple[str, float, int], ...] = (
+    ("four-cell-sss", 30.0, 6),
+    ("four-cell-sss", -30.0, 6),
+    ("four-cell-sas", 30.0, 6),
+    ("four-cell-sas", -30.0, 6),
+    ("four-cell-asa", 30.0, 6),
+    ("four-cell-asa", -30.0, 6),
+    ("eight-cell", 10.0, 4),
+    ("eight-cell", -10.0, 4),
+    ("eight-cell", -150.0, 10),
+)
+
+
+def compare_sweep(scene_name: str, last_mT: float, steps: int, preset: str | None = None) -> dict:
+    """A warm-started sweep from 0 to ``last_mT`` in ``steps`` equal steps by each method:
+    total wall time, and per point the differences and whether every joint's mode agrees."""
+    built = build(load_scene(scene_name), preset)
+    fields = np.linspace(0.0, last_mT, steps + 1)
+    walls, states = {}, {}
+    for method in ("newton", "relaxation"):
+        solver = StaticSolver(built, method)
+        t0, points = time.perf_counter(), []
+        for b in fields:
+            result = solver.solve(np.array([0.0, 0.0, b * 1e-3]))
+            points.append((
+                result.converged, result.method,
+                measure.amplitude_m(measure.centerline(built, solver.data)),
+                measure.energies(built, solver.data).strain_J,
+                measure.joint_modes(built, solver.data),
+            ))
+        walls[method], states[method] = time.perf_counter() - t0, points
+    rows = []
+    for b, n, r in zip(fields, states["newton"], states["relaxation"], strict=True):
+        if b == 0.0:
+            continue
+        rows.append({
+            "field_mT": float(b),
+            "converged": bool(n[0] and r[0]),
+            "newton_method": n[1],
+            "amplitude_diff_pct": 100.0 * (n[2] / r[2] - 1.0),
+            "energy_diff_pct": 100.0 * (n[3] / r[3] - 1.0),
+            "same_modes": n[4] == r[4],
+            "mode": measure.shape_name(n[4]),
+        })
+    return {
+        "scene": scene_name,
+        "to_mT": last_mT,
+        "points": len(fields),
+        "preset": built.preset.name,
+        "newton_wall_s": walls["newton"],
+        "relaxation_wall_s": walls["relaxation"],
+        "speedup": walls["relaxation"] / walls["newton"],
+        "all_same_modes": all(p["same_modes"] for p in rows),
+        "all_newton": all(p["newton_method"] == "newton" for p in rows),
+        "worst_amplitude_diff_pct": max(abs(p["amplitude_diff_pct"]) for p in rows),
+        "worst_energy_diff_pct": max(abs(p["energy_diff_pct"]) for p in rows),
+        "modes": [p["mode"] for p in rows],
+        "per_point": rows,
+    }
+
+
 def run(cases=DEFAULT_CASES, preset: str | None = None, repeats: int = 2,
         progress: Callable[[str], None] = lambda _m: None) -> tuple[list[dict], list[str]]:
     """Rows for every case, and notes for the cases that could not run."""
@@ -144,10 +206,33 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--preset", default=None)
+    parser.add_argument("--sweeps", action="store_true",
+                        help="compare the warm-started sweeps of DEFAULT_SWEEPS instead")
     args = parser.parse_args(argv)
-    cases = [(c.split(":")[0], float(c.split(":")[1])) for c in args.cases] or DEFAULT_CASES
-    rows, notes = run(cases, args.preset, args.repeats,
-                      progress=lambda m: print(m, file=sys.stderr, flush=True))
+
+    def case(text: str) -> tuple[str, float]:
+        name, _, field = text.partition(":")
+        try:
+            return name, float(field)
+        except ValueError:
+            parser.error(f"case {text!r}: allowed: SCENE:FIELD_MT, e.g. eight-cell:-10")
+            raise
+
+    def say(m: str) -> None:
+        print(m, file=sys.stderr, flush=True)
+
+    if args.sweeps:
+        sweeps = []
+        for name, last, steps in DEFAULT_SWEEPS:
+            say(f"sweep {name} 0..{last:+g} mT")
+            sweeps.append(compare_sweep(name, last, steps, args.preset))
+        if args.json:
+            print(json.dumps({"sweeps": sweeps}, indent=1))
+        else:
+            print(sweep_table(sweeps))
+        return 0
+    cases = [case(c) for c in args.cases] or DEFAULT_CASES
+    rows, notes = run(cases, args.preset, args.repeats, progress=say)
     if args.json:
         print(json.dumps({"statics": rows, "notes": notes}, indent=1))
     else:
@@ -155,6 +240,20 @@ def main(argv: list[str] | None = None) -> int:
         for n in notes:
             print(f"note: {n}")
     return 0
+
+
+def sweep_table(sweeps: list[dict]) -> str:
+    """The sweeps as a Markdown table (docs/statics.md)."""
+    lines = ["| sweep | points | newton s | relaxation s | ratio | worst amplitude diff | "
+             "worst energy diff | same joint modes at every point | modes |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for s in sweeps:
+        lines.append(
+            f"| {s['scene']} 0 to {s['to_mT']:+g} mT | {s['points']} | {s['newton_wall_s']:.2f} | "
+            f"{s['relaxation_wall_s']:.1f} | {s['speedup']:.0f}x | "
+            f"{s['worst_amplitude_diff_pct']:.2f} % | {s['worst_energy_diff_pct']:.2f} % | "
+            f"{'yes' if s['all_same_modes'] else 'NO'} | {', '.join(dict.fromkeys(s['modes']))} |")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
