@@ -447,75 +447,27 @@ class StaticSolver:
 
 @dataclass
 class _PlanarChainEnergy:
-    """The static energy of a clamped planar hinge chain without gravity or contact, in
-    closed form: hinge springs 1/2 k (q - q_ref)^2, dead-band tendon stops 1/2 k (L - edge)^2
-    beyond their band (L = J_t q, fixed tendons), and -m . B per magnetic segment with its
-    pitch theta = P q. Gradient and Hessian are exact (d^2(-m.B)/dtheta^2 = m.B), so Newton
-    converges quadratically at the cost of a few small numpy products per iteration; the
-    result is then checked against MuJoCo's own forces (force_residual)."""
+    """Newton on the joint angles of a clamped planar hinge chain without contact, on the
+    closed-form energy of magbots.statics_problem.ChainProblem (hinge springs, dead-band
+    tendon stops, gravity, -m . B): exact gradient and Hessian, so Newton converges
+    quadratically at the cost of a few small numpy products per iteration; the result is
+    then checked against MuJoCo's own forces (force_residual)."""
 
-    stiffness: np.ndarray  # (nv,) joint springs
-    reference: np.ndarray  # (nv,)
-    tendon_jacobian: np.ndarray  # (ntendon, nv)
-    tendon_stiffness: np.ndarray  # (ntendon,)
-    tendon_band: np.ndarray  # (ntendon, 2)
-    pitch: np.ndarray  # (n_magnetic, nv)
-    moment_xz: np.ndarray  # (n_magnetic, 2) body-frame (m_x, m_z)
+    problem: ChainProblem
     q: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @classmethod
     def of(cls, solver: StaticSolver) -> _PlanarChainEnergy | None:
-        m, d, built = solver.model, solver.data, solver.built
-        if np.any(m.opt.gravity != 0.0) or np.any(m.tendon_damping < 0):
+        moments = [(s.body_id, s.moment_body_Am2) for s in solver.built.segments
+                   if np.any(s.moment_body_Am2)]
+        try:
+            return cls(ChainProblem.of_model(solver.model, moments))
+        except NotPlanar:
             return None
-        magnetic = [i for i, s in enumerate(built.segments) if np.any(s.moment_body_Am2)]
-        moments = np.array([built.segments[i].moment_body_Am2 for i in magnetic]).reshape(-1, 3)
-        if np.any(moments[:, 1] != 0.0):
-            return None  # not planar
-        jac = np.zeros((m.ntendon, m.nv))
-        if m.ntendon:
-            mujoco.mj_fwdPosition(m, d)
-            values = np.asarray(d.ten_J).ravel()
-            if values.size == m.ntendon * m.nv:
-                jac = values.reshape(m.ntendon, m.nv).copy()
-            else:  # sparse rows (the model holds rownnz, rowadr, colind)
-                for t in range(m.ntendon):
-                    adr, nnz = int(m.ten_J_rowadr[t]), int(m.ten_J_rownnz[t])
-                    jac[t, m.ten_J_colind[adr:adr + nnz]] = values[adr:adr + nnz]
-        springs = m.tendon_stiffness > 0.0  # the stops (the stabilizer's tendons have none)
-        return cls(
-            m.jnt_stiffness[m.dof_jntid].copy(),
-            m.qpos_spring[m.jnt_qposadr[m.dof_jntid]].copy(),
-            jac[springs],
-            m.tendon_stiffness[springs].copy(),
-            m.tendon_lengthspring.copy().reshape(-1, 2)[springs],
-            built.pitch_matrix[magnetic].copy(),
-            moments[:, [0, 2]].copy(),
-        )
-
-    def __post_init__(self) -> None:
-        self._stiffness_matrix = np.diag(self.stiffness)
-        self._lo, self._hi = self.tendon_band[:, 0].copy(), self.tendon_band[:, 1].copy()
-        self._mx, self._mz = self.moment_xz[:, 0].copy(), self.moment_xz[:, 1].copy()
-        self._pitch_t = self.pitch.T.copy()
-        self._tendon_t = self.tendon_jacobian.T.copy()
 
     def gradient_and_hessian(self, q: np.ndarray, field_T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        grad = self.stiffness * (q - self.reference)
-        hess = self._stiffness_matrix.copy()
-        if len(self.tendon_stiffness):
-            length = self.tendon_jacobian @ q  # the band holds lo <= hi
-            stretch = np.maximum(length - self._hi, 0.0) + np.minimum(length - self._lo, 0.0)
-            active = self.tendon_stiffness * (stretch != 0.0)
-            grad += self._tendon_t @ (self.tendon_stiffness * stretch)
-            hess += (self._tendon_t * active) @ self.tendon_jacobian
-        theta = self.pitch @ q
-        c, s = np.cos(theta), np.sin(theta)
-        wx = self._mx * c - self._mz * s  # the moments in the world x-z plane
-        wz = self._mx * s + self._mz * c
-        bx, bz = float(field_T[0]), float(field_T[2])
-        grad += self._pitch_t @ (bx * wz - bz * wx)
-        hess += (self._pitch_t * (bx * wx + bz * wz)) @ self.pitch
+        self.problem.field_T = np.asarray(field_T, dtype=float)
+        _, grad, hess = self.problem.energy_derivatives(np.asarray(q, dtype=float))
         return grad, hess
 
     def newton(self, q0: np.ndarray, field_T: np.ndarray, tol: float, scale: float) -> tuple[bool, int]:
