@@ -251,6 +251,8 @@ class StaticSolver:
     def _contact_problem_of(self) -> tuple[ChainProblem | None, str]:
         """The closed-form energy and floor constraints of this model, or None and why not."""
         scene = self.built.scene
+        if self.method == "relaxation":
+            return None, "the relaxation was asked for"
         if scene.has("cell-contact"):
             return None, "cell-cell contact is not modelled by the energy solver"
         if not scene.has("substrate"):
