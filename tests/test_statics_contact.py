@@ -364,3 +364,28 @@ def test_xy_plane_kinematics_and_a_closure_constraint():
                                        "jac": problem.equality_jacobian}],
                          method="SLSQP", options={"ftol": 1e-15, "maxiter": 500})
     np.testing.assert_allclose(sol.q, reference.x, atol=1e-6)
+
+
+def test_random_designs_reach_stable_kkt_points():
+    """Random free chains on the substrate (2-6 cells, random joints, sides and
+    magnetization) at random fields up to 200 mT: newton converges from flat without
+    falling back, and every solution meets the KKT conditions with MuJoCo's forces."""
+    from magbots.bench.statics_speed import random_scene
+
+    rng = np.random.default_rng(11)
+    for k in range(6):
+        built = build(random_scene(rng, f"random-{k}"), "fast")
+        field = np.array([0.0, 0.0, float(rng.uniform(-0.2, 0.2))])
+        solver = StaticSolver(built, "newton")
+        result = solver.solve(field)
+        assert result.converged and result.method == "newton", result.warnings
+        sol = solver.last_contact_solution
+        gaps = solver._contact_problem.inequalities(sol.q)
+        assert gaps.min() >= -1e-9 and np.all(sol.lam >= 0.0)
+        assert np.all(np.abs(gaps[sol.lam > 0.0]) <= 1e-9)
+        # vertical balance to the stationarity tolerance on root_z (a force times its scale)
+        settings = solver._contact_settings(float(np.linalg.norm(field)),
+                                            built.preset.static_tolerance)
+        weight = float(np.sum(built.model.body_mass)) * 9.81
+        assert abs(float(np.sum(sol.lam)) - weight) <= 10.0 * settings.force_tol_Nm / settings.scale[1]
+        assert sol.stable and result.residual < 10.0 * built.preset.static_tolerance

@@ -148,6 +148,62 @@ def compare_sweep(scene_name: str, last_mT: float, steps: int, preset: str | Non
     }
 
 
+#: the scenes of the robustness scan (scan)
+SCAN_SCENES = ("four-cell-sss", "four-cell-sas", "four-cell-asa", "eight-cell", "crawler",
+               "dual-crawler", "two-cell-a", "two-cell-s")
+
+
+def random_scene(rng: np.random.Generator, name: str):
+    """A random free chain on the substrate: 2-6 cells, random S/A joints, film sides and
+    per-cell magnetization (+/-x, +/-z or none, at least one magnetic)."""
+    from magbots.scene import scene_from_dict
+
+    n = int(rng.integers(2, 7))
+    mags = [str(m) for m in rng.choice(["+x", "-x", "+z", "-z", "none"], n)]
+    if all(m == "none" for m in mags):
+        mags[0] = "+x"
+    return scene_from_dict({
+        "name": name,
+        "structure": {"cells": n, "joints": "-".join(rng.choice(["S", "A"], n - 1)),
+                      "sides": "/".join(rng.choice(["+", "-"], n - 1)), "magnetization": mags},
+        "arena": {"support": "free"},
+        "field": {"axes": ["z"]},
+        "effects": {"names": ["magnetic-torque", "gravity", "substrate"]},
+    })
+
+
+def scan(presets=("fast", "balanced"), designs: int = 25, seed: int = 0) -> dict:
+    """Newton alone (no fallback), for robustness: per preset and scene a warm-started sweep
+    0 -> +200 -> -200 -> 0 mT (41 points, with both reversals), and cold solves of random
+    designs at a random field in +/-200 mT and at +/-10 mT (fast preset). Counts failures."""
+    sweeps = []
+    fields = [*np.linspace(0, 200, 11), *np.linspace(180, -200, 20), *np.linspace(-180, 0, 10)]
+    for preset in presets:
+        for name in SCAN_SCENES:
+            built = build(load_scene(name), preset)
+            solver = StaticSolver(built, "newton")
+            t0, iterations, failed = time.perf_counter(), [], []
+            for b in fields:
+                r = solver.solve(np.array([0.0, 0.0, b * 1e-3]))
+                iterations.append(r.steps)
+                if not r.converged:
+                    failed.append(float(b))
+            sweeps.append({"scene": name, "preset": preset, "points": len(fields),
+                           "wall_s": time.perf_counter() - t0, "max_iterations": max(iterations),
+                           "failed_fields_mT": failed})
+    rng = np.random.default_rng(seed)
+    cold, failures = [], []
+    for k in range(designs):
+        built = build(random_scene(rng, f"random-{k}"), "fast")
+        for b in (float(rng.uniform(-200.0, 200.0)), 10.0, -10.0):
+            r = StaticSolver(built, "newton").solve(np.array([0.0, 0.0, b * 1e-3]))
+            cold.append(r.steps)
+            if not r.converged:
+                failures.append({"design": k, "field_mT": b, "warnings": r.warnings})
+    return {"sweeps": sweeps, "random_cold_solves": len(cold),
+            "random_max_iterations": max(cold), "random_failures": failures}
+
+
 def run(cases=DEFAULT_CASES, preset: str | None = None, repeats: int = 2,
         progress: Callable[[str], None] = lambda _m: None) -> tuple[list[dict], list[str]]:
     """Rows for every case, and notes for the cases that could not run."""
@@ -208,7 +264,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--preset", default=None)
     parser.add_argument("--sweeps", action="store_true",
                         help="compare the warm-started sweeps of DEFAULT_SWEEPS instead")
+    parser.add_argument("--scan", action="store_true",
+                        help="newton's robustness scan instead (scan())")
     args = parser.parse_args(argv)
+    if args.scan:
+        result = scan()
+        if args.json:
+            print(json.dumps(result, indent=1))
+        else:
+            for r in result["sweeps"]:
+                print(f"{r['preset']:9s} {r['scene']:14s} {r['points']} points {r['wall_s']:.2f} s, "
+                      f"max {r['max_iterations']} iterations, failed at {r['failed_fields_mT']}")
+            print(f"random designs: {result['random_cold_solves']} cold solves, "
+                  f"max {result['random_max_iterations']} iterations, "
+                  f"{len(result['random_failures'])} failures")
+        return 0
 
     def case(text: str) -> tuple[str, float]:
         name, _, field = text.partition(":")
