@@ -59,9 +59,6 @@ SADDLE_STEP = 0.05
 MAX_MODEL_PASSES = 8
 PENALTY_GROWTH = 10.0
 PENALTY_RATE = 0.1
-#: a list to append (iteration, rho, L, |grad|, definite, |step|, slope, alpha, accepted,
-#: active, min gap) to per Newton iteration, for debugging; None: off
-TRACE: list | None = None
 
 
 class StaticProblem(Protocol):
@@ -131,10 +128,9 @@ def solve(problem: StaticProblem, q0: np.ndarray, settings: Settings,
     """Minimize ``problem``'s energy from ``q0`` (see the module docstring)."""
     q = np.array(q0, dtype=float)
     free = settings.free
-    g0 = problem.inequalities(q)
-    c0 = problem.equalities(q)
-    lam = np.zeros(len(g0)) if lam0 is None or len(lam0) != len(g0) else np.maximum(lam0, 0.0)
-    mu = np.zeros(len(c0)) if mu0 is None or len(mu0) != len(c0) else np.array(mu0, dtype=float)
+    m, k = len(problem.inequalities(q)), len(problem.equalities(q))
+    lam = np.zeros(m) if lam0 is None or len(lam0) != m else np.maximum(lam0, 0.0)
+    mu = np.zeros(k) if mu0 is None or len(mu0) != k else np.array(mu0, dtype=float)
     rho = settings.penalty_N_per_m / PENALTY_START
     iterations, escapes, previous_violation = 0, 0, math.inf
     for outer in range(1, MAX_OUTER + 1):
@@ -231,9 +227,6 @@ def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.nda
                 accepted = True
                 break
             alpha *= 0.5
-        if TRACE is not None:
-            TRACE.append((it, rho, ev.value, float(np.max(np.abs(gs))), definite, largest,
-                          slope, alpha, accepted, int(ev.active.sum()), float(ev.g.min())))
         if not accepted:
             # no decrease within rounding: converged as far as L can tell, unless the force
             # is still well above tolerance

@@ -20,9 +20,13 @@ from magbots.physics.model import BuiltModel
 from magbots.scene import load_scene
 from magbots.statics import StaticResult, StaticSolver
 
-#: the scenes and fields (mT) compared by default: the 1D chains of SPEC 2.1-2.2 at the
-#: paper's +/-10 mT (the issue's goal) and the crawlers at their storage field
+#: the scenes and fields (mT) compared by default: every scene with a static equilibrium,
+#: the 1D chains of SPEC 2.1-2.2 at the paper's +/-10 mT (the issue's goal) and the
+#: crawlers at their storage fields
 DEFAULT_CASES: tuple[tuple[str, float], ...] = (
+    ("cantilever", 10.0),
+    ("two-cell-s", 10.0),
+    ("two-cell-a", -5.0),
     ("four-cell-sss", 10.0),
     ("four-cell-sss", -10.0),
     ("four-cell-sas", 10.0),
@@ -33,6 +37,7 @@ DEFAULT_CASES: tuple[tuple[str, float], ...] = (
     ("eight-cell", -10.0),
     ("eight-cell", -150.0),
     ("crawler", 28.0),
+    ("dual-crawler", 30.0),
 )
 #: the issue's goal: newton at least this many times faster, amplitudes within 1 %, total
 #: strain energies within 2 % of the converged relaxation
@@ -217,7 +222,15 @@ def run(cases=DEFAULT_CASES, preset: str | None = None, repeats: int = 2,
     return rows, notes
 
 
-def within_targets(row: dict) -> bool:
+#: the scenes the issue's goal names (four-cell and eight-cell chains; rings and lattices
+#: when built); the other rows are reported without a verdict
+GOAL_SCENES = ("four-cell-sss", "four-cell-sas", "four-cell-asa", "eight-cell")
+
+
+def within_targets(row: dict) -> bool | None:
+    """Whether a row meets the issue's goal; None for a scene outside the goal's scope."""
+    if row["scene"] not in GOAL_SCENES:
+        return None
     return (row["newton_converged"] and row["relaxation_converged"] and row["same_modes"]
             and row["speedup"] >= TARGET_SPEEDUP
             and abs(row["amplitude_diff_pct"]) <= TARGET_AMPLITUDE_PCT
@@ -228,7 +241,8 @@ def table(rows: list[dict]) -> str:
     from magbots.bench import format_table
 
     for r in rows:
-        r["_target"] = "yes" if within_targets(r) else "NO"
+        verdict = within_targets(r)
+        r["_target"] = "-" if verdict is None else "yes" if verdict else "NO"
     out = format_table(
         rows,
         [
@@ -242,7 +256,7 @@ def table(rows: list[dict]) -> str:
             ("energy_diff_pct", "energy %", "+.3f"),
             ("mode", "mode", "s"),
             ("same_modes", "same modes", ""),
-            ("_target", f">= {TARGET_SPEEDUP:g}x, 1 %, 2 %", "s"),
+            ("_target", f"goal: >= {TARGET_SPEEDUP:g}x, 1 %, 2 %", "s"),
         ],
     )
     for r in rows:
