@@ -152,8 +152,10 @@ class StaticSolver:
         )
 
     def reset(self) -> None:
+        """Back to the flat reference pose, forgetting the contact forces of earlier solves."""
         mujoco.mj_resetData(self.model, self.data)
         mujoco.mj_forward(self.model, self.data)
+        self._contact_lam = None
 
     def solve(
         self, field_T: np.ndarray, tolerance: float | None = None, max_steps: int | None = None

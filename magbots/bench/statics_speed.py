@@ -223,8 +223,10 @@ def run(cases=DEFAULT_CASES, preset: str | None = None, repeats: int = 2,
 
 
 #: the scenes the issue's goal names (four-cell and eight-cell chains; rings and lattices
-#: when built); the other rows are reported without a verdict
-GOAL_SCENES = ("four-cell-sss", "four-cell-sas", "four-cell-asa", "eight-cell")
+#: when built), and the crawlers on the same substrate; the other rows (a clamped
+#: cantilever, two-cell chains whose relaxation is itself short) carry no verdict
+GOAL_SCENES = ("four-cell-sss", "four-cell-sas", "four-cell-asa", "eight-cell", "crawler",
+               "dual-crawler")
 
 
 def within_targets(row: dict) -> bool | None:
