@@ -189,11 +189,12 @@ class _Eval:
         self.active = lam - rho * g >= 0.0
         active = np.flatnonzero(self.active)
         jac = problem.inequality_jacobian(q, active)
-        a = problem.equality_jacobian(q)
-        grad = grad - jac.T @ lam_hat[active] + a.T @ mu_hat
-        hess = (hess - problem.inequality_curvature(q, lam_hat)
-                + problem.equality_curvature(q, mu_hat)
-                + rho * (jac.T @ jac) + rho * (a.T @ a))
+        grad = grad - jac.T @ lam_hat[active]
+        hess = hess - problem.inequality_curvature(q, lam_hat) + rho * (jac.T @ jac)
+        if len(c):
+            a = problem.equality_jacobian(q)
+            grad = grad + a.T @ mu_hat
+            hess = hess + problem.equality_curvature(q, mu_hat) + rho * (a.T @ a)
         self.grad = grad[free]
         self.hess = hess[np.ix_(free, free)]
 

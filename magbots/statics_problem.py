@@ -312,7 +312,12 @@ class PointSet:
         pos, _, anchors = self._at(q)
         w = np.asarray(w, dtype=float)
         if w.ndim == 1:
-            return self._mask_t @ (w * pos[:, 1]) - anchors[:, 1] * (self._mask_t @ w)
+            rows = np.flatnonzero(w)
+            if len(rows) < len(w) // 2:  # few carrying points (contact forces): those rows only
+                mask_t, w, height = self._mask_t[:, rows], w[rows], pos[rows, 1]
+            else:
+                mask_t, height = self._mask_t, pos[:, 1]
+            return mask_t @ (w * height) - anchors[:, 1] * (mask_t @ w)
         total = self._mask_t @ w  # (nh, 2) the weights beyond each hinge
         return self._mask_t @ np.sum(w * pos, axis=1) - np.sum(total * anchors, axis=1)
 
@@ -433,6 +438,7 @@ class ChainProblem:
     def __post_init__(self) -> None:
         self._lo = self.tendon_band[:, 0].copy()  # the band holds lo <= hi
         self._hi = self.tendon_band[:, 1].copy()
+        self._stiffness_matrix = np.diag(self.stiffness)
 
     @classmethod
     def of_model(cls, model: mujoco.MjModel, moments: list[tuple[int, np.ndarray]],
@@ -491,10 +497,15 @@ class ChainProblem:
         return 0 if self.contact is None else len(self.contact_radius)
 
     def _field_plane(self) -> tuple[float, float]:
+        """The field's in-plane components (tesla), cached per field."""
         b = np.asarray(self.field_T, dtype=float)
-        if abs(float(b @ self.kinematics.normal)) > 0.0:
-            raise NotPlanar("a field component normal to the plane")
-        return float(b @ self.kinematics.e1), float(b @ self.kinematics.e2)
+        key = b.tobytes()
+        if key != getattr(self, "_field_key", None):
+            if abs(float(b @ self.kinematics.normal)) > 0.0:
+                raise NotPlanar("a field component normal to the plane")
+            self._field_key = key
+            self._field_uv = (float(b @ self.kinematics.e1), float(b @ self.kinematics.e2))
+        return self._field_uv
 
     def energy(self, q: np.ndarray) -> float:
         """E(q) in J."""
@@ -518,7 +529,7 @@ class ChainProblem:
         dq = q - self.reference
         e = 0.5 * float(self.stiffness @ dq**2)
         grad = self.stiffness * dq
-        hess = np.diag(self.stiffness)
+        hess = self._stiffness_matrix.copy()
         if len(self.tendon_stiffness):
             length = self.tendon_jacobian @ q
             stretch = (np.maximum(length - self._hi, 0.0) + np.minimum(length - self._lo, 0.0))

@@ -88,18 +88,14 @@ def test_floor_gaps_are_mujocos_box_corners_with_exact_derivatives():
 
 
 def test_capsule_segments_touch_the_floor_at_their_end_sphere_bottoms():
-    """A capsule segment's floor contact points are its end-sphere centres less the radius:
-    the gaps equal MuJoCo's own capsule geometry at a random pose."""
-    built = build(load_scene("two-cell-s"), "fast")
-    spec = built.spec.copy() if hasattr(built.spec, "copy") else built.spec
-    for g in spec.geoms:
-        if g.type == mujoco.mjtGeom.mjGEOM_BOX:
-            half_length, half_thickness = float(g.size[0]), float(g.size[2])
-            g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
-            g.size = [half_thickness, half_length, 0.0]
-            g.quat = [np.cos(np.pi / 4), 0.0, np.sin(np.pi / 4), 0.0]  # local z along x
-    model = spec.compile()
-    problem = _problem(built, model)
+    """A capsule segment (scene option segment_shape = "capsule") touches the floor at its
+    end-sphere centres less the radius: the gaps equal MuJoCo's own capsule geometry at a
+    random pose, and newton agrees with the relaxation on a capsule chain."""
+    import dataclasses
+
+    built = build(dataclasses.replace(load_scene("four-cell-sas"), segment_shape="capsule"), "fast")
+    model = built.model
+    problem = _problem(built)
     d = mujoco.MjData(model)
     q = _random_pose(np.random.default_rng(5), model.nv)
     d.qpos[:] = q
@@ -111,8 +107,15 @@ def test_capsule_segments_touch_the_floor_at_their_end_sphere_bottoms():
             radius, half = model.geom_size[g][:2]
             expected += [(d.geom_xpos[g] + s * half * axis)[2] - radius for s in (-1, 1)]
     gaps = problem.inequalities(q)
-    assert len(gaps) == 2 * len(built.segments)
+    assert len(gaps) == 2 * len(built.segments) == len(expected)
     np.testing.assert_allclose(np.sort(gaps), np.sort(expected), atol=1e-15)
+    field = np.array([0.0, 0.0, -0.01])
+    newton, relax = StaticSolver(built, "newton"), StaticSolver(built, "relaxation")
+    assert newton.solve(field).converged and relax.solve(field, tolerance=1e-5).converged
+    for measure_of in (lambda s: measure.amplitude_m(measure.centerline(built, s.data)),
+                       lambda s: measure.energies(built, s.data).strain_J):
+        assert measure_of(newton) == pytest.approx(measure_of(relax), rel=0.01)
+    assert measure.joint_modes(built, newton.data) == measure.joint_modes(built, relax.data)
 
 
 @pytest.mark.parametrize("field_mT", [10.0, -10.0])

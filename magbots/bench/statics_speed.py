@@ -23,7 +23,7 @@ from magbots.statics import StaticResult, StaticSolver
 #: the scenes and fields (mT) compared by default: every scene with a static equilibrium,
 #: the 1D chains of SPEC 2.1-2.2 at the paper's +/-10 mT (the issue's goal) and the
 #: crawlers at their storage fields
-DEFAULT_CASES: tuple[tuple[str, float], ...] = (
+DEFAULT_CASES: tuple[tuple, ...] = (  # (scene, field mT[, segment shape])
     ("cantilever", 10.0),
     ("two-cell-s", 10.0),
     ("two-cell-a", -5.0),
@@ -38,6 +38,8 @@ DEFAULT_CASES: tuple[tuple[str, float], ...] = (
     ("eight-cell", -150.0),
     ("crawler", 28.0),
     ("dual-crawler", 30.0),
+    ("four-cell-sas", -10.0, "capsule"),
+    ("eight-cell", 10.0, "capsule"),
 )
 #: the issue's goal: newton at least this many times faster, amplitudes within 1 %, total
 #: strain energies within 2 % of the converged relaxation
@@ -54,9 +56,16 @@ def _timed_solve(built: BuiltModel, method: str, field_T: np.ndarray
     return time.perf_counter() - t0, result, solver
 
 
-def compare(scene_name: str, field_mT: float, preset: str | None = None, repeats: int = 2) -> dict:
-    """One row: both methods' best wall time, their ratio and the equilibria's differences."""
-    built = build(load_scene(scene_name), preset)
+def compare(scene_name: str, field_mT: float, preset: str | None = None, repeats: int = 2,
+            segment_shape: str | None = None) -> dict:
+    """One row: both methods' best wall time, their ratio and the equilibria's differences
+    (``segment_shape``: "box" or "capsule", default the scene's own)."""
+    import dataclasses
+
+    scene = load_scene(scene_name)
+    if segment_shape is not None:
+        scene = dataclasses.replace(scene, segment_shape=segment_shape)
+    built = build(scene, preset)
     field_T = np.array([0.0, 0.0, field_mT * 1e-3])
     best = {"newton": np.inf, "relaxation": np.inf}
     last: dict[str, tuple[StaticResult, StaticSolver]] = {}
@@ -75,6 +84,7 @@ def compare(scene_name: str, field_mT: float, preset: str | None = None, repeats
         "scene": scene_name,
         "field_mT": field_mT,
         "preset": built.preset.name,
+        "segment_shape": scene.segment_shape,
         "newton_wall_s": best["newton"],
         "relaxation_wall_s": best["relaxation"],
         "speedup": best["relaxation"] / best["newton"],
@@ -213,10 +223,10 @@ def run(cases=DEFAULT_CASES, preset: str | None = None, repeats: int = 2,
         progress: Callable[[str], None] = lambda _m: None) -> tuple[list[dict], list[str]]:
     """Rows for every case, and notes for the cases that could not run."""
     rows, notes = [], []
-    for scene_name, field_mT in cases:
-        progress(f"statics {scene_name} {field_mT:+g} mT")
+    for scene_name, field_mT, *shape in cases:
+        progress(f"statics {scene_name} {field_mT:+g} mT {''.join(shape)}")
         try:
-            rows.append(compare(scene_name, field_mT, preset, repeats))
+            rows.append(compare(scene_name, field_mT, preset, repeats, *shape))
         except MagbotsError as e:
             notes.append(f"statics {scene_name} {field_mT:+g} mT: {e}")
     return rows, notes
@@ -251,6 +261,7 @@ def table(rows: list[dict]) -> str:
             ("scene", "scene", "s"),
             ("field_mT", "B mT", "+g"),
             ("preset", "preset", "s"),
+            ("segment_shape", "shape", "s"),
             ("newton_wall_s", "newton s", ".4f"),
             ("relaxation_wall_s", "relaxation s", ".3f"),
             ("speedup", "ratio", ".0f"),
@@ -274,7 +285,8 @@ def main(argv: list[str] | None = None) -> int:
     import sys
 
     parser = argparse.ArgumentParser(prog="python -m magbots.bench.statics_speed")
-    parser.add_argument("cases", nargs="*", help="SCENE:FIELD_MT (default: the issue's set)")
+    parser.add_argument("cases", nargs="*",
+                        help="SCENE:FIELD_MT[:box|capsule] (default: DEFAULT_CASES)")
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--preset", default=None)
@@ -296,13 +308,17 @@ def main(argv: list[str] | None = None) -> int:
                   f"{len(result['random_failures'])} failures")
         return 0
 
-    def case(text: str) -> tuple[str, float]:
-        name, _, field = text.partition(":")
+    def case(text: str) -> tuple:
+        name, _, rest = text.partition(":")
+        field, _, shape = rest.partition(":")
         try:
-            return name, float(field)
+            value = float(field)
         except ValueError:
-            parser.error(f"case {text!r}: allowed: SCENE:FIELD_MT, e.g. eight-cell:-10")
+            parser.error(f"case {text!r}: allowed: SCENE:FIELD_MT[:box|capsule], e.g. eight-cell:-10")
             raise
+        if shape and shape not in ("box", "capsule"):
+            parser.error(f"case {text!r}: the shape {shape!r} is invalid; allowed: box, capsule")
+        return (name, value, shape) if shape else (name, value)
 
     def say(m: str) -> None:
         print(m, file=sys.stderr, flush=True)
