@@ -165,8 +165,9 @@ class StaticSolver:
         ``tolerance``: the Newton solvers' force tolerance relative to the load scale
         (default: the preset's ``static_tolerance``), and the relaxation's criterion (with
         contact: ``static_shape_tolerance_rad``, in rad; without: the force residual).
-        ``max_steps`` bounds the relaxation's steps only (the Newton solvers have their own
-        iteration limits)."""
+        ``max_steps`` bounds the relaxation's steps and the contact Newton's iterations (the
+        count ``StaticResult.steps`` reports; default: the preset's ``static_max_steps`` for
+        the relaxation, the solver's own limits for Newton)."""
         t0 = time.perf_counter()
         preset = self.built.preset
         max_steps = preset.static_max_steps if max_steps is None else max_steps
@@ -196,7 +197,7 @@ class StaticSolver:
         if self.method != "relaxation" and self.has_contact:
             tol = preset.static_tolerance if tolerance is None else tolerance
             if self._contact_problem is not None:
-                result = self._solve_contact(field_T, tol, t0)
+                result = self._solve_contact(field_T, tol, t0, max_steps)
                 if result.converged or self.method == "newton":
                     return result
                 fallback = f"the contact Newton solve failed ({'; '.join(result.warnings)})"
@@ -288,8 +289,10 @@ class StaticSolver:
             free=free,
         )
 
-    def _solve_contact(self, field_T: np.ndarray, tol: float, t0: float) -> StaticResult:
+    def _solve_contact(self, field_T: np.ndarray, tol: float, t0: float,
+                       max_iterations: int | None = None) -> StaticResult:
         """The contact-aware energy solve (magbots.statics_contact) from the current state,
+        at most ``max_iterations`` Newton iterations (None: the solver's own limits),
         checked against MuJoCo's own forces; on failure the state is left where it started."""
         m, d, problem = self.model, self.data, self._contact_problem
         q0 = d.qpos.copy()
@@ -299,6 +302,8 @@ class StaticSolver:
                                 time.perf_counter() - t0, "newton")
         problem.field_T = field_T
         settings = self._contact_settings(float(np.linalg.norm(field_T)), tol)
+        if max_iterations is not None:
+            settings.max_iterations = int(max_iterations)
         sol = statics_contact.solve(problem, q0, settings, self._contact_lam)
         self.last_contact_solution = sol
         residual = math.inf

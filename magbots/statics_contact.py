@@ -96,6 +96,7 @@ class Settings:
         penalty_N_per_m: rho, the augmented Lagrangian's penalty.
         scale: (n,) coordinate scales (1 for angles, a length in m for slides).
         free: (n,) bool, the coordinates solved for (the others stay at q0).
+        max_iterations: the budget of Newton iterations, all inner solves together.
     """
 
     force_tol_Nm: float
@@ -103,6 +104,7 @@ class Settings:
     penalty_N_per_m: float
     scale: np.ndarray
     free: np.ndarray
+    max_iterations: int = MAX_INNER * MAX_OUTER
 
 
 @dataclass
@@ -134,11 +136,13 @@ def solve(problem: StaticProblem, q0: np.ndarray, settings: Settings,
     rho = settings.penalty_N_per_m / PENALTY_START
     iterations, escapes, previous_violation = 0, 0, math.inf
     for outer in range(1, MAX_OUTER + 1):
-        q, n_inner, ok = _minimize(problem, q, lam, mu, rho, settings)
+        budget = min(MAX_INNER, settings.max_iterations - iterations)
+        q, n_inner, ok = _minimize(problem, q, lam, mu, rho, settings, budget)
         iterations += n_inner
         if not ok:
             return _finish(problem, q, lam, mu, settings, iterations, outer, escapes, False,
-                           f"the inner Newton solve did not converge in {MAX_INNER} iterations")
+                           f"the inner Newton solve did not converge in {n_inner} iterations"
+                           f" ({iterations} in all, budget {settings.max_iterations})")
         state = _Eval(problem, q, lam, mu, rho, free)
         g, c = state.g, state.c
         lam = np.maximum(lam - rho * g, 0.0)
@@ -200,11 +204,13 @@ class _Eval:
 
 
 def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
-              rho: float, settings: Settings) -> tuple[np.ndarray, int, bool]:
-    """Newton on L(.; lam, mu) over the free coordinates from q; (q, iterations, converged)."""
+              rho: float, settings: Settings, budget: int = MAX_INNER
+              ) -> tuple[np.ndarray, int, bool]:
+    """Newton on L(.; lam, mu) over the free coordinates from q, at most ``budget``
+    iterations; (q, iterations, converged)."""
     free, scale = settings.free, settings.scale[settings.free]
     q = q.copy()
-    for it in range(1, MAX_INNER + 1):
+    for it in range(1, budget + 1):
         ev = _Eval(problem, q, lam, mu, rho, free)
         gs = ev.grad * scale  # N m per coordinate
         if float(np.max(np.abs(gs), initial=0.0)) <= settings.force_tol_Nm:
@@ -234,7 +240,7 @@ def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.nda
             return q, it, float(np.max(np.abs(gs))) <= 1e3 * settings.force_tol_Nm
         q = trial.copy()
     ev = _Eval(problem, q, lam, mu, rho, free)
-    return q, MAX_INNER, float(np.max(np.abs(ev.grad * scale), initial=0.0)) <= settings.force_tol_Nm
+    return q, max(budget, 0), float(np.max(np.abs(ev.grad * scale), initial=0.0)) <= settings.force_tol_Nm
 
 
 def _contact_aware_direction(problem: StaticProblem, q: np.ndarray, ev: _Eval, lam: np.ndarray,
