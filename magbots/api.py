@@ -111,12 +111,14 @@ def field_vector_T(field_mT: float) -> np.ndarray:
 
 
 def static(
-    scene: SceneLike, field_mT: float, preset: Preset | str | None = None, **options: Any
+    scene: SceneLike, field_mT: float, preset: Preset | str | None = None, method: str = "auto",
+    **options: Any,
 ) -> StaticPoint:
     """The quasi-static equilibrium at one vertical field (``magbots static``).
 
-    ``preset``: "fast", "balanced" or "accurate" (default: the scene's own). ``options`` go
-    to :meth:`~magbots.statics.StaticSolver.solve`.
+    ``preset``: "fast", "balanced" or "accurate" (default: the scene's own). ``method``:
+    "auto", "newton" or "relaxation" (``--method``; docs/statics.md). ``options`` go to
+    :meth:`~magbots.statics.StaticSolver.solve`.
 
     >>> import magbots
     >>> p = magbots.static("two-cell-a", field_mT=-5, preset="fast")
@@ -128,7 +130,7 @@ def static(
     from magbots.reports import static_point
 
     _check_field("field_mT", field_mT)
-    built, solver = _solver(scene, preset)
+    built, solver = _solver(scene, preset, method)
     result = solver.solve(field_vector_T(field_mT), **options)
     return StaticPoint(static_point(built, solver, result))
 
@@ -140,11 +142,13 @@ def sweep(
     steps: int,
     preset: Preset | str | None = None,
     progress: bool = False,
+    method: str = "auto",
     **options: Any,
 ) -> Sweep:
     """Equilibria at ``steps + 1`` fields from ``from_mT`` to ``to_mT`` (``magbots sweep``);
-    each point starts from the previous one, so sweeping up and down can differ
-    (hysteresis). ``progress`` shows a tqdm bar on stderr; ``options`` go to every solve.
+    each point starts from the previous one (its shape and its contact forces), so sweeping
+    up and down can differ (hysteresis). ``progress`` shows a tqdm bar on stderr;
+    ``method`` as for :func:`static`; ``options`` go to every solve.
 
     >>> import magbots
     >>> s = magbots.sweep("cantilever", from_mT=0, to_mT=20, steps=2, preset="fast")
@@ -159,7 +163,7 @@ def sweep(
     _check_field("to_mT", to_mT)
     if isinstance(steps, bool) or not isinstance(steps, int | np.integer) or steps < 1:
         raise InputError("steps", steps, "an integer >= 1")
-    built, solver = _solver(scene, preset)
+    built, solver = _solver(scene, preset, method)
     fields = np.linspace(float(from_mT), float(to_mT), int(steps) + 1)
     iterator: Iterable[float] = fields
     if progress:
@@ -219,12 +223,12 @@ def swim(scene: SceneLike, cycles: int = 7, preset: Preset | str | None = None, 
 # --------------------------------------------------------------------------- helpers
 
 
-def _solver(scene: SceneLike, preset: Preset | str | None):
+def _solver(scene: SceneLike, preset: Preset | str | None, method: str = "auto"):
     from magbots.physics import build
     from magbots.statics import StaticSolver
 
     built = build(load_scene(scene), preset)
-    return built, StaticSolver(built)
+    return built, StaticSolver(built, method)
 
 
 def _check_field(name: str, value: Any) -> None:

@@ -7,6 +7,7 @@ import argparse
 from magbots import api
 from magbots.api import field_vector_T  # noqa: F401  (re-exported: other commands import it here)
 from magbots.commands._common import add_preset, emit, field_mT
+from magbots.statics import METHODS
 
 NAME = "static"
 HELP = "quasi-static equilibrium of a scene at a fixed field (vertical, mT)"
@@ -16,7 +17,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", help="a scene name (magbots scenes) or a path to a .toml file")
     parser.add_argument("--field-mt", type=field_mT, required=True, help="field along +z in mT")
     add_preset(parser)
+    add_method(parser)
     parser.add_argument("--json", action="store_true", help="print the JSON result")
+
+
+def add_method(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--method",
+        choices=METHODS,
+        default="auto",
+        help="static solver: newton (energy minimization with unilateral floor contact, "
+        "stable equilibria only), relaxation (dynamic relaxation in MuJoCo, the reference), "
+        "auto (newton, falling back to relaxation; default). See docs/statics.md",
+    )
 
 
 def human_summary(p: dict) -> str:
@@ -25,13 +38,18 @@ def human_summary(p: dict) -> str:
         f"{p['scene']} at {p['field_mT']:+.3g} mT: {p['mode']}, amplitude {p['amplitude_mm']:.3f} mm",
         f"  strain energy {e['total']:.4f} mJ (film {e['film']:.4f}, cells {e['cells']:.4f}), "
         f"magnetic {p['magnetic_energy_mJ']:.4f} mJ",
-        f"  converged: {p['converged']} in {p['relaxation_steps']} steps, {p['wall_s']:.2f} s",
+        f"  converged: {p['converged']} in {p['relaxation_steps']} "
+        f"{'iterations' if p['static_method'] == 'newton' else 'steps'} of {p['static_method']}, "
+        f"{p['wall_s']:.3f} s",
     ]
+    if p.get("static_fallback"):
+        lines.append(f"  fell back to relaxation: {p['static_fallback']}")
     lines += [f"  warning: {w}" for w in p["warnings"]]
     return "\n".join(lines)
 
 
 def run(args: argparse.Namespace) -> int:
-    point = api.static(args.scene, field_mT=args.field_mt, preset=args.preset).to_dict()
+    point = api.static(args.scene, field_mT=args.field_mt, preset=args.preset,
+                       method=args.method).to_dict()
     emit(point, args.json, None if args.json else human_summary(point))
     return 0

@@ -9,6 +9,7 @@ import sys
 
 from magbots import api
 from magbots.commands._common import add_preset, check_output_path, emit, field_mT, positive_int
+from magbots.commands.static import add_method
 from magbots.io import atomic_path
 
 NAME = "sweep"
@@ -34,6 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--steps", type=positive_int, required=True, help="number of field steps (>= 1)"
     )
     add_preset(parser)
+    add_method(parser)
     parser.add_argument("--json", action="store_true", help='print {"points": [...]} as JSON')
     parser.add_argument("--csv", metavar="F", help="write a CSV table")
     parser.add_argument("--plot", metavar="F.png", help="write a plot of amplitude and energies")
@@ -46,8 +48,10 @@ def sweep_points(
     steps: int,
     preset: str | None,
     progress: bool = False,
+    method: str = "auto",
 ) -> list[dict]:
-    return api.sweep(scene_arg, start_mT, stop_mT, steps, preset, progress=progress).to_dict()["points"]
+    return api.sweep(scene_arg, start_mT, stop_mT, steps, preset, progress=progress,
+                     method=method).to_dict()["points"]
 
 
 def write_csv(path: str, points: list[dict]) -> None:
@@ -94,7 +98,8 @@ def run(args: argparse.Namespace) -> int:
     check_output_path(args.csv, "--csv")
     check_output_path(args.plot, "--plot")
     points = sweep_points(
-        args.scene, args.from_mt, args.to_mt, args.steps, args.preset, progress=sys.stderr.isatty()
+        args.scene, args.from_mt, args.to_mt, args.steps, args.preset, progress=sys.stderr.isatty(),
+        method=args.method,
     )
     if args.csv:
         write_csv(args.csv, points)
