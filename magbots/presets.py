@@ -15,6 +15,8 @@ from typing import Literal
 from magbots.errors import InputError
 
 Integrator = Literal["discrete", "implicitfast", "implicit", "Euler", "RK4"]
+#: How a chain touches the substrate (``Preset.floor_contact``).
+FLOOR_CONTACTS = ("shape", "edges")
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,16 @@ class Preset:
     #: coarse steps moves with it (docs/dynamics.md: the sweep behind each preset's f).
     #: Only under ``discrete``; the result never goes below 0.
     damping_compensation: float = 0.0
+    #: How the segments touch the substrate: "shape" (each segment's own box or capsule
+    #: geom collides with the floor: 4 corner contacts per flat box) or "edges" (the chain is
+    #: planar, so contact points in its y = 0 plane carry the same information: one point
+    #: per edge line of the segment, the coincident edges of neighbouring segments inside a
+    #: cell merged, i.e. 2 (n + 1) points per cell of which n + 1 touch when flat, against
+    #: 4 n box corners). The point's normal force is then that of the corners it replaces,
+    #: and so is its friction (mu N); its solimp makes it as stiff as they are together
+    #: (physics.substrate.merged_solimp). Default "edges": statics within 0.07 %, the
+    #: crawler's gait unchanged at balanced, 2.5x cheaper steps lying flat (docs/dynamics.md).
+    floor_contact: Literal["shape", "edges"] = "edges"
 
     def hinge_damping_time_s(self, damping_time_s: float) -> float:
         """The loss time (s) to put on the hinges for a material loss time ``damping_time_s``
@@ -83,6 +95,8 @@ class Preset:
         f = self.damping_compensation
         if not (isinstance(f, (int, float)) and not isinstance(f, bool) and 0.0 <= f <= 1.0):
             raise InputError("damping_compensation", f, "a number in [0, 1]")
+        if self.floor_contact not in FLOOR_CONTACTS:
+            raise InputError("floor_contact", self.floor_contact, '"shape" or "edges"')
         if self.integrator not in ("discrete", "implicitfast", "implicit", "Euler", "RK4"):
             raise InputError(
                 "integrator", self.integrator, "discrete, implicitfast, implicit, Euler, RK4"

@@ -17,6 +17,7 @@ from magbots.errors import SceneError
 from magbots.measure import amplitude_m, centerline, energies
 from magbots.physics import build
 from magbots.physics.substrate import FLOOR_BIT
+from magbots.presets import PRESETS
 from magbots.scene import load_scene, scene_from_dict
 from magbots.statics import StaticSolver
 
@@ -42,7 +43,8 @@ def test_capsule_chain_has_the_box_chains_mass_and_inertia(preset):
 
 
 def test_capsules_are_the_cells_thickness_and_touch_the_floor():
-    built = build(_shaped("crawler", "capsule"), "balanced")
+    # the capsules' own contacts (floor_contact "shape"; "edges": tests/test_floor_contact.py)
+    built = build(_shaped("crawler", "capsule"), PRESETS["balanced"].with_(floor_contact="shape"))
     m = built.model
     caps = [g for g in range(m.ngeom) if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE]
     assert len(caps) == len(built.segments)

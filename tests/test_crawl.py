@@ -121,7 +121,11 @@ def _fine_step_cycles(damping_time_s: float, rel_change: float) -> list[float]:
 
     # 8 segments, 1/8 of balanced's step, uncompensated (Preset.damping_compensation): the
     # loss time given is the one the hinges get
-    fine = PRESETS["balanced"].with_(timestep_s=6.25e-5, damping_compensation=0.0)
+    fine = PRESETS["balanced"].with_(timestep_s=6.25e-5, damping_compensation=0.0,
+                                     # the box corners' contacts, with which the loss time
+                                     # was chosen (with the floor's edge points the 3e-4 s
+                                     # gait moved by 2.5e-6 only: docs/dynamics.md)
+                                     floor_contact="shape")
     r = crawl(
         "crawler", peak_mT=28.0 * (1.0 + rel_change), cycles=2, preset=fine, damping_time_s=damping_time_s
     )

@@ -29,9 +29,10 @@ ENV_IDS_NOW = list(ENV_IDS)
 PINNED_COUNTS: dict[str, tuple[int, int, int, int, int]] = {
     # 4 cells x 8 segments (balanced) + root; per segment 2 couple actuators, and a stabilizer
     # damper on the 8 half-length end segments only (the others' onset, 59.7 mT, is above the
-    # env's 50 mT coil limit: builder.build(max_field_T))
-    "magbots/Crawler-v0": (34, 34, 72, 33, 33),
-    "magbots/DualCrawler-v0": (42, 42, 90, 41, 41),
+    # env's 50 mT coil limit: builder.build(max_field_T)); ngeom: floor + 32 boxes + the
+    # floor's 2 x 9 edge points per cell (Preset.floor_contact = "edges")
+    "magbots/Crawler-v0": (34, 34, 72, 33, 105),
+    "magbots/DualCrawler-v0": (42, 42, 90, 41, 131),
     # the swimmers' scenes default to accurate: 4 cells x 16 segments
     "magbots/FrogSwimmer-v0": (66, 66, 96, 65, 128),
     "magbots/FrogSwimmerControl-v0": (66, 66, 96, 65, 128),

@@ -131,6 +131,7 @@ class MagbotsEnv(gym.Env, EzPickle):
     | damping_time_s | elastomer loss time, hinge damping b = k * tau (s) |
     | substrate_friction | override of the scene's friction (None: keep) |
     | segment_shape | override of the scene's ``segment_shape``, "box" or "capsule" (None: keep) |
+    | floor_contact | override of the preset's ``floor_contact``, "shape" or "edges" (None: keep) |
     | progress_reward_weight, field_cost_weight | reward weights |
     | reset_noise_scale | hinge angles and velocities get U(-s, s) noise (rad, rad/s) at reset |
     | cycle_period_s | period of the observation's phase clock (s); 0 turns it off |
@@ -163,6 +164,7 @@ class MagbotsEnv(gym.Env, EzPickle):
         damping_time_s: float = DEFAULT_DAMPING_TIME_S,
         substrate_friction: float | None = None,
         segment_shape: str | None = None,
+        floor_contact: str | None = None,
         progress_reward_weight: float = 1.0,
         field_cost_weight: float = 0.01,
         reset_noise_scale: float = 0.01,
@@ -184,6 +186,7 @@ class MagbotsEnv(gym.Env, EzPickle):
             damping_time_s=damping_time_s,
             substrate_friction=substrate_friction,
             segment_shape=segment_shape,
+            floor_contact=floor_contact,
             progress_reward_weight=progress_reward_weight,
             field_cost_weight=field_cost_weight,
             reset_noise_scale=reset_noise_scale,
@@ -208,6 +211,8 @@ class MagbotsEnv(gym.Env, EzPickle):
             changes["timestep_s"] = _check_number("timestep_s", timestep_s, 0.0, 1.0, lo_open=True)
         if integrator is not None:
             changes["integrator"] = integrator
+        if floor_contact is not None:
+            changes["floor_contact"] = floor_contact
         if changes:
             preset_obj = preset_obj.with_(**changes)
             preset_obj.__post_init__()  # validate the overrides

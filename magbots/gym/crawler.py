@@ -67,8 +67,12 @@ class _CrawlerBase(MagbotsEnv):
         self._step_flight_mm: float | None = None  # this step's h, computed once (reward)
         super().__init__(**kwargs)
         bodies = {s.body_id for s in self.built.segments}
+        # the segments' own boxes or capsules (the floor's edge points lie inside them)
+        shapes = (int(mujoco.mjtGeom.mjGEOM_BOX), int(mujoco.mjtGeom.mjGEOM_CAPSULE))
         self._segment_geoms = np.array(
-            [g for g in range(self.model.ngeom) if int(self.model.geom_bodyid[g]) in bodies], dtype=int
+            [g for g in range(self.model.ngeom)
+             if int(self.model.geom_bodyid[g]) in bodies and int(self.model.geom_type[g]) in shapes],
+            dtype=int,
         )
         self._lowest_point = LowestPoint(self.model, self.data, self._segment_geoms)
         EzPickle.__init__(

@@ -84,7 +84,10 @@ def build(scene: Scene, preset: Preset | str | None = None, max_field_T: float |
     if scene.has("gravity"):
         gravity.add(spec)
     if scene.has("substrate"):
-        substrate.add(spec, scene.arena)
+        if preset.floor_contact == "edges":
+            substrate.add_points(spec, scene.arena, chain.edge_points)
+        else:
+            substrate.add(spec, scene.arena, chain.segment_geoms)
     if scene.has("cell-contact"):
         cell_contact.add(chain.segment_geoms)
     added_mass = fluid.add(spec, chain.segment_geoms, scene.arena, preset.segments_per_cell,
@@ -143,6 +146,9 @@ class _Chain:
         self.spec, self.scene, self.preset, self.joints = spec, scene, preset, joints
         self.segment_records: list[tuple[str, int, float, np.ndarray]] = []
         self.segment_geoms: list[mujoco.MjsGeom] = []
+        #: the floor's contact points under Preset.floor_contact = "edges" (else empty), each
+        #: with the number of the segment geoms' contacts it stands for
+        self.edge_points: list[tuple[mujoco.MjsGeom, int]] = []
         self.magnetic_segments: list[magnetic.MagneticSegment] = []
         self.cell_hinges: list[tuple[str, float]] = []
         self.film_hinges: list[tuple[str, float]] = []
@@ -275,6 +281,15 @@ class _Chain:
             **_segment_shape(self.scene.segment_shape, length, cell, density, body),
         )
         self.segment_geoms.append(geom)
+        if self.preset.floor_contact == "edges" and self.scene.has("substrate"):
+            last = si == self.preset.segments_per_cell - 1
+            # per y-pair of box corners 2 contacts, per capsule end 1; an edge inside the
+            # cell stands for both neighbours' (the chain's hinges lie on the edge lines)
+            per_end = 2 if self.scene.segment_shape == "box" else 1
+            for x in (0.0, length) if last else (0.0,):
+                shared = 1 if (x == 0.0 and si == 0) or x > 0.0 else 2
+                self.edge_points += [(g, per_end * shared) for g in
+                                     _add_edge_points(body, name, x, cell, self.scene.segment_shape)]
         moment = np.zeros(3)
         if cell.magnetization is not None:
             mx, mz = cell.magnetization
@@ -307,6 +322,34 @@ def _segment_shape(shape: str, length: float, cell: Cell, density: float,
     # capsule axis = local z: turn it onto the segment's x
     return {"type": mujoco.mjtGeom.mjGEOM_CAPSULE, "size": [cell.thickness_m / 2.0, length / 2.0, 0.0],
             "quat": [0.7071067811865476, 0.0, 0.7071067811865476, 0.0], "density": 0.0}
+
+
+#: Radius of a box's edge point, as a fraction of the cell thickness T: the sphere sits
+#: inside the corner (its lowest point is the corner when the segment lies flat), so a
+#: segment tilted by phi touches r (1 - cos phi) <= 1e-3 T lower than its box would.
+EDGE_POINT_RADIUS_FRACTION = 1e-3
+
+
+def _add_edge_points(body: mujoco.MjsBody, name: str, x: float, cell: Cell,
+                     shape: str) -> list[mujoco.MjsGeom]:
+    """The floor's contact points on the edge line(s) at body-frame x (Preset.floor_contact
+    = "edges"): in the y = 0 plane, where the planar chain's pair of corners at y = +/- W/2
+    (or the capsule's end sphere) is. A box gets a tiny sphere inside its bottom and its top
+    corner; a capsule one sphere of radius T/2 on its axis, i.e. the end sphere of the
+    capsule. Massless, invisible (group 4, transparent); builder.py merges the edges that
+    neighbouring segments of a cell share, so each sits on one of the two segments."""
+    half_t = cell.thickness_m / 2.0
+    if shape == "capsule":
+        points = [(f"{name}_edge{x > 0:d}", half_t, 0.0)]
+    else:
+        r = EDGE_POINT_RADIUS_FRACTION * cell.thickness_m
+        points = [(f"{name}_edge{x > 0:d}{tag}", r, z * (half_t - r)) for tag, z in (("b", -1.0), ("t", 1.0))]
+    return [
+        body.add_geom(name=gname, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0.0, 0.0],
+                      pos=[x, 0.0, z], density=0.0, contype=0, conaffinity=0, group=4,
+                      rgba=[0.0, 0.0, 0.0, 0.0])
+        for gname, radius, z in points
+    ]
 
 
 def _cell_color(cell: Cell) -> list[float]:
