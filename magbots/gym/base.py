@@ -340,7 +340,7 @@ class MagbotsEnv(gym.Env, EzPickle):
         speed_bl_s = (
             float(np.dot(com_after_m - com_before_m, self._direction)) * self._per_dt / self.body_length_m
         )
-        field_cost = float(np.sum((field_mT / self.coil_limit_mT) ** 2))
+        field_cost = float(((field_mT / self.coil_limit_mT) ** 2).sum())
         return {
             "progress": self.progress_reward_weight * speed_bl_s,
             "field_cost": -self.field_cost_weight * field_cost,

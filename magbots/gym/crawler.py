@@ -34,7 +34,7 @@ class LowestPoint:
         rows = self._rows
         z = self._xpos[rows, 2]
         reach = np.einsum("ij,ij->i", np.abs(self._xmat[rows, 6:9]), self._extent)
-        return float(np.min(z - reach - self._offset))
+        return float((z - reach - self._offset).min())
 
 
 class _CrawlerBase(MagbotsEnv):
