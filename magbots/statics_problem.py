@@ -351,8 +351,12 @@ class ContactPoints:
             raise NotPlanar("the floor's normal is not +z")
         bodies, points, radii, geoms = [], [], [], []
         ft, fa = int(m.geom_contype[floor_geom]), int(m.geom_conaffinity[floor_geom])
+        # explicit contact pairs with the floor (Preset.floor_contact = "edges") count too
+        paired = {int(b) for a, b in zip(m.pair_geom1, m.pair_geom2, strict=True) if a == floor_geom}
+        paired |= {int(a) for a, b in zip(m.pair_geom1, m.pair_geom2, strict=True) if b == floor_geom}
         for g in range(m.ngeom):
-            if g == floor_geom or not ((m.geom_contype[g] & fa) or (m.geom_conaffinity[g] & ft)):
+            touches = (m.geom_contype[g] & fa) or (m.geom_conaffinity[g] & ft) or g in paired
+            if g == floor_geom or not touches:
                 continue
             kind, size = m.geom_type[g], m.geom_size[g]
             rot, centre = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]

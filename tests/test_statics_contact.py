@@ -56,8 +56,17 @@ def test_energy_gradient_is_minus_mujocos_generalized_force():
         np.testing.assert_allclose(hess, fd, rtol=1e-4, atol=1e-5 * np.max(np.abs(hess)))
 
 
+def _shape_contact(preset: str):
+    """The preset with the box/capsule geoms themselves as the floor's contacts."""
+    import dataclasses
+
+    from magbots.presets import get_preset
+
+    return dataclasses.replace(get_preset(preset), floor_contact="shape")
+
+
 def test_floor_gaps_are_mujocos_box_corners_with_exact_derivatives():
-    built = build(load_scene("four-cell-sss"), "fast")
+    built = build(load_scene("four-cell-sss"), _shape_contact("fast"))
     m, d = built.model, mujoco.MjData(built.model)
     problem = _problem(built)
     rng = np.random.default_rng(4)
@@ -93,7 +102,8 @@ def test_capsule_segments_touch_the_floor_at_their_end_sphere_bottoms():
     random pose, and newton agrees with the relaxation on a capsule chain."""
     import dataclasses
 
-    built = build(dataclasses.replace(load_scene("four-cell-sas"), segment_shape="capsule"), "fast")
+    built = build(dataclasses.replace(load_scene("four-cell-sas"), segment_shape="capsule"),
+                  _shape_contact("fast"))
     model = built.model
     problem = _problem(built)
     d = mujoco.MjData(model)
@@ -392,3 +402,27 @@ def test_random_designs_reach_stable_kkt_points():
         weight = float(np.sum(built.model.body_mass)) * 9.81
         assert abs(float(np.sum(sol.lam)) - weight) <= 10.0 * settings.force_tol_Nm / settings.scale[1]
         assert sol.stable and result.residual < 10.0 * built.preset.static_tolerance
+
+
+def test_floor_gaps_follow_the_edge_points_of_the_default_floor_contact():
+    """Preset.floor_contact = "edges" (the default): the floor touches explicit contact pairs
+    with small spheres on the edge lines; the problem's gaps are those spheres' heights above
+    the floor less their radius, as MuJoCo places them, at a random pose; and the solve on
+    the edge points agrees with the solve on the box corners."""
+    built = build(load_scene("four-cell-sas"), "balanced")
+    m, d = built.model, mujoco.MjData(built.model)
+    assert m.npair > 0
+    problem = _problem(built)
+    q = _random_pose(np.random.default_rng(7), m.nv)
+    d.qpos[:] = q
+    mujoco.mj_forward(m, d)
+    spheres = sorted({int(g) for g in m.pair_geom2})
+    expected = [d.geom_xpos[g][2] - m.geom_size[g][0] for g in spheres]
+    np.testing.assert_allclose(np.sort(problem.inequalities(q)), np.sort(expected), atol=1e-15)
+    amplitudes = []
+    for b in (built, build(load_scene("four-cell-sas"), _shape_contact("balanced"))):
+        solver = StaticSolver(b, method="newton")
+        result = solver.solve(np.array([0.0, 0.0, -10e-3]))
+        assert result.converged and result.method == "newton", result.fallback
+        amplitudes.append(measure.amplitude_m(measure.centerline(b, solver.data)))
+    assert amplitudes[0] == pytest.approx(amplitudes[1], rel=1e-3)

@@ -53,7 +53,8 @@ def add_points(spec: mujoco.MjSpec, arena: Arena, points: list[tuple[mujoco.MjsG
                       solref=[arena.contact_timeconst_s, 1.0], solimp=merged_solimp(multiplicity))
 
 
-def _add_floor(spec: mujoco.MjSpec, arena: Arena) -> None:    spec.worldbody.add_geom(
+def _add_floor(spec: mujoco.MjSpec, arena: Arena) -> None:
+    spec.worldbody.add_geom(
         name=FLOOR_GEOM,
         type=mujoco.mjtGeom.mjGEOM_PLANE,
         size=[1.0, 1.0, 0.01],
