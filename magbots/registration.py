@@ -16,10 +16,22 @@ ENVS: dict[str, tuple[str, int]] = {
 ENV_IDS: list[str] = list(ENVS)
 
 
+def make_vector_env(env_id: str, num_envs: int, **kwargs):
+    """Each id's vector entry point: ``gymnasium.make_vec(id, num_envs=N,
+    vectorization_mode="vector_entry_point")`` gives N worlds on MuJoCo Warp
+    (:class:`magbots.batch.vector_env.BatchedMagbotsEnv`, the optional extra ``.[gpu]``)."""
+    from magbots.batch.vector_env import BatchedMagbotsEnv
+
+    return BatchedMagbotsEnv(env_id, num_envs, **kwargs)
+
+
 def register_envs() -> None:
     """Register every id once (importing twice must not warn)."""
+    from functools import partial
+
     from gymnasium.envs.registration import register, registry
 
     for env_id, (entry_point, steps) in ENVS.items():
         if env_id not in registry:
-            register(id=env_id, entry_point=entry_point, max_episode_steps=steps)
+            register(id=env_id, entry_point=entry_point, max_episode_steps=steps,
+                     vector_entry_point=partial(make_vector_env, env_id))

@@ -1,0 +1,120 @@
+"""The batch against MuJoCo C: the same scene, field and steps on both, errors measured.
+
+World i of the batch follows the scene's field profile scaled to peak ``peaks_mT[i]``; a
+MuJoCo C (float64, SI, the CPU path's own model) run follows each of them too, and the
+hinge angles (rad) and the center of mass (mm) are compared at every step. The profile is
+the scene's paper profile when it has one (``magbots.profiles.paper_profile``), else
+:func:`ramp_profile_mT` (up to the peak in half a cycle, back to 0 at 3/4, a -10 % dip).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+
+from magbots.errors import InputError
+from magbots.locomotion import DEFAULT_DAMPING_TIME_S, apply_joint_damping
+from magbots.physics import build
+from magbots.scene import load_scene
+
+
+def ramp_profile_mT(t_s: float, period_s: float = 1.0) -> float:
+    """A unit-peak cycle: 0 -> 1 over half a period, back to 0 at 3/4, -0.1 dip, rest."""
+    return float(np.interp((t_s / period_s) % 1.0, [0, 0.5, 0.75, 0.8, 0.9, 1.0], [0, 1, 0, -0.1, 0, 0]))
+
+
+def unit_profile(scene_name: str) -> tuple[Callable[[float], float], float, str]:
+    """(t -> field / peak, period s, name) for a scene."""
+    from magbots.profiles import paper_profile
+
+    try:
+        prof = paper_profile(scene_name)
+    except InputError:
+        return ramp_profile_mT, 1.0, "ramp (no paper profile)"
+    peak = prof.peak_abs_mT
+    return (lambda t: prof.scalar_mT(t) / peak), float(prof.period_s), f"paper ({type(prof).__name__})"
+
+
+def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = None,
+                  device: str | None = "cpu", units=None) -> dict:
+    """Errors of the batch against MuJoCo C over ``n_steps`` physics steps (default: one
+    profile period) of every world. Returns a JSON-ready dict (see docs/gpu.md)."""
+    from magbots.batch.sim import BatchSim
+
+    import torch
+
+    built = build(load_scene(scene_name))
+    apply_joint_damping(built, DEFAULT_DAMPING_TIME_S)
+    m = built.model
+    dt = float(m.opt.timestep)
+    shape, period, profile_name = unit_profile(scene_name)
+    if n_steps is None:
+        n_steps = round(period / dt)
+    axis = {"x": 0, "z": 2}[built.scene.field.axes[-1]]
+    hinge_q = m.jnt_qposadr[m.dof_jntid[built.hinge_dofs]]
+    ref_q, ref_com = [], []
+    for peak in peaks_mT:
+        d = mujoco.MjData(m)
+        qs, coms = [], []
+        for k in range(n_steps):
+            field = np.zeros(3)
+            field[axis] = peak * 1e-3 * shape(k * dt)
+            built.set_field(d, field)
+            mujoco.mj_step(m, d)
+            qs.append(d.qpos[hinge_q].copy())
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            coms.append(d.subtree_com[0].copy())
+        ref_q.append(qs)
+        ref_com.append(coms)
+    ref_q_a, ref_com_a = np.array(ref_q), np.array(ref_com)  # (nw, steps, .)
+    start = time.perf_counter()
+    sim = BatchSim(built, len(peaks_mT), device=device, units=units)
+    setup_s = time.perf_counter() - start
+    n_axes = len(built.scene.field.axes)
+    col = built.scene.field.axes.index(built.scene.field.axes[-1])
+    peaks = torch.tensor(peaks_mT, dtype=torch.float64, device=sim.torch_device) * 1e-3
+    err_q = np.zeros(len(peaks_mT))
+    err_com = np.zeros(len(peaks_mT))
+    first_bad = [None] * len(peaks_mT)
+    hinge_t = torch.as_tensor(hinge_q.astype(np.int64), device=sim.torch_device)
+    start = time.perf_counter()
+    for k in range(n_steps):
+        field = torch.zeros((len(peaks_mT), n_axes), dtype=torch.float64, device=sim.torch_device)
+        field[:, col] = peaks * shape(k * dt)
+        sim.set_field_T(field)
+        sim.clear_flags()
+        sim.step(1)
+        bad = sim.health()["unstable"].cpu().numpy()
+        q = sim.qpos_si()[:, hinge_t].double().cpu().numpy()
+        com = sim.com_m().double().cpu().numpy()
+        with np.errstate(invalid="ignore"):
+            eq = np.abs(q - ref_q_a[:, k]).max(axis=1)
+            ec = np.abs(com - ref_com_a[:, k]).max(axis=1) * 1e3
+        for i in range(len(peaks_mT)):
+            if (bad[i] or not np.isfinite(eq[i])) and first_bad[i] is None:
+                first_bad[i] = k
+            if first_bad[i] is None:
+                err_q[i], err_com[i] = max(err_q[i], eq[i]), max(err_com[i], ec[i])
+    step_s = time.perf_counter() - start
+    return {
+        "scene": scene_name,
+        "preset": built.preset.name,
+        "profile": profile_name,
+        "period_s": period,
+        "n_steps": n_steps,
+        "simulated_s": n_steps * dt,
+        "peaks_mT": list(peaks_mT),
+        "max_hinge_error_rad": err_q.tolist(),
+        "max_com_error_mm": err_com.tolist(),
+        "hinge_range_rad": np.abs(ref_q_a).max(axis=(1, 2)).tolist(),
+        "first_unstable_step": first_bad,
+        "device": sim.device,
+        "buffers": sim.buffers.as_dict(),
+        "units": {"length": sim.units.length, "mass": sim.units.mass, "time": sim.units.time},
+        "setup_s": setup_s,
+        "batch_wall_s": step_s,
+    }
