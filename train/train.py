@@ -2,6 +2,7 @@
 
     python train/train.py --env magbots/Crawler-v0 --algo ppo [--timesteps N] [--seed S]
         [--n-envs K] [--out DIR] [--video] [--env-kwargs k=v ...] [--init-from DIR]
+        [--backend warp]   (the K envs as one MuJoCo Warp batch: extra .[gpu], docs/gpu.md)
 
 A thin entry over :func:`magbots.training.run.train`; hyperparameters come from
 train/hyperparams/<algo>.yml (keyed by env id). Writes DIR/model.zip, run.json, eval.json,
@@ -35,11 +36,17 @@ def main(argv: list[str] | None = None) -> int:
                    help="env keyword arguments (Python literals), merged over the YAML's")
     p.add_argument("--hyperparams-dir", default=None, help="default: train/hyperparams")
     p.add_argument("--vec-env", choices=VEC_ENVS, default=None, help="default: the YAML's (auto)")
+    p.add_argument("--backend", choices=("mujoco", "warp"), default="mujoco",
+                   help="warp: step the --n-envs envs together on MuJoCo Warp (= --vec-env warp)")
     p.add_argument("--torch-threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (0, 1, 2)")
     p.add_argument("--init-from", default=None, metavar="DIR",
                    help="continue a saved run: train --timesteps more from DIR's model")
     args = p.parse_args(argv)
+    if args.backend == "warp":
+        if args.vec_env not in (None, "warp"):
+            p.error(f"--vec-env {args.vec_env} conflicts with --backend warp")
+        args.vec_env = "warp"
 
     from magbots.errors import MagbotsError
     from magbots.training.run import summary_line, train

@@ -42,9 +42,9 @@ def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = 
                   device: str | None = "cpu", units=None) -> dict:
     """Errors of the batch against MuJoCo C over ``n_steps`` physics steps (default: one
     profile period) of every world. Returns a JSON-ready dict (see docs/gpu.md)."""
-    from magbots.batch.sim import BatchSim
-
     import torch
+
+    from magbots.batch.sim import BatchSim
 
     built = build(load_scene(scene_name))
     apply_joint_damping(built, DEFAULT_DAMPING_TIME_S)

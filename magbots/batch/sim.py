@@ -127,6 +127,7 @@ class BatchSim:
         self._stab_onset = t.as_tensor(built.stabilizer_onset_T, dtype=t.float32, device=self.torch_device)
         self.qpos0_si = t.as_tensor(built.model.qpos0, dtype=t.float32, device=self.torch_device)
         self._all = t.ones(nworld, dtype=t.bool, device=self.torch_device)
+        self._contacts_current = False  # Warp's contact list describes the last step
 
     # -- state in SI ---------------------------------------------------------------------
 
@@ -166,6 +167,7 @@ class BatchSim:
         with self._wp.ScopedDevice(self._dev):
             for _ in range(nstep):
                 self._mjw.step(self.warp_model, self.warp_data)
+        self._contacts_current = nstep > 0 or self._contacts_current
 
     # -- safety -------------------------------------------------------------------------------
 
@@ -181,9 +183,8 @@ class BatchSim:
         finite = t.isfinite(self.qpos).all(dim=1) & t.isfinite(self.qvel).all(dim=1)
         over = (self.overflow & BUFFER_OVERFLOW_BITS) != 0
         over |= self._nefc > self.buffers.njmax
-        counts = self.contacts_per_world()
-        if counts is not None:
-            over |= counts > self.buffers.nconmax
+        if self._contacts_current:  # a reset leaves a stale contact list behind
+            over |= self.contacts_per_world() > self.buffers.nconmax
         return {"nonfinite": ~finite, "overflow": over, "unstable": (~finite) | over}
 
     def contacts_per_world(self):
@@ -210,3 +211,4 @@ class BatchSim:
         if qvel_si is not None:
             self.qvel[mask] = (qvel_si * self._qvel_f)[mask]
         self.overflow[mask] = 0
+        self._contacts_current = False

@@ -212,3 +212,111 @@ def plot(result: dict, path) -> None:
         ax_e.set_xlabel("env.step / (frame_skip x mj_step)")
         ax_e.set_title("env overhead (grey: Gymnasium's own)", fontsize=10)
         ax_e.legend(fontsize=8, loc="lower right")
+
+
+# -- MuJoCo Warp batches (issue 13; the optional extra .[gpu]) ---------------------------------
+
+#: Scenes and world counts of the batch speed table; on Warp's CPU device the list stops
+#: where one measurement would exceed WARP_CPU_BUDGET_S.
+WARP_SCENES = ("crawler", "frog-swimmer")
+WARP_NWORLDS = (1, 4, 16, 64, 256, 1024, 4096, 8192)
+WARP_CPU_BUDGET_S = 20.0
+
+
+def _mujoco_c_rates(built, steps: int, nworld: int) -> dict:
+    """World-steps/s of MuJoCo C on one core (mj_step) and of ``mujoco.rollout`` with one
+    thread per CPU over ``nworld`` copies, the same model and field."""
+    import os
+
+    from mujoco import rollout
+
+    m = built.model
+    d = mujoco.MjData(m)
+    built.set_field(d, _field(built.scene))
+    mujoco.mj_step(m, d, nstep=20)
+    one = steps / best_wall_s(lambda: mujoco.mj_step(m, d, nstep=steps), repeats=2)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state, spec)
+    nthread = os.cpu_count() or 1
+    datas = [mujoco.MjData(m) for _ in range(nthread)]
+    ctrl = np.tile(d.ctrl, (nworld, 1, 1))
+    init = np.tile(state, (nworld, 1))
+    n = max(2, steps // max(1, nworld // nthread))
+    wall = best_wall_s(lambda: rollout.rollout(m, datas, init, ctrl, nstep=n), repeats=2)
+    return {"mujoco_c_one_core": one, "rollout_threads": nthread, "rollout": nworld * n / wall}
+
+
+def warp_speed(name: str, nworlds=WARP_NWORLDS, steps: int = 20, device: str | None = None,
+               progress: Callable[[str], None] = lambda _m: None) -> list[dict]:
+    """World-steps/s of one scene's batch against nworld, beside MuJoCo C (one core) and
+    ``mujoco.rollout`` (threads) over as many worlds, all in this process, 10 mT field, the
+    env's joint damping. On the CPU device it stops once a measurement costs more than
+    WARP_CPU_BUDGET_S (said in the row's ``stopped``)."""
+    import time
+
+    import torch
+
+    from magbots.batch.sim import BatchSim
+    from magbots.locomotion import DEFAULT_DAMPING_TIME_S, apply_joint_damping
+
+    built = build(load_scene(name))
+    apply_joint_damping(built, DEFAULT_DAMPING_TIME_S)
+    rows = []
+    for nworld in nworlds:
+        progress(f"warp {name} nworld={nworld}")
+        sim = BatchSim(built, nworld, device=device)
+        field = torch.zeros((nworld, len(built.scene.field.axes)), device=sim.torch_device)
+        field[:, -1] = FIELD_T
+        sim.set_field_T(field)
+        sim.step(2)  # compile / warm up
+        start = time.perf_counter()
+        sim.step(1)
+        one_step_s = time.perf_counter() - start
+        n = max(2, min(steps, int(WARP_CPU_BUDGET_S / 2 / max(one_step_s, 1e-9)))) if sim.on_cpu else steps
+        wall = best_wall_s(lambda n=n, sim=sim: sim.step(n), repeats=2)
+        health = sim.health()
+        row = {"scene": name, "nworld": nworld, "device": sim.device, "steps_timed": n,
+               "warp_world_steps_per_s": nworld * n / wall,
+               "unstable_worlds": int(health["unstable"].sum()),
+               "nconmax": sim.buffers.nconmax, "njmax": sim.buffers.njmax}
+        row.update(_mujoco_c_rates(built, max(n, 200), nworld))
+        rows.append(row)
+        if sim.on_cpu and 2 * wall > WARP_CPU_BUDGET_S:
+            row["stopped"] = f"larger nworld skipped: {wall:.1f} s per measurement on the CPU device"
+            break
+    return rows
+
+
+def run_warp_speed(quick: bool = False, device: str | None = None,
+                   progress: Callable[[str], None] = lambda _m: None) -> dict:
+    """The batch table of ``magbots bench speed --warp`` for WARP_SCENES."""
+    nworlds = (1, 4) if quick else WARP_NWORLDS
+    rows, notes = [], []
+    for name in WARP_SCENES:
+        try:
+            rows.extend(warp_speed(name, nworlds, steps=5 if quick else 20, device=device,
+                                   progress=progress))
+        except ImportError as e:
+            notes.append(f"warp rows skipped: {e}")
+            break
+    gpu = any(not r["device"].startswith("cpu") for r in rows)
+    if not gpu:
+        notes.append("GPU: not measured, no GPU was available (Warp's CPU device only)")
+    return {"rows": rows, "notes": notes}
+
+
+def warp_table(result: dict) -> str:
+    t = format_table(
+        result["rows"],
+        [
+            ("scene", "scene", "s"),
+            ("device", "device", "s"),
+            ("nworld", "nworld", "d"),
+            ("warp_world_steps_per_s", "warp world-steps/s", ".0f"),
+            ("mujoco_c_one_core", "C 1 core steps/s", ".0f"),
+            ("rollout", "rollout world-steps/s", ".0f"),
+            ("rollout_threads", "threads", "d"),
+        ],
+    )
+    return "\n".join([t, *(f"note: {n}" for n in result["notes"])])

@@ -39,6 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="effects: the scene whose effects are switched on one at a time (default eight-cell)",
     )
+    parser.add_argument("--warp", action="store_true",
+                        help="speed: add the MuJoCo Warp batch table (extra .[gpu]; docs/gpu.md)")
 
 
 def _check_output(path: str | None, suffix: str, what: str) -> Path | None:
@@ -74,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
         from magbots.bench import speed as mod
 
         result = mod.run_speed(quick=args.quick, progress=_progress)
+        if args.warp:
+            result["warp"] = mod.run_warp_speed(quick=args.quick, progress=_progress)
     elif args.kind == "effects":
         from magbots.bench import effects as mod
         from magbots.scene import load_scene
@@ -94,7 +98,10 @@ def run(args: argparse.Namespace) -> int:
         json.dump(result, sys.stdout, indent=2, allow_nan=False, default=_jsonable)
         sys.stdout.write("\n")
     else:
-        emit(result, False, mod.table(result))
+        text = mod.table(result)
+        if "warp" in result:
+            text += "\n\n" + mod.warp_table(result["warp"])
+        emit(result, False, text)
     return 0
 
 

@@ -117,12 +117,17 @@ def make_vec_env(config: TrainConfig, kind: str, normalize_from: Path | None = N
     """The training envs; ``normalize_from``: a vecnormalize.pkl to continue from."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
-    factories = [
-        _env_factory(config.env_id, config.env_kwargs, config.seed, i, config.max_pitch_deg)
-        for i in range(config.n_envs)
-    ]
-    venv = SubprocVecEnv(factories) if kind == "subproc" else DummyVecEnv(factories)
-    venv.seed(config.seed)
+    if kind == "warp":  # all n_envs worlds in one MuJoCo Warp batch (no max_pitch_deg guard)
+        from magbots.batch.sb3 import make_sb3_vec_env
+
+        venv = make_sb3_vec_env(config.env_id, config.n_envs, config.env_kwargs, config.seed)
+    else:
+        factories = [
+            _env_factory(config.env_id, config.env_kwargs, config.seed, i, config.max_pitch_deg)
+            for i in range(config.n_envs)
+        ]
+        venv = SubprocVecEnv(factories) if kind == "subproc" else DummyVecEnv(factories)
+        venv.seed(config.seed)
     if normalize_from is not None and normalize_from.is_file():
         return VecNormalize.load(str(normalize_from), venv)
     if config.normalize:
