@@ -95,7 +95,7 @@ def test_scale_model_leaves_the_original_alone_and_refuses_the_unknown():
     body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.1, 0, 0])
     with pytest.raises(NotImplementedError, match="ball joints"):
         scale_model(spec.compile(), UnitScale())
-    with pytest.raises(ValueError, match="UnitScale.length"):
+    with pytest.raises(ValueError, match=r"UnitScale\.length"):
         UnitScale(length=0.0)
 
 

@@ -97,8 +97,7 @@ class BatchSim:
             )
         else:
             log.info("magbots.batch: %s on %s (%s)", built.scene.name, self.device, dev.name)
-        d0 = mujoco.MjData(self.model)
-        mujoco.mj_forward(self.model, d0)
+        d0 = mujoco.MjData(self.model)  # qpos0, no contacts yet: every buffer size is accepted
         with wp.ScopedDevice(dev):
             self.warp_model = mjw.put_model(self.model)
             self.warp_data = mjw.put_data(self.model, d0, nworld=nworld, nconmax=self.buffers.nconmax,

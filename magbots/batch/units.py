@@ -7,10 +7,13 @@ the constraint Hessian of Newton's method 1e11, which float32 (MuJoCo Warp) cann
 (the eight-cell chain went NaN at step 2). A rotational entry is a mass times a length
 squared, so only the length unit changes that ratio: with lengths in mm both kinds of entry
 are the same order (a segment's l^2 / 12 is about 0.3 mm^2) and the condition number drops
-by about 1e6. Mass and time units do not change any condition number (they scale every entry
-of M and of the Hessian alike); they are chosen to keep magnitudes near 1 in float32: grams
-and milliseconds give timesteps of 0.25-0.5, contact time constants of 2, forces in newtons
-(g mm / ms^2 = 1 N) and torques in N mm.
+by 1e3-1e6 (crawler 1.8e8 -> 1.6e5, eight-cell 3.6e8 -> 2.1e6, swimmer 6.1e9 -> 2.4e6).
+What is left is the chain's own spread (the whole body's rotational inertia against that of
+a half-length end segment), which no unit changes. Mass and time units change no condition
+number (they scale every entry of M and of the Hessian alike); grams keep masses near 1.
+Time stays in seconds: with milliseconds MuJoCo C still follows SI to 1e-9, but MuJoCo
+Warp 4.0.0 did not (0.3 rad off the C rollout within 100 steps at 200 mT, against 5e-5 in
+seconds): some part of Warp is not covariant in the time unit (not chased further).
 
 :func:`scale_model` returns a copy of the model in the new units, every dimensioned field
 multiplied by its factor, then ``mj_setConst`` recomputes the derived constants (invweights,
@@ -18,7 +21,9 @@ dof_M0, fluid virtual masses, bounding volumes). The control (the field in tesla
 stabilizer's dampers) is left in tesla, so actuator gears and gains carry the force and
 torque factors. :class:`UnitScale` converts states both ways. The change is exact in exact
 arithmetic: the scaled model on MuJoCo C (float64) follows the unscaled one to rounding
-(tests/test_batch.py, docs/gpu.md).
+(tests/test_batch.py, docs/gpu.md). One thing does not scale: MuJoCo's solvers stop when
+improvement / trace(M) < tolerance, and the trace adds kg of slides to kg m^2 of hinges, so
+the tolerance is rescaled to keep the SI stopping rule (:func:`_tolerance_factor`).
 
 Only the elements magbots scenes use are scaled (hinge, slide and free joints, fixed
 tendons over hinges, site actuators with a fixed gain, tendon actuators with an affine gain,

@@ -14,7 +14,7 @@ An entry's keys:
 | --- | --- |
 | n_timesteps | total env steps (``--timesteps`` overrides) |
 | n_envs | parallel envs (``--n-envs`` overrides) |
-| vec_env | "auto" (default), "dummy" or "subproc" (see :func:`choose_vec_env`), or "warp": the MuJoCo Warp batch (:mod:`magbots.batch`, extra ``.[gpu]``) |
+| vec_env | "auto" (default), "dummy", "subproc" (:func:`choose_vec_env`), "warp" (:mod:`magbots.batch`) |
 | normalize | VecNormalize: true, false, or a mapping of its arguments (norm_obs, norm_reward, ...) |
 | env_kwargs | keyword arguments of the env (``--env-kwargs k=v`` overrides or adds) |
 | policy | the SB3 policy name (MlpPolicy) |
