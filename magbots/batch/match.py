@@ -39,7 +39,8 @@ def unit_profile(scene_name: str) -> tuple[Callable[[float], float], float, str]
 
 
 def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = None,
-                  device: str | None = "cpu", units=None) -> dict:
+                  device: str | None = "cpu", units=None, solver: str | None = None,
+                  iterations: int | None = None) -> dict:
     """Errors of the batch against MuJoCo C over ``n_steps`` physics steps (default: one
     profile period) of every world. Returns a JSON-ready dict (see docs/gpu.md)."""
     import torch
@@ -72,7 +73,7 @@ def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = 
         ref_com.append(coms)
     ref_q_a, ref_com_a = np.array(ref_q), np.array(ref_com)  # (nw, steps, .)
     start = time.perf_counter()
-    sim = BatchSim(built, len(peaks_mT), device=device, units=units)
+    sim = BatchSim(built, len(peaks_mT), device=device, units=units, solver=solver, iterations=iterations)
     setup_s = time.perf_counter() - start
     n_axes = len(built.scene.field.axes)
     col = built.scene.field.axes.index(built.scene.field.axes[-1])
@@ -114,6 +115,8 @@ def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = 
         "first_unstable_step": first_bad,
         "device": sim.device,
         "buffers": sim.buffers.as_dict(),
+        "solver": {2: "Newton", 1: "CG"}.get(int(sim.model.opt.solver), str(sim.model.opt.solver)),
+        "iterations": int(sim.model.opt.iterations),
         "units": {"length": sim.units.length, "mass": sim.units.mass, "time": sim.units.time},
         "setup_s": setup_s,
         "batch_wall_s": step_s,

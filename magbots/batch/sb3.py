@@ -5,7 +5,9 @@ field, rewards and resets stay on the Warp device and only the (N, obs) array, r
 dones cross to the host once per step (SB3's PPO keeps its rollout buffer in numpy). Done
 worlds carry ``terminal_observation`` and ``TimeLimit.truncated`` as SB3 expects (the batch
 already reset them, as SB3's own VecEnvs do). Wrap it in ``VecMonitor`` for episode
-statistics (:func:`make_sb3_vec_env` does).
+statistics (:func:`make_sb3_vec_env` does). With ``unit_actions`` the actions are the field
+in units of the coil limit, in [-1, 1], as magbots.training's ``make_env`` gives them to a
+policy (so a policy trained here runs on the CPU envs unchanged).
 """
 
 from __future__ import annotations
@@ -22,9 +24,15 @@ from magbots.batch.vector_env import BatchedMagbotsEnv
 class SB3BatchVecEnv(VecEnv):
     """SB3 view of a batched magbots env (``num_envs`` worlds on MuJoCo Warp)."""
 
-    def __init__(self, env: BatchedMagbotsEnv):
+    def __init__(self, env: BatchedMagbotsEnv, unit_actions: bool = True):
+        from gymnasium import spaces
+
         self.env = env
-        super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
+        space = env.single_action_space
+        self._action_scale = float(space.high.max()) if unit_actions else 1.0
+        if unit_actions:
+            space = spaces.Box(-1.0, 1.0, shape=space.shape, dtype=np.float32)
+        super().__init__(env.num_envs, env.single_observation_space, space)
         self._actions: np.ndarray | None = None
         self._seed: int | None = None
 
@@ -34,7 +42,7 @@ class SB3BatchVecEnv(VecEnv):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions, dtype=np.float32).reshape(
+        self._actions = self._action_scale * np.asarray(actions, dtype=np.float32).reshape(
             (self.num_envs, *self.action_space.shape))
 
     def step_wait(self):
@@ -77,8 +85,10 @@ class SB3BatchVecEnv(VecEnv):
 
 
 def make_sb3_vec_env(env_id: str, n_envs: int, env_kwargs: dict[str, Any] | None = None,
-                     seed: int = 0, device: str | None = None) -> VecMonitor:
+                     seed: int = 0, device: str | None = None, max_pitch_deg: float | None = None,
+                     unit_actions: bool = True) -> VecMonitor:
     """``n_envs`` worlds of ``env_id`` on MuJoCo Warp as an SB3 VecEnv with VecMonitor."""
-    venv = SB3BatchVecEnv(BatchedMagbotsEnv(env_id, n_envs, device=device, **(env_kwargs or {})))
+    env = BatchedMagbotsEnv(env_id, n_envs, device=device, max_pitch_deg=max_pitch_deg, **(env_kwargs or {}))
+    venv = SB3BatchVecEnv(env, unit_actions=unit_actions)
     venv.seed(seed)
     return VecMonitor(venv)

@@ -32,6 +32,7 @@ log = logging.getLogger("magbots.batch")
 #: Warp's overflow bits that mean a world's contacts or constraint rows did not fit its
 #: buffers (its answers are then wrong): nefc, njmax_nnz, broadphase, narrowphase, CCD.
 BUFFER_OVERFLOW_BITS = (1 << 0) | (1 << 1) | (1 << 2) | (1 << 3) | (1 << 4)
+_SOLVERS = {"Newton": mujoco.mjtSolver.mjSOL_NEWTON, "CG": mujoco.mjtSolver.mjSOL_CG}
 
 
 def _import_warp():
@@ -61,6 +62,9 @@ class BatchSim:
         device: a Warp device name ("cpu", "cuda:0") or None for Warp's default.
         units: the batch's units (default mm, g, ms; ``UnitScale(1, 1, 1)`` keeps SI).
         buffers: contact / row buffers per world (default: derived from the scene).
+        solver: "Newton" or "CG" for the batch (default: the preset's, Newton), and
+            ``iterations`` its limit (default: the preset's). CG needs no factorization of
+            the constraint Hessian, which float32 Newton can fail on (docs/gpu.md).
 
     Attributes: ``device`` (str), ``on_cpu``, ``buffers``, ``model`` (the scaled MjModel),
     ``warp_model``, ``warp_data``, ``torch_device``.
@@ -73,6 +77,8 @@ class BatchSim:
         device: str | None = None,
         units: UnitScale | None = None,
         buffers: Buffers | None = None,
+        solver: str | None = None,
+        iterations: int | None = None,
     ):
         if isinstance(nworld, bool) or not isinstance(nworld, int) or nworld < 1:
             raise InputError("nworld", nworld, "an integer >= 1")
@@ -83,6 +89,14 @@ class BatchSim:
         self.units = units or UnitScale()
         si = copy.deepcopy(built.model)
         si.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        if solver is not None:
+            if solver not in _SOLVERS:
+                raise InputError("solver", solver, ", ".join(_SOLVERS))
+            si.opt.solver = _SOLVERS[solver]
+        if iterations is not None:
+            if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+                raise InputError("iterations", iterations, "an integer >= 1")
+            si.opt.iterations = iterations
         self.model = scale_model(si, self.units)
         self.buffers = buffers or contact_buffers(built)
         dev = wp.get_device(device)
@@ -100,6 +114,8 @@ class BatchSim:
         d0 = mujoco.MjData(self.model)  # qpos0, no contacts yet: every buffer size is accepted
         with wp.ScopedDevice(dev):
             self.warp_model = mjw.put_model(self.model)
+            # overflows are read per world from Data.overflow (health()), not printed per step
+            self.warp_model.opt.warn_overflow = 0
             self.warp_data = mjw.put_data(self.model, d0, nworld=nworld, nconmax=self.buffers.nconmax,
                                           njmax=self.buffers.njmax)
         self._dev = dev

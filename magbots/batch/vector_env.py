@@ -62,11 +62,14 @@ class BatchedMagbotsEnv(VectorEnv):
         num_envs: number of worlds.
         device: Warp device ("cpu", "cuda:0") or None (Warp's default: a GPU if present).
         max_episode_steps: default the id's registered value.
+        max_pitch_deg: the training gait guard of magbots.training (None: off): a world
+            whose body pitch leaves +/- this ends its episode (``info["pitch_guard"]``).
         **env_kwargs: the env's keyword arguments (as ``gymnasium.make``).
     """
 
     def __init__(self, env_id: str, num_envs: int, device: str | None = None,
-                 max_episode_steps: int | None = None, **env_kwargs: Any):
+                 max_episode_steps: int | None = None, max_pitch_deg: float | None = None,
+                 **env_kwargs: Any):
         import torch
 
         env_kwargs.pop("render_mode", None)
@@ -80,6 +83,10 @@ class BatchedMagbotsEnv(VectorEnv):
         tdev = self.sim.torch_device
         self._t = torch
         self.max_episode_steps = max_episode_steps or registered_steps or 10**9
+        if max_pitch_deg is not None and not (
+                isinstance(max_pitch_deg, int | float) and 0 < max_pitch_deg < math.inf):
+            raise InputError("max_pitch_deg", max_pitch_deg, "None or a number of degrees > 0")
+        self.max_pitch_rad = math.inf if max_pitch_deg is None else math.radians(max_pitch_deg)
         self.single_action_space = tpl.action_space
         self.single_observation_space = spaces.Box(
             -np.inf, np.inf, shape=tpl.observation_space.shape, dtype=np.float32)
@@ -231,10 +238,14 @@ class BatchedMagbotsEnv(VectorEnv):
         reward = progress + field_cost
         obs = self._obs()
         obs = t.where(ok[:, None], obs, self._last_obs)
-        terminated = unstable.clone()
+        guard = t.zeros_like(unstable)
+        if self.max_pitch_rad < math.inf and self._pitch_q >= 0:
+            guard = s.qpos_si()[:, self._pitch_q].abs() > self.max_pitch_rad
+        terminated = unstable | guard
         truncated = (self._steps >= self.max_episode_steps) & ~terminated
         info = self._info(unstable, health["nonfinite"], health["overflow"],
                           {"progress": progress, "field_cost": field_cost})
+        info["pitch_guard"] = guard
         done = terminated | truncated
         if bool(done.any()):
             info["final_obs"] = obs.clone()

@@ -117,10 +117,11 @@ def make_vec_env(config: TrainConfig, kind: str, normalize_from: Path | None = N
     """The training envs; ``normalize_from``: a vecnormalize.pkl to continue from."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
-    if kind == "warp":  # all n_envs worlds in one MuJoCo Warp batch (no max_pitch_deg guard)
+    if kind == "warp":  # all n_envs worlds in one MuJoCo Warp batch (magbots.batch)
         from magbots.batch.sb3 import make_sb3_vec_env
 
-        venv = make_sb3_vec_env(config.env_id, config.n_envs, config.env_kwargs, config.seed)
+        venv = make_sb3_vec_env(config.env_id, config.n_envs, config.env_kwargs, config.seed,
+                                max_pitch_deg=config.max_pitch_deg)
     else:
         factories = [
             _env_factory(config.env_id, config.env_kwargs, config.seed, i, config.max_pitch_deg)
