@@ -218,3 +218,15 @@ def test_sb3_trains_on_the_batch(warp_mods):
     assert model.num_timesteps >= 16
     assert len(model.ep_info_buffer) >= 2  # truncations after 6 steps reached VecMonitor
     venv.close()
+
+
+@pytest.mark.warp
+def test_warp_speed_rows_name_their_device(warp_mods):
+    from magbots.bench.speed import warp_speed, warp_table
+
+    rows = warp_speed("crawler", nworlds=(2,), steps=2)
+    assert rows[0]["device"] == "cpu" and rows[0]["nworld"] == 2
+    for key in ("warp_world_steps_per_s", "mujoco_c_one_core", "rollout"):
+        assert rows[0][key] > 0
+    result = {"rows": rows, "notes": []}
+    assert "warp world-steps/s" in warp_table(result)
