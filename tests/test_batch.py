@@ -130,9 +130,10 @@ def test_batched_crawler_matches_mujoco_c(warp_mods):
     r = match_rollout("crawler", [28.0, 200.0], n_steps=150)
     assert r["device"] == "cpu"
     assert r["first_unstable_step"] == [None, None]
-    assert r["max_hinge_error_rad"][0] < 2e-3
-    assert r["max_hinge_error_rad"][1] < 2e-2
-    assert max(r["max_com_error_mm"]) < 0.05
+    # measured 4.2e-6 and 5.8e-5 rad, COM 1.1e-5 and 1.7e-4 mm (Warp CPU device)
+    assert r["max_hinge_error_rad"][0] < 1e-4
+    assert r["max_hinge_error_rad"][1] < 1e-3
+    assert max(r["max_com_error_mm"]) < 2e-3
 
 
 @pytest.mark.warp
@@ -143,8 +144,9 @@ def test_batched_swimmer_matches_mujoco_c(warp_mods):
 
     r = match_rollout("frog-swimmer", [190.0, 200.0], n_steps=100)
     assert r["first_unstable_step"] == [None, None]
+    # measured 1.1e-4 rad, COM 1.8e-5 mm
     assert max(r["max_hinge_error_rad"]) < 1e-3
-    assert max(r["max_com_error_mm"]) < 0.01
+    assert max(r["max_com_error_mm"]) < 2e-4
 
 
 @pytest.mark.warp
