@@ -232,3 +232,31 @@ def test_warp_speed_rows_name_their_device(warp_mods):
         assert rows[0][key] > 0
     result = {"rows": rows, "notes": []}
     assert "warp world-steps/s" in warp_table(result)
+
+
+@pytest.mark.warp
+def test_train_py_backend_warp_trains_ppo(warp_mods, tmp_path):
+    """train/train.py --backend warp: PPO on the batch, a few steps, then the usual
+    evaluation on the CPU env; a conflicting --vec-env is refused."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    import yaml
+
+    root = Path(__file__).resolve().parents[1]
+    entry = yaml.safe_load((root / "train/hyperparams/ppo.yml").read_text())["magbots/Crawler-v0"]
+    entry.update(n_steps=8, batch_size=8, n_epochs=1, n_envs=2, n_timesteps=16)
+    (tmp_path / "hp").mkdir()
+    (tmp_path / "hp/ppo.yml").write_text(yaml.safe_dump({"magbots/Crawler-v0": entry}))
+    spec = importlib.util.spec_from_file_location("train_script", root / "train/train.py")
+    train_script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(train_script)
+    args = ["--env", "magbots/Crawler-v0", "--algo", "ppo", "--backend", "warp", "--n-envs", "2",
+            "--timesteps", "16", "--hyperparams-dir", str(tmp_path / "hp"), "--out", str(tmp_path / "run")]
+    with pytest.raises(SystemExit):
+        train_script.main([*args, "--vec-env", "dummy"])
+    assert train_script.main(args) == 0
+    run = json.loads((tmp_path / "run/run.json").read_text())
+    assert run["vec_env"]["chosen"] == "warp" and run["trained_timesteps"] >= 16
+    assert (tmp_path / "run/eval.json").is_file()
