@@ -179,12 +179,13 @@ def test_make_vec_gives_the_batched_env(warp_mods):
     import gymnasium as gym
 
     import magbots.gym  # noqa: F401  (registers the ids)
-    from magbots.batch.vector_env import BatchedMagbotsEnv
+    from magbots.batch.vector_env import WARP_FLOOR_CONTACT, BatchedMagbotsEnv
 
     env = gym.make_vec("magbots/Crawler-v0", num_envs=3, vectorization_mode="vector_entry_point",
                        device="cpu", reset_noise_scale=0.0)
     assert isinstance(env, BatchedMagbotsEnv) and env.device == "cpu"
-    cpu = gym.make("magbots/Crawler-v0", reset_noise_scale=0.0)
+    assert env.sim.built.model.npair == 0  # the batch's floor contact: the segments' geoms
+    cpu = gym.make("magbots/Crawler-v0", reset_noise_scale=0.0, floor_contact=WARP_FLOOR_CONTACT)
     obs, _ = env.reset(seed=0)
     obs_c, _ = cpu.reset(seed=0)
     assert obs.shape == (3, *cpu.observation_space.shape)

@@ -9,6 +9,7 @@ the scene's paper profile when it has one (``magbots.profiles.paper_profile``), 
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 
@@ -17,7 +18,9 @@ import numpy as np
 
 from magbots.errors import InputError
 from magbots.locomotion import DEFAULT_DAMPING_TIME_S, apply_joint_damping
+from magbots.batch.vector_env import WARP_FLOOR_CONTACT
 from magbots.physics import build
+from magbots.presets import get_preset
 from magbots.scene import load_scene
 
 
@@ -47,7 +50,8 @@ def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = 
 
     from magbots.batch.sim import BatchSim
 
-    built = build(load_scene(scene_name))
+    scene = load_scene(scene_name)
+    built = build(scene, dataclasses.replace(get_preset(scene.preset), floor_contact=WARP_FLOOR_CONTACT))
     apply_joint_damping(built, DEFAULT_DAMPING_TIME_S)
     m = built.model
     dt = float(m.opt.timestep)

@@ -122,7 +122,7 @@ def _scale_solref(solref: np.ndarray, time: float) -> None:
 
 def _check_supported(m: mujoco.MjModel) -> None:
     problems = []
-    for name in ("neq", "nflex", "nmesh", "nhfield", "nsensor", "npair", "nkey", "nplugin", "na"):
+    for name in ("neq", "nflex", "nmesh", "nhfield", "nsensor", "nkey", "nplugin", "na"):
         if getattr(m, name):
             problems.append(f"{name} = {getattr(m, name)}")
     if (m.jnt_type == _J.mjJNT_BALL).any():
@@ -143,6 +143,8 @@ def _check_supported(m: mujoco.MjModel) -> None:
             mujoco.mjtGain.mjGAIN_FIXED, mujoco.mjtGain.mjGAIN_AFFINE)
         if not (site_motor or tendon_affine) or bias != mujoco.mjtBias.mjBIAS_NONE or m.actuator_dyntype[a]:
             problems.append(f"actuator {a} (trn {trn}, gain {gain}, bias {bias})")
+    if m.npair and np.any(m.pair_adhesion != 0):
+        problems.append("contact pairs with adhesion")
     if problems:
         raise NotImplementedError(
             "magbots.batch.units.scale_model does not know the units of: " + "; ".join(problems))
@@ -201,6 +203,13 @@ def scale_model(model: mujoco.MjModel, units: UnitScale) -> mujoco.MjModel:
     m.geom_friction[:, 1:] *= L  # torsional and rolling friction are lengths
     _scale_solref(m.geom_solref, T)
     m.geom_solimp[:, 2] *= L
+    # explicit contact pairs (the floor's edge points, Preset.floor_contact = "edges")
+    m.pair_margin[:] *= L
+    m.pair_gap[:] *= L
+    m.pair_friction[:, 2:] *= L  # torsional and rolling friction are lengths
+    _scale_solref(m.pair_solref, T)
+    _scale_solref(m.pair_solreffriction, T)
+    m.pair_solimp[:, 2] *= L
     m.site_pos[:] *= L
     m.site_size[:] *= L
     # tendons (fixed, over hinges: lengths in rad, forces are torques)

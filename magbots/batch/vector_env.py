@@ -41,13 +41,30 @@ from magbots.errors import InputError
 from magbots.gym.base import MagbotsEnv
 
 
+#: The floor contact the batch builds (see _template_env): the segments' own geoms.
+WARP_FLOOR_CONTACT = "shape"
+
+
 def _template_env(env_id: str, env_kwargs: dict[str, Any]) -> tuple[MagbotsEnv, int | None]:
     spec = gym.spec(env_id)
+    # Warp's explicit contact pairs (Preset.floor_contact = "edges", the CPU default) drift
+    # from MuJoCo C: on the crawler, 150 steps at 200 mT, 0.033 rad against 7e-5 rad with the
+    # segments' own geoms touching the floor (docs/gpu.md). The batch keeps geom contact.
+    env_kwargs = {"floor_contact": WARP_FLOOR_CONTACT, **env_kwargs}
     env = gym.make(env_id, **env_kwargs).unwrapped
     if not isinstance(env, MagbotsEnv):
         raise InputError("env_id", env_id, "a magbots env id (magbots.registration.ENV_IDS)")
     cls = type(env)
-    if cls._reward_terms is not MagbotsEnv._reward_terms or env._extra_observation_names():
+    # the crawlers' crawl-keeping option (magbots/gym/crawler.py) adds a reward term and a
+    # termination; off (its default) they are inert, and the batch does not compute them
+    flight_off = (getattr(env, "flight_penalty_weight", 0.0) == 0.0
+                  and getattr(env, "max_flight_height_mm", None) is None)
+    inert_override = flight_off and hasattr(env, "flight_height_mm")
+    if inert_override is False and cls._reward_terms is not MagbotsEnv._reward_terms:
+        raise NotImplementedError(
+            f"{env_id}: the crawl-keeping option (flight_penalty_weight, max_flight_height_mm) "
+            "is not computed by the batched env; train it with the CPU envs")
+    if env._extra_observation_names():
         raise NotImplementedError(
             f"{env_id}: {cls.__name__} overrides the reward or the observation; the batched "
             "env computes only MagbotsEnv's own terms")
