@@ -54,6 +54,9 @@ SHAPE_WINDOW = 100
 NEWTON_MAX_ITERATIONS = 30
 NEWTON_FD_STEP_RAD = 1e-7
 NEWTON_MAX_STEP_RAD = 0.5
+#: How far (rad, along the most unstable mode) the state is moved off an unstable balance
+#: Newton found, so that the relaxation leaves it instead of reporting it converged.
+UNSTABLE_NUDGE_RAD = 1e-3
 
 
 @dataclass
@@ -103,6 +106,7 @@ class StaticSolver:
             self.model.jnt_type[self.model.dof_jntid] == mujoco.mjtJoint.mjJNT_HINGE
         )
         self.hinge_qpos = self.model.jnt_qposadr[self.model.dof_jntid[built.hinge_dofs]]
+        self._unstable_direction: np.ndarray | None = None
         # Newton on the joint angles needs a unique, well-posed force balance: a clamped
         # chain of hinges only (no contact, no free root whose translation has no stiffness).
         self._newton_applies = (
@@ -160,6 +164,12 @@ class StaticSolver:
             if self._newton_applies:
                 converged, steps = self._newton_force_balance(tol)
                 method = "newton" if converged else method
+                if self._unstable_direction is not None:
+                    # Newton found an unstable balance (e.g. the straight beam anti-aligned
+                    # with the field): at rest there, the relaxation would stay and report it
+                    # converged. Nudge the state along the unstable mode, as any disturbance
+                    # would, so that the relaxation leaves it.
+                    d.qpos[:] += UNSTABLE_NUDGE_RAD * self._unstable_direction
             if not converged:
                 converged, relax = self._relax_to_force_balance(tol, max_steps)
                 steps += relax
@@ -219,6 +229,7 @@ class StaticSolver:
         balance the way the dynamics would. With qvel = 0 damping plays no part."""
         m, d = self.model, self.data
         q0 = d.qpos.copy()
+        self._unstable_direction = None
         if self._energy is not None:
             field_T = self.built.field_of(d)
             done, iterations = self._energy.newton(d.qpos, field_T, tol, self._load_scale)
@@ -248,8 +259,10 @@ class StaticSolver:
             previous = residual
             if residual < tol:  # stable? (the last stiffness evaluated, near this state)
                 symmetric = 0.5 * (stiffness + stiffness.T)
-                if np.all(np.linalg.eigvalsh(symmetric) > 0.0):
+                values, vectors = np.linalg.eigh(symmetric)
+                if np.all(values > 0.0):
                     return True, iteration
+                self._unstable_direction = vectors[:, 0]  # the most unstable mode
                 break  # a balance, but unstable: let the relaxation leave it
             try:
                 step = np.linalg.solve(stiffness, f)

@@ -6,8 +6,11 @@ import csv
 import json
 
 import mujoco
+import numpy as np
 
 from magbots.cli import main
+from magbots.physics import build
+from magbots.scene import load_scene
 
 STATIC_KEYS = {
     "scene",
@@ -78,9 +81,28 @@ def test_scenes_and_export(capsys, tmp_path):
     assert {"cantilever", "eight-cell"} <= names
     assert all(s["effects"] for s in out["scenes"])
     xml = tmp_path / "e.xml"
-    assert main(["export", "eight-cell", "-o", str(xml)]) == 0
-    model = mujoco.MjModel.from_xml_path(str(xml))
-    mujoco.mj_step(model, mujoco.MjData(model))
+    assert main(["export", "eight-cell", "-o", str(xml), "--preset", "fast"]) == 0
+    capsys.readouterr()
+    exported = mujoco.MjModel.from_xml_path(str(xml))  # plain MuJoCo, no magbots
+    built = build(load_scene("eight-cell"), "fast")
+    ours = built.model
+    assert (exported.nq, exported.nv, exported.nu, exported.nbody, exported.ntendon) == (
+        ours.nq, ours.nv, ours.nu, ours.nbody, ours.ntendon)
+    # MjSpec.to_xml writes 6 significant digits (MuJoCo 4.0.1): the exported numbers agree to
+    # that, not to the last bit
+    np.testing.assert_allclose(exported.body_mass, ours.body_mass, rtol=1e-5)
+    np.testing.assert_allclose(exported.jnt_stiffness, ours.jnt_stiffness, rtol=1e-5)
+    np.testing.assert_allclose(exported.tendon_stiffness, ours.tendon_stiffness, rtol=1e-5)
+    np.testing.assert_allclose(exported.actuator_gear, ours.actuator_gear, rtol=1e-5, atol=1e-12)
+    # the same field on both (ctrl in tesla per actuator), 200 steps: the same motion
+    a, b = mujoco.MjData(exported), mujoco.MjData(ours)
+    built.set_field(b, np.array([0.0, 0.0, 0.01]))
+    a.ctrl[:] = b.ctrl
+    mujoco.mj_step(exported, a, 200)
+    mujoco.mj_step(ours, b, 200)
+    moved = float(np.max(np.abs(b.qpos - ours.qpos0)))
+    assert moved > 1e-2  # the chain folds
+    assert float(np.max(np.abs(a.qpos - b.qpos))) < 1e-4 * moved
 
 
 def test_bad_input_one_line_no_traceback(capsys, tmp_path):

@@ -9,11 +9,14 @@ import numpy as np
 import pytest
 
 from magbots import cli
-from magbots.physics.builder import build
 from magbots.locomotion import Rollout, apply_joint_damping, control_substeps, crawl
+from magbots.physics.builder import build
 from magbots.presets import get_preset
 from magbots.profiles import ConstantField, CrawlerCycle
 from magbots.scene import load_scene
+
+#: SPEC 2.3: translational strain per cycle at a 28 mT peak (distance / 60 mm)
+PAPER_STRAIN_PER_CYCLE = 0.10
 
 CONTRACT_KEYS = {
     "strain_per_cycle",
@@ -37,9 +40,10 @@ def forward_and_reverse():
 def test_crawler_moves_forward_near_the_paper_reference(forward_and_reverse):
     fwd, _ = forward_and_reverse
     assert fwd["completed"] and fwd["warnings"] == []
-    # SPEC 2.3: 10 % per cycle at 28 mT; the calibration reaches it within a few %, the
-    # test keeps the issue's 30 % band.
-    assert 0.07 < fwd["strain_per_cycle"] < 0.13
+    # SPEC 2.3: 10 % per cycle at 28 mT. The calibration (locomotion.py) reaches 11.0 %; the
+    # band is the paper's value +/-15 %, tight enough to catch the gait's physics changing:
+    # the substrate's friction x0.6 gives 8.2 %.
+    assert PAPER_STRAIN_PER_CYCLE * 0.85 < fwd["strain_per_cycle"] < PAPER_STRAIN_PER_CYCLE * 1.15
     assert fwd["displacement_mm"] == pytest.approx(fwd["strain_per_cycle"] * 60.0 * 2, rel=1e-9)
     assert fwd["speed_mm_s"] == pytest.approx(fwd["displacement_mm"] / 2.0, rel=1e-9)
     assert fwd["speed_bl_s"] == pytest.approx(fwd["speed_mm_s"] / 60.0, rel=1e-9)
@@ -94,24 +98,21 @@ def test_rollout_field_and_damping():
     assert np.allclose(result.field_T[1:, 2], [profile.value(t)[2] for t in t_mid])
 
 
-def test_video_of_a_scene_and_of_an_env_id(tmp_path):
+def test_video_of_a_scene_and_of_an_env_id(tmp_path, gl):
     from magbots.commands.video import render_scene_video, scene_of
     from magbots.errors import InputError
 
     assert scene_of("magbots/Crawler-v0") == "crawler"
     with pytest.raises(InputError, match="paper profile"):
         render_scene_video("eight-cell", str(tmp_path / "x.mp4"), seconds=0.1)
-    try:
-        summary = render_scene_video(
-            "magbots/Crawler-v0",
-            str(tmp_path / "c.mp4"),
-            seconds=0.2,
-            width=160,
-            height=120,
-            preset="fast",
-        )
-    except RuntimeError as e:  # no OpenGL context on this machine
-        pytest.skip(str(e))
+    summary = render_scene_video(
+        "magbots/Crawler-v0",
+        str(tmp_path / "c.mp4"),
+        seconds=0.2,
+        width=160,
+        height=120,
+        preset="fast",
+    )
     assert summary["completed"] and summary["frames"] >= 6
     assert (tmp_path / "c.mp4").stat().st_size > 0
 
@@ -127,20 +128,18 @@ def _fine_step_cycles(damping_time_s: float, rel_change: float) -> list[float]:
     return r["strain_each_cycle"]
 
 
-def _sensitivity(damping_time_s: float) -> float:
-    """The largest relative change of a cycle's strain under a 1e-6 relative field change."""
-    a = _fine_step_cycles(damping_time_s, 0.0)
-    b = _fine_step_cycles(damping_time_s, 1e-6)
-    return max(abs(y / x - 1.0) for x, y in zip(a, b, strict=True))
-
-
-def test_the_fine_step_gait_is_far_less_sensitive_at_the_default_loss_time():
-    """At timesteps where the integrator's numerical damping no longer shapes the gait (8
-    segments, dt = 6.25e-5 s), a 1e-6 relative change of the field moved the second cycle's
-    strain by 12 % at the former loss time, 3e-4 s, and by 2.6 % at the default, 6e-4 s (see
-    locomotion.DEFAULT_DAMPING_TIME_S; a residual sensitivity the accuracy benchmark's crawler
-    reference measures as its standard error)."""
+def test_the_fine_step_gait_crawls_like_the_paper_and_its_spread_is_bounded():
+    """Where the integrator's numerical damping no longer shapes the gait (8 segments,
+    dt = 6.25e-5 s), the crawler under the default elastomer loss time still crawls like the
+    paper (10 % per cycle +/-15 %), and tiny perturbations of the field (1e-6 relative, the
+    size of rounding in a profile) spread the two-cycle strain by less than 10 % of it
+    (measured 3.6 %; at the former loss time 3e-4 s the spread was 16 %: the gait had no
+    converged value, see locomotion.DEFAULT_DAMPING_TIME_S). A gait at fine steps is not
+    smooth in its inputs (contact switching): the spread is the bound asserted, not a
+    derivative."""
     from magbots.locomotion import DEFAULT_DAMPING_TIME_S
 
-    assert _sensitivity(DEFAULT_DAMPING_TIME_S) < 0.05
-    assert _sensitivity(3e-4) > 0.08
+    strains = [float(np.mean(_fine_step_cycles(DEFAULT_DAMPING_TIME_S, rel))) for rel in (0.0, 1e-6, -1e-6)]
+    for strain in strains:
+        assert PAPER_STRAIN_PER_CYCLE * 0.85 < strain < PAPER_STRAIN_PER_CYCLE * 1.15, strains
+    assert (max(strains) - min(strains)) / np.mean(strains) < 0.10, strains

@@ -36,6 +36,16 @@ PINNED_COUNTS: dict[str, tuple[int, int, int, int, int]] = {
 }
 
 
+#: The checkers' warnings about choices the envs make on purpose (their docstrings): the
+#: observations are unbounded Boxes, the action is the field in mT (+/- the coil limit), not
+#: a normalized [-1, 1]. Matched from the start of the message (gymnasium colours it).
+INTENDED_CHECKER_WARNINGS = (
+    r".*A Box observation space (maximum|minimum) value is -?infinity",
+    r".*For Box action spaces, we recommend using a symmetric and normalized space",
+    r".*We recommend you to use a symmetric and normalized Box action space",
+)
+
+
 def make(env_id: str, **kwargs):
     return gym.make(env_id, disable_env_checker=True, **kwargs)
 
@@ -67,9 +77,11 @@ def test_gymnasium_and_sb3_env_checkers(env_id):
 
     env = make(env_id)
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # unbounded Box observations are intended
+        warnings.simplefilter("error")  # any other checker warning fails the test
+        for message in INTENDED_CHECKER_WARNINGS:
+            warnings.filterwarnings("ignore", message=message)
         gym_check(env.unwrapped, skip_render_check=True)
-        sb3_check(env.unwrapped, warn=False)
+        sb3_check(env.unwrapped, warn=True)
     env.close()
 
 
@@ -194,14 +206,11 @@ def test_crawler_forward_direction_flips_the_progress_reward():
         make("magbots/Crawler-v0", forward_direction=0)
 
 
-def test_rgb_array_render():
+def test_rgb_array_render(gl):
     env = make("magbots/Crawler-v0", render_mode="rgb_array", width=160, height=120)
     env.reset(seed=0)
     env.step(np.array([20.0], dtype=np.float32))
-    try:
-        frame = env.render()
-    except RuntimeError as e:  # no OpenGL context on this machine
-        pytest.skip(str(e))
+    frame = env.render()
     assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8 and frame.std() > 0
     env.close()
 
@@ -256,3 +265,31 @@ def test_random_fields_stay_stable(env_id):
     for _ in range(150):
         terminated, info = env.step(env.action_space.sample())[2::2]
         assert not terminated, info["sim_warnings"]
+
+
+@pytest.mark.parametrize("env_id", ["magbots/Crawler-v0", "magbots/FrogSwimmer-v0"])
+def test_progress_reward_is_the_body_speed_under_the_paper_profile(env_id):
+    """Driven by the paper's own profile, each robot moves along its progress direction (the
+    crawler forward, SPEC 2.3; the swimmer up, SPEC 2.5), and the progress terms add up to
+    exactly that displacement: sum(reward_progress) dt L = the centre of mass's travel along
+    the direction (info's positions), with a positive sign."""
+    from magbots.training.evaluate import paper_profile_of
+
+    env = make(env_id, reset_noise_scale=0.0, preset="fast").unwrapped
+    _, info = env.reset(seed=0)
+    start = np.array([info["x_position_mm"], info["z_position_mm"]])
+    profile = paper_profile_of(env)
+    cycles = 1
+    axis = {"x": 0, "z": 2}
+    total = 0.0
+    for k in range(round(cycles * profile.period_s / env.dt)):
+        field_mT = profile.value_mT((k + 0.5) * env.dt)
+        action = np.array([field_mT[axis[a]] for a in env.field_axes], dtype=np.float32)
+        _, _, terminated, _, info = env.step(action)
+        assert not terminated, info["sim_warnings"]
+        total += info["reward_progress"]
+    travel_mm = float(np.dot(np.array([info["x_position_mm"], info["z_position_mm"]]) - start,
+                             np.array(env.progress_direction)[[0, 2]]))
+    assert total * env.dt * env.body_length_m * 1e3 == pytest.approx(travel_mm, rel=1e-9)
+    assert travel_mm > 0.02 * env.body_length_m * 1e3 * cycles  # it goes the paper's way
+    assert total > 0

@@ -1,22 +1,37 @@
 """The "fluid" and "buoyancy" effects (magbots/physics/fluid.py, buoyancy.py): present only
-where a scene names them, forces of the right size and sign at the millimetre scale."""
+where a scene names them, forces of the right size and sign at the millimetre scale.
+
+The references are typed here from the literature and SPEC.md, never read from the code:
+a flat plate broadside at Re ~ 1e3 has C_d = 1.2 (Hoerner, "Fluid-dynamic drag": 1.1-1.3 at
+aspect ratios 1-5); Blasius skin friction C_f = 1.328 / sqrt(Re); the potential-flow added
+mass of a strip of width W moving broadside, rho pi W^2 / 4 per length; water 1000 kg/m3;
+the swimmer's cells 7.5 x 3.5 x 1 mm at the robot's measured 1170 kg/m3; g = 9.81 m/s2.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import mujoco
 import numpy as np
 import pytest
 
-from magbots.physics import build
-from magbots.physics import fluid as fluid_effect
 from magbots.errors import SceneError
-from magbots.materials import get_material
+from magbots.physics import build
 from magbots.scene import load_scene, scene_from_dict, scene_names
 
 SWIMMERS = ("frog-swimmer", "frog-swimmer-control")
 G = 9.81
+RHO_WATER = 1000.0
+RHO_ROBOT = 1170.0  # the paper's whole-robot density (SPEC 1)
+#: a flat plate broadside at Re ~ 1e3 (Hoerner); MuJoCo's blunt coefficient is C_d / 2 on
+#: the area-matched ellipsoid (fluid.py's docstring)
+PLATE_DRAG_COEFFICIENT = 1.2
+#: MuJoCo's ellipsoid-model defaults kept for angular drag, Kutta and Magnus lift
+MUJOCO_ANGULAR, MUJOCO_KUTTA, MUJOCO_MAGNUS = 1.5, 1.0, 1.0
+CELL_L, CELL_W, CELL_T, N_CELLS = 7.5e-3, 3.5e-3, 1e-3, 4
+CELL_VOLUME = CELL_L * CELL_W * CELL_T
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +50,14 @@ def test_swimmer_scenes_build_exactly_their_effects(name):
     assert built.scene.effects == {"magnetic-torque", "gravity", "buoyancy", "fluid"}
     assert m.opt.density == pytest.approx(1000.0)
     assert m.opt.viscosity == 0.0  # MuJoCo's Stokes term off: viscosity is in the skin friction
-    assert np.allclose(m.geom_fluid[fluid_geoms(m), 2], 1.328 / math.sqrt(1000 * 0.1 * 7.5e-3 / 1e-3))
+    coefficients = m.geom_fluid[fluid_geoms(m), 1:6]  # blunt, slender, angular, Kutta, Magnus
+    blasius = 1.328 / math.sqrt(1000 * 0.1 * 7.5e-3 / 1e-3)  # Re = rho v L / mu at 0.1 m/s
+    np.testing.assert_allclose(
+        coefficients,
+        np.tile([PLATE_DRAG_COEFFICIENT / 2, blasius, MUJOCO_ANGULAR, MUJOCO_KUTTA, MUJOCO_MAGNUS],
+                 (len(coefficients), 1)),
+        rtol=1e-12,
+    )
     assert len(fluid_geoms(m)) == len(built.segments)  # one fluid proxy per segment
     assert not np.any(m.geom_type == mujoco.mjtGeom.mjGEOM_PLANE)  # no floor
     assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT  # no contact
@@ -64,14 +86,14 @@ def _state_with_root_velocity(built, vx: float, vz: float) -> mujoco.MjData:
 
 
 def test_broadside_drag_matches_the_plate_estimate_and_does_not_underflow(swimmer):
-    scene = swimmer.scene
-    area = sum(c.length_m * c.width_m for c in scene.structure.cells)  # 105 mm^2 flat
-    cd = 2.0 * fluid_effect.DEFAULT_BLUNT_DRAG  # conventional C_d on the true area (1.2)
+    area = N_CELLS * CELL_L * CELL_W  # 105 mm^2 flat
+    assert sum(c.length_m * c.width_m for c in swimmer.scene.structure.cells) == pytest.approx(area)
+    cd = PLATE_DRAG_COEFFICIENT
     z = swimmer.root_dofs[1]
     for v in (0.01, 0.07, 0.2):  # the speeds of the stroke (m/s)
         d = _state_with_root_velocity(swimmer, 0.0, -v)
         force = d.qfrc_fluid[z]
-        hand = 0.5 * 1000.0 * cd * area * v**2
+        hand = 0.5 * RHO_WATER * cd * area * v**2
         assert force > 0  # opposes the (downward) motion
         assert force == pytest.approx(hand, rel=0.02)
         assert force > 1e-7  # far from underflow: 1.3e-5 N at 1 cm/s
@@ -93,31 +115,28 @@ def test_drag_is_quadratic_at_this_reynolds_number_and_small_edge_on(swimmer):
 
 
 def test_buoyancy_leaves_exactly_the_net_weight(swimmer):
+    """Gravity minus Archimedes: (rho_robot - rho_water) V g downward, from the literals."""
     m = swimmer.model
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     z = swimmer.root_dofs[1]
-    cells = swimmer.scene.structure.cells
-    solid = sum(get_material(c.material).density_kg_per_m3 * c.volume_m3 for c in cells)
-    volume = sum(c.volume_m3 for c in swimmer.scene.structure.cells)
     net = -(d.qfrc_bias[z] - d.qfrc_gravcomp[z])  # gravity minus buoyancy, along +z
-    assert net == pytest.approx(-(solid - 1000.0 * volume) * G, rel=1e-9)
-    assert net == pytest.approx(-(1 - 1000 / 1170) * solid * G, rel=1e-9)  # the robot sinks
+    assert net == pytest.approx(-(RHO_ROBOT - RHO_WATER) * N_CELLS * CELL_VOLUME * G, rel=1e-9)
+    assert net < 0  # the robot sinks
 
 
 def test_added_mass_is_the_strip_value_and_weightless(swimmer):
-    m = swimmer.model
-    total_added = 0.0
-    for gid in fluid_geoms(m):
-        body = m.geom_bodyid[gid]
-        length = 2 * m.geom_size[gid - 1][0]  # the segment's box is the geom before its proxy
-        width = 2 * m.geom_size[gid - 1][1]
-        expected = fluid_effect.ADDED_MASS_FRACTION * 1000 * math.pi * width**2 / 4 * length
-        box_mass = 1170.0 * np.prod(2 * m.geom_size[gid - 1])
-        assert m.body_mass[body] == pytest.approx(box_mass + expected, rel=1e-6)
-        total_added += expected
-    solid = sum(1170.0 * c.volume_m3 for c in swimmer.scene.structure.cells)
-    assert 2.0 < total_added / solid < 2.6  # rho pi W^2 / 4 against rho_b W T: 2.35
+    """The fluid adds rho pi W^2 / 4 per length of chain (potential flow, SPEC-sized cells:
+    2.35x the solid mass), and that mass feels no weight."""
+    dry = build(dataclasses.replace(swimmer.scene, effects=frozenset({"magnetic-torque", "gravity"})))
+    bodies = [s.body_id for s in swimmer.segments]
+    added = float(np.sum(swimmer.model.body_mass[bodies]) - np.sum(dry.model.body_mass[bodies]))
+    strip = RHO_WATER * math.pi * CELL_W**2 / 4 * N_CELLS * CELL_L
+    assert added == pytest.approx(strip, rel=1e-9)
+    assert added / (RHO_ROBOT * N_CELLS * CELL_VOLUME) == pytest.approx(2.35, rel=0.01)
+    # weightless: fluid without buoyancy leaves exactly the solid's weight (below), with
+    # buoyancy exactly the net weight (above); here the solid mass alone feels gravity
+    assert float(np.sum(dry.model.body_mass[bodies])) == pytest.approx(RHO_ROBOT * N_CELLS * CELL_VOLUME)
 
 
 def _raw(effects, arena=None):
@@ -148,7 +167,7 @@ def test_fluid_without_buoyancy_compensates_only_the_added_mass():
     b = build(s, "fast")
     d = mujoco.MjData(b.model)
     mujoco.mj_forward(b.model, d)
-    solid = sum(get_material(c.material).density_kg_per_m3 * c.volume_m3 for c in s.structure.cells)
+    solid = 2 * 2272.0 * 15e-3 * 7e-3 * 2e-3  # two magnetic-pdms-20 cells (SPEC 1 sizes)
     z = b.root_dofs[1]
     assert -(d.qfrc_bias[z] - d.qfrc_gravcomp[z]) == pytest.approx(-solid * G, rel=1e-9)
 

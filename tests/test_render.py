@@ -59,19 +59,6 @@ def bend_frames(n: int = 10) -> list[np.ndarray]:
     return [np.full(N_SEG, -0.35 * np.sin(np.pi * k / (n - 1))) for k in range(n)]
 
 
-@pytest.fixture(scope="module")
-def gl() -> None:
-    """Skip rendering tests only where no OpenGL (EGL) context can be created."""
-    model = chain_model()
-    try:
-        renderer = render._make_mujoco_renderer(model, 32, 32)
-    except Exception as err:  # no libEGL / no device
-        pytest.skip(
-            f"cannot create an OpenGL context (MUJOCO_GL={os.environ.get('MUJOCO_GL')}): {err}"
-        )
-    renderer.close()
-
-
 def read_frames(path) -> list[np.ndarray]:
     with iio.get_reader(path, format="FFMPEG") as reader:
         return [np.asarray(f) for f in reader]

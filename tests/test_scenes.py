@@ -7,9 +7,9 @@ import mujoco
 import numpy as np
 import pytest
 
+from magbots.errors import SceneError
 from magbots.physics import build
 from magbots.physics.substrate import FLOOR_GEOM
-from magbots.errors import SceneError
 from magbots.scene import KNOWN_EFFECTS, load_scene, scene_names
 
 SCENES = scene_names()

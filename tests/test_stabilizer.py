@@ -7,8 +7,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from magbots.physics import build
 from magbots.diagnostics import state_is_finite
+from magbots.physics import build
 from magbots.presets import PRESETS
 from magbots.scene import load_scene
 

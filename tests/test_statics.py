@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from magbots import measure
-from magbots.physics import build
 from magbots.calibration import REFERENCE, eight_cell_metrics
 from magbots.materials import ASSETS_DIR
+from magbots.physics import build
 from magbots.scene import load_scene
 from magbots.statics import StaticSolver
 
@@ -44,14 +44,21 @@ def test_four_cell_modes(name, field_mT, shape, mechanisms):
         assert measure.shape_name(modes) == shape
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 9: S-S-S is not the paper's near mirror image: at +/-10 mT the W's amplitude "
+    "is 1.55x the M's (the S joint's free range is 163 deg towards the film, 50 deg away, so "
+    "the M's outer joints hit their stops); strict, so it flips when the joint model is fixed",
+)
 def test_sss_is_a_near_mirror_image():
+    """SPEC 2.1: S-S-S folds into an M under +B and a W under -B, a near mirror image: the
+    two amplitudes within 20 % of each other."""
     amp = {}
     for b in (10.0, -10.0):
-        built, solver, _ = solve("four-cell-sss", b)
+        built, solver, result = solve("four-cell-sss", b)
+        assert result.converged
         amp[b] = measure.amplitude_m(measure.centerline(built, solver.data))
-    # M and W: both folded, amplitudes of the same order (gravity and the gap's asymmetric
-    # range make them differ; a bending mode would be several times smaller)
-    assert 0.4 < amp[10.0] / amp[-10.0] < 2.5
+    assert amp[10.0] / amp[-10.0] == pytest.approx(1.0, rel=0.2)
 
 
 def test_bending_needs_a_larger_field_than_folding():
@@ -70,23 +77,35 @@ def eight_cell():
     return eight_cell_metrics(load_scene("eight-cell"), "balanced")
 
 
-def test_eight_cell_calibration_reproduces_its_recorded_fit(eight_cell):
-    """The fitted joint parameters in assets/joints.toml reproduce the numbers the fit
-    recorded (docs/calibration.json) and stay within the documented residuals of the paper."""
+#: How far a metric may move from the calibration record (relative): under the drift the
+#: record once went stale by (+2.2 % on the fitted energy) and under what a 10 % change of
+#: the fitted fold stiffness moves it (-3.9 %).
+CALIBRATION_TOLERANCE = 0.015
+
+
+def test_eight_cell_calibration_reproduces_the_paper_within_its_residuals(eight_cell):
+    """The model against the paper's five eight-cell numbers (SPEC 2.2, typed here): the
+    fitted +10 mT energy is the paper's 0.35 mJ, and each other number sits at the residual
+    docs/calibration.json documents (reference x (1 + residual)), both within
+    CALIBRATION_TOLERANCE. The record's fitted stiffness is the one in assets/joints.toml."""
+    paper = {"energy_plus10_mJ": 0.35, "energy_minus10_mJ": 0.08, "amplitude_ratio_minus10": 1 / 3,
+             "amplitude_ratio_minus150": 1.0, "energy_minus150_mJ": 9.0}
+    assert paper == pytest.approx(REFERENCE, rel=1e-12)  # calibration.py fits to these
     with (ASSETS_DIR / "joints.toml").open("rb") as f:
         joints = tomllib.load(f)["asymmetric"]
     record = json.loads((ASSETS_DIR.parent.parent / "docs" / "calibration.json").read_text())
-    assert joints["fold_stiffness_Nm_per_rad"] == pytest.approx(
-        record["fold_stiffness_Nm_per_rad"], rel=1e-6
-    )
-    assert joints["block_stiffness_Nm_per_rad"] == "cell-bending"  # derived, not fitted
-    for key in REFERENCE:
-        assert eight_cell[key] == pytest.approx(record["metrics"][key], rel=0.05), key
+    fitted = record["fold_stiffness_Nm_per_rad"]
+    assert joints["fold_stiffness_Nm_per_rad"] == pytest.approx(fitted, rel=1e-12)
+    assert record["fitted_to"] == "energy_plus10_mJ"
+    fitted_energy = eight_cell["energy_plus10_mJ"]
+    assert fitted_energy == pytest.approx(paper["energy_plus10_mJ"], rel=CALIBRATION_TOLERANCE)
+    for key, value in paper.items():
+        documented = value * (1.0 + record["relative_residuals"][key])
+        assert eight_cell[key] == pytest.approx(documented, rel=CALIBRATION_TOLERANCE), key
     # the paper's qualitative facts
     assert eight_cell["film_share_plus10"] > 0.5  # folding: most energy in the film
     assert eight_cell["cells_share_minus10"] > 0.5  # bending: most energy in the cells
     assert eight_cell["energy_minus150_mJ"] > 10 * eight_cell["energy_plus10_mJ"]
-    assert eight_cell["energy_plus10_mJ"] == pytest.approx(REFERENCE["energy_plus10_mJ"], rel=0.3)
     assert all(eight_cell[f"converged_{b}"] for b in ("+10", "-10", "-150"))
 
 
@@ -116,14 +135,20 @@ def test_non_finite_state_is_reported():
 
 
 def test_sweep_warm_starts_from_the_previous_equilibrium():
+    """A sweep starts each field from the previous equilibrium: after 9.9 mT, the 10 mT
+    shape is nearly there and takes a small fraction of the relaxation steps a solve from
+    the flat rest state needs (measured: 900 against 8600), to the same shape."""
     built = build(load_scene("two-cell-s"), "fast")
     solver = StaticSolver(built)
-    fields = [np.array([0.0, 0.0, b * 1e-3]) for b in (0.0, 5.0, 10.0)]
+    fields = [np.array([0.0, 0.0, b * 1e-3]) for b in (9.9, 10.0)]
     results = solver.sweep(fields)
     assert all(r.converged for r in results)
-    warm_steps = results[-1].steps
-    cold = StaticSolver(built).solve(fields[-1])
-    assert warm_steps <= cold.steps
+    cold_solver = StaticSolver(built)
+    cold = cold_solver.solve(fields[-1])
+    assert cold.converged
+    assert results[-1].steps < 0.25 * cold.steps, (results[-1].steps, cold.steps)
+    hinges = solver.hinge_qpos
+    np.testing.assert_allclose(solver.data.qpos[hinges], cold_solver.data.qpos[hinges], atol=5e-3)
 
 
 def test_newton_on_a_clamped_chain_agrees_with_relaxation():
@@ -149,18 +174,24 @@ def test_newton_on_a_clamped_chain_agrees_with_relaxation():
 
 def test_newton_rejects_an_unstable_balance():
     """Anti-aligned with the field, the straight cantilever is a balance, but an unstable
-    one: Newton must not return it as the solution; the relaxation takes over."""
-    import numpy as np
-
-    from magbots.physics import build
-    from magbots.statics import StaticSolver
-
+    one: no method may return it as the solution. Newton declines it, and the relaxation
+    (which, started at rest exactly there, would stay) leaves it: the result is a bent beam
+    whose tip turned towards the field, and Newton, which accepts only a positive-definite
+    stiffness, confirms that state as a stable equilibrium."""
     built = build(load_scene("cantilever"), "fast")
     solver = StaticSolver(built)
     solver.data.qpos[:] = 0.0
     m = np.array(built.segments[-1].moment_body_Am2)
-    result = solver.solve(-0.05 * m / np.linalg.norm(m))
+    direction = -m / np.linalg.norm(m)
+    result = solver.solve(0.05 * direction)
     assert result.method == "relaxation"
+    assert result.converged, result.warnings
+    assert np.max(np.abs(solver.data.qpos[built.hinge_dofs])) > 0.1  # not the straight beam
+    seg = built.segments[-1]
+    tip = solver.data.xmat[seg.body_id].reshape(3, 3)[:, 0]
+    assert tip @ direction > 0.5  # turned well past 90 deg, towards the field
+    again = solver.solve(0.05 * direction)
+    assert again.method == "newton" and again.converged and again.steps <= 2
 
 
 def _clamped_chain():

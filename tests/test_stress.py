@@ -31,12 +31,12 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from magbots.physics import BuiltModel, build
 from magbots.design import Cell, Film, Structure
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
 from magbots.locomotion import DEFAULT_DAMPING_TIME_S
 from magbots.materials import Material, material_table
 from magbots.measure import energies
+from magbots.physics import BuiltModel, build
 from magbots.scene import load_scene, scene_from_dict
 from magbots.statics import StaticSolver
 
@@ -148,8 +148,8 @@ def test_cantilever_statics_at_200mT(preset, field):
     seg = built.segments[-1]
     tangent = solver.data.xmat[seg.body_id].reshape(3, 3)[:, 0]
     direction = np.array(field) / np.linalg.norm(field)
-    if direction[0] > -0.99:  # an anti-aligned field may leave the straight beam (unstable) as is
-        assert tangent @ direction > 0.95
+    # anti-aligned (-x) too: the straight beam is an unstable balance the solver must leave
+    assert tangent @ direction > 0.95
 
 
 # ----------------------------------------------------------------------------- switching
@@ -257,29 +257,32 @@ def _env_ids() -> list[str]:
 
 @pytest.mark.parametrize("env_id", _env_ids() or ["<no envs>"])
 def test_env_bang_bang_at_the_highest_switching_frequency(env_id):
-    """Maximum field, sign flipped every env step (the highest frequency an env allows),
-    for 2000 env steps, through the Gymnasium API."""
+    """The scene's maximum field (its coil limit, 200 mT), sign flipped every env step (the
+    highest frequency an env allows; ideal coils, so |B| really reaches the limit), for 2000
+    env steps through the Gymnasium API: the env never terminates as unstable. (Before the
+    env engaged the magnetic stabilizer, the crawler diverged within 22 steps.)"""
     if env_id == "<no envs>":
         pytest.skip("magbots.gym is not available")
     import gymnasium as gym
 
-    env = gym.make(env_id, preset="fast", frame_skip=2)
+    env = gym.make(env_id, preset="fast", frame_skip=2, coil_limit_mT=COIL_T * 1e3,
+                   field_slew_mT_per_s=math.inf, disable_env_checker=True)
     try:
         env.reset(seed=0)
         high = env.action_space.high
-        steps, unstable = 0, []
+        assert float(high[0]) == pytest.approx(COIL_T * 1e3)
+        peak = 0.0
         for i in range(2000):
             action = (high if i % 2 == 0 else -high).astype(env.action_space.dtype)
             obs, reward, terminated, truncated, info = env.step(action)
-            steps += 1
+            assert not terminated, f"{env_id}: step {i}: {info['sim_unstable']} {info['sim_warnings'][:2]}"
+            assert info["sim_unstable"] is False
             assert np.all(np.isfinite(obs)) and math.isfinite(reward)
-            if terminated and info.get("unstable"):
-                unstable.append(info.get("warnings"))
-            if terminated or truncated:
+            peak = max(peak, float(np.max(np.abs(info["field_mT"]))))
+            if truncated:  # the time limit, not a failure: a new episode
                 env.reset()
-        assert not unstable, f"{env_id}: unstable under bang-bang: {unstable[:2]}"
-        raw = env.unwrapped
-        assert state_is_finite(raw.data)
+        assert peak == pytest.approx(COIL_T * 1e3)
+        assert state_is_finite(env.unwrapped.data)
     finally:
         env.close()
 
@@ -370,21 +373,21 @@ def test_film_ten_thousand_times_softer_than_cells(ultrasoft_film):
     fold = float(joint_defaults()["asymmetric"]["fold_stiffness_Nm_per_rad"]) * 1e-4
     scene = _chain_scene(joints="S-A-S", film_material=ultrasoft_film.name, fold=fold)
     result = _run_extreme(scene, what="ultrasoft film")
-    assert isinstance(result.converged, bool)
+    assert result.converged, result.warnings
 
 
 @pytest.mark.parametrize("thickness_mm", [1e-3, 1e-2])
 def test_very_thin_films(thickness_mm):
     scene = _chain_scene(joints="S-A-S", film_thickness_mm=thickness_mm)
     result = _run_extreme(scene, what=f"film {thickness_mm} mm")
-    assert isinstance(result.converged, bool)
+    assert result.converged, result.warnings
 
 
 @pytest.mark.parametrize("length_mm", [1.0, 3.0])
 def test_very_short_cells(length_mm):
     scene = _chain_scene(cell_length_mm=length_mm, joints="A-S-A")
     result = _run_extreme(scene, what=f"cells {length_mm} mm")
-    assert isinstance(result.converged, bool)
+    assert result.converged, result.warnings
 
 
 def test_extreme_structure_built_directly():
@@ -392,7 +395,8 @@ def test_extreme_structure_built_directly():
     base = load_scene("four-cell-sss")
     cells = tuple(dataclasses.replace(c, length_m=2e-3, thickness_m=0.5e-3) for c in base.structure.cells)
     structure = Structure(cells=cells, joints=base.structure.joints, film=Film(thickness_m=5e-6))
-    _run_extreme(dataclasses.replace(base, structure=structure), what="tiny cells, 5 um film")
+    result = _run_extreme(dataclasses.replace(base, structure=structure), what="tiny cells, 5 um film")
+    assert result.converged, result.warnings
     assert Cell().length_m == 15e-3  # the defaults are untouched
 
 

@@ -13,7 +13,6 @@ import pytest
 
 import magbots.gym  # noqa: F401  (registers the envs)
 from magbots import swimming
-from magbots.physics import fluid as fluid_effect
 from magbots.cli import main
 from magbots.errors import InputError
 from magbots.presets import get_preset
@@ -31,17 +30,19 @@ def paper_runs():
 
 
 def test_idle_swimmer_sinks_at_its_terminal_speed():
+    """At zero field the swimmer sinks broadside at the speed where its net weight in water
+    meets a flat plate's drag: (1 - rho_w / rho) m g = 0.5 rho_w C_d A v^2, with SPEC's
+    literals (4 cells of 7.5 x 3.5 x 1 mm at 1170 kg/m3) and Hoerner's C_d = 1.2 for a plate
+    broadside at Re ~ 1e3: 52.7 mm/s (measured 52.2)."""
     r = swimming.swim("frog-swimmer", cycles=2, preset="balanced", thrust_mT=0.0, power_mT=0.0)
     assert r["completed"] and r["warnings"] == []
     assert r["displacement_mm"] < 0
-    # flat plate sinking broadside: (1 - 1000/1170) m g = 0.5 rho C_d A v^2
-    scene = load_scene("frog-swimmer")
-    mass = sum(1170.0 * c.volume_m3 for c in scene.structure.cells)
-    area = sum(c.length_m * c.width_m for c in scene.structure.cells)
-    v_terminal = math.sqrt((1 - 1000 / 1170) * mass * 9.81
-                           / (0.5 * 1000 * 2 * fluid_effect.DEFAULT_BLUNT_DRAG * area))
+    volume, area = 4 * 7.5e-3 * 3.5e-3 * 1e-3, 4 * 7.5e-3 * 3.5e-3
+    net_weight = (1170.0 - 1000.0) * volume * 9.81
+    v_terminal = math.sqrt(net_weight / (0.5 * 1000.0 * 1.2 * area))
+    assert v_terminal == pytest.approx(0.0527, rel=1e-2)
     late = r["phase_velocity_mm_s"]["glide"] * 1e-3  # the second half of the run, all at rest shape
-    assert late == pytest.approx(-v_terminal, rel=0.1)
+    assert late == pytest.approx(-v_terminal, rel=0.03)
 
 
 def test_swim_contract_keys_and_phases(paper_runs):
@@ -56,15 +57,24 @@ def test_swim_contract_keys_and_phases(paper_runs):
         json.dumps(r, allow_nan=False)
 
 
+#: SPEC 2.5, typed: after 7 cycles in 2.45 s the swimmer's displacement is 2.5x the
+#: control's; negative-thrust velocities -70 mm/s (swimmer) and -155 mm/s (control)
+PAPER = {"displacement_ratio": 2.5, "swimmer_negative_thrust_mm_s": -70.0,
+         "control_negative_thrust_mm_s": -155.0}
+
+
 def test_swimmer_beats_control_as_in_the_paper(paper_runs):
+    """Against the paper's three numbers, each band a few points wider than the model's
+    documented residual (swimming.py: ratio +11 %, swimmer -84.5 mm/s +21 %, control -1 %):
+    the fluid's blunt drag x1.25, for one, moves the ratio to 3.8."""
     sw, ct = paper_runs["swimmer"], paper_runs["control"]
-    ref = swimming.REFERENCE
+    assert swimming.REFERENCE == pytest.approx(PAPER)
     assert sw["displacement_mm"] > ct["displacement_mm"] > 0  # both swim up against their weight
-    assert paper_runs["displacement_ratio"] == pytest.approx(ref["displacement_ratio"], rel=0.3)
+    assert paper_runs["displacement_ratio"] == pytest.approx(PAPER["displacement_ratio"], rel=0.2)
     v_sw = sw["phase_velocity_mm_s"]["negative_thrust"]
     v_ct = ct["phase_velocity_mm_s"]["negative_thrust"]
-    assert v_sw == pytest.approx(ref["swimmer_negative_thrust_mm_s"], rel=0.3)
-    assert v_ct == pytest.approx(ref["control_negative_thrust_mm_s"], rel=0.3)
+    assert v_sw == pytest.approx(PAPER["swimmer_negative_thrust_mm_s"], rel=0.3)
+    assert v_ct == pytest.approx(PAPER["control_negative_thrust_mm_s"], rel=0.05)
     for r in (sw, ct):  # the power stroke lifts, the recovery stroke pushes down
         assert r["phase_velocity_mm_s"]["positive_thrust"] > 0 > r["phase_velocity_mm_s"]["negative_thrust"]
 

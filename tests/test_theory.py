@@ -32,20 +32,16 @@ BETA = 6.7  # T_cell / T_film = 2 mm / 0.3 mm (rounded)
 
 
 def test_eq1_eq2_at_paper_values_against_hand_computation() -> None:
-    a, b = 8.6, 6.7
-    b2, b3, b4 = b * b, b * b * b, b * b * b * b
-    # Eq. (1) term by term: a b^2 (a b^2 + b) = 8.6*44.89*(386.054 + 6.7)
-    numerator = 400.0 * a * b2 * (a * b2 + b)
-    denominator = 3.0 * (a * a * b4 + 1.0 + 4.0 * a * (b3 + b + 1.5 * b2))
-    expected_bend = numerator / denominator
-    assert expected_bend == pytest.approx(124.846, abs=1e-3)
-    assert v_bend(a, b, 1.0) == pytest.approx(expected_bend, rel=1e-14)
-    # Eq. (2): 4 * 8.6 * 300.763 = 10346.2472
-    assert 4.0 * 8.6 * 300.763 == pytest.approx(10346.2472, rel=1e-12)
-    assert v_fold(a, b, 1.0) == pytest.approx(10346.2472, rel=1e-12)
-    # the paper's plotted field Bn = 6e-4
-    assert v_bend(a, b, 6e-4) == pytest.approx(6e-4 * expected_bend, rel=1e-14)
-    assert v_fold(a, b, 6e-4) == pytest.approx(6e-4 * 10346.2472, rel=1e-12)
+    """Eq. (1) and (2) at the paper's alpha = 8.6, beta = 6.7, against numbers computed by
+    hand from the printed equations (SPEC 1), typed here:
+    Eq. (1): 400 a b^2 (a b^2 + b) = 400 x 8.6 x 44.89 x 392.754 = 60648.4...,
+    3 [a^2 b^4 + 1 + 4 a (b^3 + b + 1.5 b^2)] = 3 x 162.07... = 485.78...: 124.846 per unit Bn;
+    Eq. (2): 4 a b^3 = 4 x 8.6 x 300.763 = 10346.2472 per unit Bn."""
+    assert v_bend(ALPHA, BETA, 1.0) == pytest.approx(124.846, abs=1e-3)
+    assert v_fold(ALPHA, BETA, 1.0) == pytest.approx(10346.2472, rel=1e-9)
+    # linear in the normalized field: at the paper's plotted Bn = 6e-4
+    assert v_bend(ALPHA, BETA, 6e-4) == pytest.approx(6e-4 * 124.846, abs=1e-6)
+    assert v_fold(ALPHA, BETA, 6e-4) == pytest.approx(6e-4 * 10346.2472, rel=1e-9)
 
 
 def test_linear_in_field_and_odd() -> None:

@@ -264,10 +264,24 @@ def test_profile_family_mapping_fits_the_cycle():
 
 
 def test_optimizer_starts_from_the_paper_profile():
+    """The search's first candidate is the paper's stroke itself: its parameters are the
+    paper profile's own (7 cycles in 2.45 s, SPEC 2.5), and its score is what a plain
+    ``swimming.swim`` of the scene gives at the same preset; then the search moves on."""
+    from magbots.profiles import paper_profile
+    from magbots.swimming import swim
+
     res = baseline_opt.optimize("magbots/FrogSwimmer-v0", {"preset": "fast",
                                 "field_slew_mT_per_s": 10000.0},
                                 method="nelder-mead", maxfev=2)
-    assert res["history"][0]["params"] == res["paper"]["params"]
-    assert res["best"]["mean_speed_mm_s"] >= res["paper"]["result"]["mean_speed_mm_s"]
-    assert res["evaluations"] >= 2
+    first = res["history"][0]
+    paper = paper_profile("frog-swimmer")
+    assert first["params"], first
+    for name, value in first["params"].items():
+        assert value == pytest.approx(float(getattr(paper, name)), rel=1e-12), name
+    assert first["params"]["period_s"] == pytest.approx(2.45 / 7, rel=1e-12)
+    direct = swim("frog-swimmer", cycles=7, preset="fast")
+    assert first["speed"] == pytest.approx(direct["mean_speed_mm_s"], rel=1e-9)
+    assert res["paper"]["result"]["mean_speed_mm_s"] == pytest.approx(direct["mean_speed_mm_s"], rel=1e-9)
+    # then it moves on (scipy's Nelder-Mead evaluates its start once more first)
+    assert any(h["params"] != first["params"] for h in res["history"][1:]), res["history"]
     json.dumps(res)

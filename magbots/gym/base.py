@@ -417,6 +417,9 @@ class MagbotsEnv(gym.Env, EzPickle):
 
     def _apply_field(self, field_mT: np.ndarray) -> None:
         self.data.ctrl[self._ctrl_ids] = field_mT[self._ctrl_axis] * 1e-3
+        # the magnetic stabilizer follows |B| (without it the explicit couple diverges at the
+        # coil limit: tests/test_stress.py, the env bang-bang test)
+        self.built.set_stabilizer(self.data, math.sqrt(float(np.dot(field_mT, field_mT))) * 1e-3)
 
     def step(self, action: Any):
         target_mT = self._check_action(action)

@@ -74,10 +74,7 @@ class BuiltModel:
         Components along axes the model does not carry must be zero. The magnetic
         stabilizer's dampers (if any) get |B| where |B| is over their onset, else 0."""
         field_T = np.asarray(field_T, dtype=float)
-        if len(self.stabilizer_actuators):
-            magnitude = float(np.linalg.norm(field_T))
-            data.ctrl[self.stabilizer_actuators] = np.where(
-                magnitude > self.stabilizer_onset_T, magnitude, 0.0)
+        self.set_stabilizer(data, float(np.linalg.norm(field_T)))
         for axis, idx in self.axis_index.items():
             value = field_T[idx]
             if axis in self.field_actuators:
@@ -87,6 +84,14 @@ class BuiltModel:
                     f"field component B{axis} = {value!r} T but scene {self.scene.name!r} carries "
                     f"only the axes {', '.join(self.field_actuators)}"
                 )
+
+    def set_stabilizer(self, data: mujoco.MjData, field_magnitude_T: float) -> None:
+        """The magnetic stabilizer's dampers (if any): ctrl = |B| (T) where |B| is over their
+        onset, else 0. :meth:`set_field` calls it; so must anything that writes the field
+        actuators' ctrl itself (the envs)."""
+        if len(self.stabilizer_actuators):
+            data.ctrl[self.stabilizer_actuators] = np.where(
+                field_magnitude_T > self.stabilizer_onset_T, field_magnitude_T, 0.0)
 
     def field_of(self, data: mujoco.MjData) -> np.ndarray:
         """The field currently applied (3-vector, tesla)."""
