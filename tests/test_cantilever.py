@@ -116,6 +116,28 @@ def test_small_deflection_matches_euler_bernoulli_at_accurate(scene):
     assert tip[0] == pytest.approx(length, rel=1e-3)
 
 
+def test_energies_and_amplitude_of_the_bent_cantilever(scene):
+    """measure.energies and measure.amplitude_m on the small-deflection cantilever: the
+    strain energy is int M^2 / (2 EI) = c^2 L^3 / (6 EI), all of it in the cell (there is no
+    film joint); the magnetic energy is -2x the strain energy (Clapeyron: a linear structure
+    under a conservative load, and m . B = 0 on the straight beam); the amplitude (highest
+    minus lowest point) is the tip's rise c L^3 / (3 EI)."""
+    from magbots import measure
+
+    length, ei, c_per_T = _beam(scene)
+    built = build(scene, "accurate")
+    solver = StaticSolver(built)
+    assert solver.solve(np.array([0.0, 0.0, SMALL_FIELD_T])).converged
+    c = c_per_T * SMALL_FIELD_T
+    e = measure.energies(built, solver.data)
+    assert e.film_J == 0.0
+    assert e.cells_J == pytest.approx(c**2 * length**3 / (6 * ei), rel=SMALL_DEFLECTION_TOLERANCE)
+    assert e.strain_J == e.cells_J
+    assert e.magnetic_J == pytest.approx(-2.0 * e.strain_J, rel=1e-3)
+    amplitude = measure.amplitude_m(measure.centerline(built, solver.data))
+    assert amplitude == pytest.approx(c * length**3 / (3 * ei), rel=SMALL_DEFLECTION_TOLERANCE)
+
+
 def test_tip_deflection_converges_at_second_order(scene):
     length, ei, c_per_T = _beam(scene)
     w_ref = c_per_T * SMALL_FIELD_T * length**3 / (3 * ei)
@@ -290,6 +312,23 @@ def test_joint_stiffness_laws_from_literal_numbers(side):
 def _rule_of_mixtures(phi: float, matrix: float = 965.0, filler: float = 7500.0) -> float:
     """PDMS 965 kg/m3 with NdFeB 7500 kg/m3 at volume fraction phi (materials.toml)."""
     return (1 - phi) * matrix + phi * filler
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("shear_modulus_Pa", 0.0), ("shear_modulus_Pa", -1.0), ("shear_modulus_Pa", math.nan),
+     ("density_kg_per_m3", 0.0), ("density_kg_per_m3", math.inf), ("magnetization_A_per_m", -1.0),
+     ("magnetization_A_per_m", math.nan)],
+)
+def test_material_records_reject_non_physical_numbers(field, value):
+    from magbots.errors import InputError
+    from magbots.materials import Material
+
+    good = {"shear_modulus_Pa": 1e5, "density_kg_per_m3": 1000.0, "magnetization_A_per_m": 0.0}
+    assert Material("ok", **good).youngs_modulus_Pa == 3e5
+    assert Material("ok", **{**good, "magnetization_A_per_m": 0.0}).magnetization_A_per_m == 0.0
+    with pytest.raises(InputError, match=rf"bad\.{field}"):
+        Material("bad", **{**good, field: value})
 
 
 def test_the_model_holds_the_materials_literal_numbers():

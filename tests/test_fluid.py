@@ -114,8 +114,11 @@ def test_drag_is_quadratic_at_this_reynolds_number_and_small_edge_on(swimmer):
     assert 0.05 * abs(f1) < abs(edge) < 0.2 * abs(f1)
 
 
-def test_buoyancy_leaves_exactly_the_net_weight(swimmer):
-    """Gravity minus Archimedes: (rho_robot - rho_water) V g downward, from the literals."""
+def test_buoyancy_leaves_exactly_the_net_weight():
+    """Gravity minus Archimedes: (rho_robot - rho_water) V g downward, from the literals.
+    (Each of these model tests builds its own model: a shared fixture would credit the
+    build to whichever test ran first, which misleads mutmut's test selection.)"""
+    swimmer = build(load_scene("frog-swimmer"))
     m = swimmer.model
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
@@ -125,9 +128,10 @@ def test_buoyancy_leaves_exactly_the_net_weight(swimmer):
     assert net < 0  # the robot sinks
 
 
-def test_added_mass_is_the_strip_value_and_weightless(swimmer):
+def test_added_mass_is_the_strip_value_and_weightless():
     """The fluid adds rho pi W^2 / 4 per length of chain (potential flow, SPEC-sized cells:
     2.35x the solid mass), and that mass feels no weight."""
+    swimmer = build(load_scene("frog-swimmer"))
     dry = build(dataclasses.replace(swimmer.scene, effects=frozenset({"magnetic-torque", "gravity"})))
     bodies = [s.body_id for s in swimmer.segments]
     added = float(np.sum(swimmer.model.body_mass[bodies]) - np.sum(dry.model.body_mass[bodies]))
