@@ -181,6 +181,11 @@ MUTATIONS: tuple[Mutation, ...] = (
              (_FLUID,), "Blasius' 1.328 / sqrt(Re)", scale=1.5),
     Mutation("angular drag x2", "magbots/physics/fluid.py", rf"^ANGULAR_DRAG = {_NUMBER}",
              (_FLUID,), "MuJoCo's ellipsoid angular drag coefficient", scale=2.0),
+    Mutation("Kutta lift x2", "magbots/physics/fluid.py", rf"^KUTTA_LIFT = {_NUMBER}",
+             (_FLUID,), "MuJoCo's ellipsoid Kutta lift coefficient", scale=2.0),
+    Mutation("water density x1.1", "magbots/envs/frog-swimmer.toml",
+             rf"^fluid_density_kg_per_m3 = {_NUMBER}", (_FLUID, _SINK),
+             "the swimmer's water (1000 kg/m3)", scale=1.1),
     Mutation("magnetic torque sign flipped", "magbots/physics/magnetic.py",
              r"gear\[:3\] = sign \* charge", (_CANTILEVER, _TORQUE), "tau = B x m instead of m x B",
              replacement="gear[:3] = -sign * charge"),
@@ -191,7 +196,7 @@ MUTATIONS: tuple[Mutation, ...] = (
              r"return np\.cross\(moment_Am2, field_T\)", (_TORQUE,),
              "magnetic.torque(), the m x B helper", replacement="return np.cross(field_T, moment_Am2)"),
     # --- the control -----------------------------------------------------------------------
-    Mutation(NO_OP, "magbots/physics/fluid.py", r"^(KUTTA_LIFT = .*)$", (_FLUID,),
+    Mutation(NO_OP, "magbots/physics/fluid.py", r"^(KUTTA_LIFT = [^\n]*)$", (_FLUID,),
              "a comment added: nothing changes, nothing may fail", replacement=r"\1  # no-op"),
 )
 
