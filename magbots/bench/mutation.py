@@ -407,8 +407,10 @@ def run_mutmut(src: Path, timeout_s: float, log: Callable[[str], None] = print) 
         t0 = time.perf_counter()
         try:
             run = subprocess.run(cmd, cwd=root, env=env, capture_output=True, text=True, timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            return {"status": "timeout", "wall_s": timeout_s}
+            status = "ok" if run.returncode == 0 else f"exit {run.returncode}"
+            tail = (run.stdout + run.stderr).strip().splitlines()[-5:]
+        except subprocess.TimeoutExpired:  # keep what was checked: mutmut stores each result
+            status, tail = f"timeout after {timeout_s:.0f} s (partial: see 'not checked')", []
         results = subprocess.run([sys.executable, "-m", "mutmut", "results", "--all", "true"], cwd=root,
                                  env=env, capture_output=True, text=True)
     counts: dict[str, int] = {}
@@ -420,9 +422,8 @@ def run_mutmut(src: Path, timeout_s: float, log: Callable[[str], None] = print) 
         counts[status] = counts.get(status, 0) + 1
         if status == "survived":
             survivors.append(name)
-    return {"status": "ok" if run.returncode == 0 else f"exit {run.returncode}",
-            "wall_s": round(time.perf_counter() - t0, 1), "counts": counts, "survivors": survivors,
-            "log_tail": (run.stdout + run.stderr).strip().splitlines()[-5:]}
+    return {"status": status, "wall_s": round(time.perf_counter() - t0, 1), "counts": counts,
+            "survivors": survivors, "log_tail": tail}
 
 
 def _has_module(name: str) -> bool:
@@ -454,8 +455,8 @@ def mutmut_table(result: dict) -> str:
     killed = counts.get("killed", 0) + counts.get("timeout", 0)
     lines += ["| status | mutants |", "| --- | --- |"]
     lines += [f"| {k} | {v} |" for k, v in sorted(counts.items())]
-    lines += ["", f"{killed} of {total} mutants killed ({result['wall_s']:.0f} s; \"no tests\": no "
-              "selected test runs that function)."]
+    lines += ["", f"{killed} of {total} mutants killed ({result['wall_s']:.0f} s, status "
+              f"{result['status']}; \"no tests\": no selected test runs that function)."]
     by_function: dict[str, int] = {}
     for name in result.get("survivors", []):
         by_function[_function_of(name)] = by_function.get(_function_of(name), 0) + 1
@@ -489,6 +490,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--json", type=Path, default=None, metavar="F.json", help="also write the JSON record")
     p.add_argument("--mutmut", action="store_true", help="also run mutmut on the pure physics modules")
     p.add_argument("--mutmut-only", action="store_true", help="run only mutmut")
+    p.add_argument("--mutmut-timeout", type=float, default=3600.0,
+                   help="seconds for the whole mutmut run; its results so far are kept")
     p.add_argument("--repo", type=Path, default=REPO, help="the work tree to mutate (default: this one)")
     args = p.parse_args(argv)
 
@@ -521,7 +524,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not args.no_doc:
             write_section(doc, args.section, text)
     if args.mutmut or args.mutmut_only:
-        result = run_mutmut(args.repo, args.timeout * 4, log)
+        result = run_mutmut(args.repo, args.mutmut_timeout, log)
         text = mutmut_table(result)
         print(text)
         record["mutmut"] = result
