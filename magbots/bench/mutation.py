@@ -226,7 +226,8 @@ def _source_files(root: Path) -> list[str]:
                              capture_output=True, check=True)
         return [p for p in out.stdout.decode().split("\0") if p]
     except (OSError, subprocess.CalledProcessError):
-        skip = {".git", "__pycache__", ".hypothesis", ".pytest_cache", "mutants", ".ruff_cache"}
+        skip = {".git", "__pycache__", ".hypothesis", ".pytest_cache", "mutants", ".ruff_cache", ".venv",
+                "venv", "build", "dist", "out", "runs"}  # .gitignore's folders
         files = []
         for dirpath, dirnames, filenames in os.walk(root):
             dirnames[:] = [d for d in dirnames if d not in skip]
