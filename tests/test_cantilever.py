@@ -138,6 +138,25 @@ def test_energies_and_amplitude_of_the_bent_cantilever(scene):
     assert amplitude == pytest.approx(c * length**3 / (3 * ei), rel=SMALL_DEFLECTION_TOLERANCE)
 
 
+def test_clapeyron_holds_with_a_blocked_a_joint():
+    """A clamped two-cell chain, +x | -x, A joint with the film on top, in a small +z field:
+    the joint bends the blocked way, so the stop spring beyond its free range works beside
+    the cells' and the film's hinges; the structure is still linear from the flat state, and
+    Clapeyron's theorem checks measure.energies' every term at once: U_mag = -2 U_strain."""
+    from magbots import measure
+
+    scene = _scene("A", "+")
+    built = build(scene, "fast")
+    solver = StaticSolver(built)
+    result = solver.solve(np.array([0.0, 0.0, 1e-4]))
+    assert result.converged, result.warnings
+    (stop,) = built.stops
+    assert solver.data.ten_length[stop.index] < stop.free_range_rad[0]  # the stop is engaged
+    e = measure.energies(built, solver.data)
+    assert e.film_J > 0 and e.cells_J > e.film_J
+    assert e.magnetic_J == pytest.approx(-2.0 * e.strain_J, rel=2e-3)
+
+
 def test_tip_deflection_converges_at_second_order(scene):
     length, ei, c_per_T = _beam(scene)
     w_ref = c_per_T * SMALL_FIELD_T * length**3 / (3 * ei)
