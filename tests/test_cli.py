@@ -81,7 +81,9 @@ def test_scenes_and_export(capsys, tmp_path):
     assert {"cantilever", "eight-cell"} <= names
     assert all(s["effects"] for s in out["scenes"])
     xml = tmp_path / "e.xml"
-    assert main(["export", "eight-cell", "-o", str(xml), "--preset", "fast"]) == 0
+    # --per-segment: the built model as it is (the default export drives it by one field
+    # control per axis: tests/test_api.py checks that one)
+    assert main(["export", "eight-cell", "-o", str(xml), "--preset", "fast", "--per-segment"]) == 0
     capsys.readouterr()
     exported = mujoco.MjModel.from_xml_path(str(xml))  # plain MuJoCo, no magbots
     built = build(load_scene("eight-cell"), "fast")
