@@ -96,6 +96,7 @@ _JOINT_LAWS = "tests/test_cantilever.py::test_joint_stiffness_laws_from_literal_
 _FLUID = "tests/test_fluid.py"
 _CALIBRATION = "tests/test_statics.py::test_eight_cell_calibration_reproduces_the_paper_within_its_residuals"
 _CRAWL = "tests/test_crawl.py::test_crawler_moves_forward_near_the_paper_reference"
+_INCLINE = "tests/test_substrate_friction.py::test_chain_sticks_below_and_slides_above_the_friction_angle"
 _SWIM = "tests/test_swim.py::test_swimmer_beats_control_as_in_the_paper"
 _SINK = "tests/test_swim.py::test_idle_swimmer_sinks_at_its_terminal_speed"
 _REWARD = "tests/test_envs.py::test_progress_reward_is_the_body_speed_under_the_paper_profile"
@@ -133,8 +134,8 @@ MUTATIONS: tuple[Mutation, ...] = (
     Mutation("A fold stiffness x1.1", _JOINTS, _material("asymmetric", "fold_stiffness_Nm_per_rad"),
              (_CALIBRATION,), "the fitted A-joint fold stiffness", scale=1.1),
     Mutation("substrate friction x0.6", "magbots/physics/substrate.py",
-             r"friction=\[arena\.substrate_friction,", (_CRAWL,), "Coulomb friction of the floor",
-             replacement=r"friction=[0.6 * arena.substrate_friction,"),
+             r"return arena\.substrate_friction$", (_CRAWL, _INCLINE), "Coulomb friction of the floor",
+             replacement=r"return 0.6 * arena.substrate_friction"),
     Mutation("fluid blunt drag x1.25", "magbots/physics/fluid.py", rf"^DEFAULT_BLUNT_DRAG = {_NUMBER}",
              (_FLUID, _SINK), "the plate's form drag (C_d = 1.2, Hoerner)", scale=1.25),
     Mutation("magnetic stabilizer never engaged", "magbots/physics/model.py",

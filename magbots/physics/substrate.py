@@ -27,6 +27,12 @@ def add(spec: mujoco.MjSpec, arena: Arena, geoms: list[mujoco.MjsGeom]) -> None:
         geom.solimp = list(CONTACT_SOLIMP)
 
 
+def floor_friction(arena: Arena) -> float:
+    """The floor's Coulomb coefficient (the scene's ``arena.substrate_friction``): the one
+    place both contact modes (the segments' geoms, or the edge points' pairs) read it."""
+    return arena.substrate_friction
+
+
 def merged_solimp(multiplicity: int) -> list[float]:
     """solimp of one contact that stands for ``multiplicity`` coincident ones.
 
@@ -46,7 +52,7 @@ def add_points(spec: mujoco.MjSpec, arena: Arena, points: list[tuple[mujoco.MjsG
     they cost no broadphase; each pair has the floor's friction and solref and the
     solimp of ``multiplicity`` merged contacts (merged_solimp)."""
     _add_floor(spec, arena)
-    mu = arena.substrate_friction
+    mu = floor_friction(arena)
     for geom, multiplicity in points:
         spec.add_pair(geomname1=FLOOR_GEOM, geomname2=geom.name, condim=3,
                       friction=[mu, mu, _FLOOR_SPIN_FRICTION, _FLOOR_ROLL_FRICTION, _FLOOR_ROLL_FRICTION],
@@ -60,7 +66,7 @@ def _add_floor(spec: mujoco.MjSpec, arena: Arena) -> None:
         size=[1.0, 1.0, 0.01],
         contype=FLOOR_BIT,
         conaffinity=0,
-        friction=[arena.substrate_friction, _FLOOR_SPIN_FRICTION, _FLOOR_ROLL_FRICTION],
+        friction=[floor_friction(arena), _FLOOR_SPIN_FRICTION, _FLOOR_ROLL_FRICTION],
         # MuJoCo mixes two geoms' friction by taking the larger one unless one has a higher
         # priority: the floor's own value must win over the segments' default of 1.
         priority=1,
