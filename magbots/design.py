@@ -9,6 +9,13 @@ Conventions (fixed once for the whole package):
 - A film on side s = +1 (top) or -1 (bottom) makes the fold that puts the film on the
   concave side the easy one (the cells pivot about the film, see SPEC.md section 1):
   the easy direction of a joint is sign(q) = s.
+- 2D structures (closed rings, lattices of rings) lie in the world x-y plane, hinges about
+  +z. A ring is the same chain of cells stood on edge: traversed counter-clockwise seen
+  from +z, a cell's x runs along the traversal, its "top" (+z cell face) is the ring's
+  inner face (the left of the traversal) and its width is out of the plane. So side +1 is a
+  film on the inside, -1 on the outside, and a positive joint angle turns the ring to the
+  left (counter-clockwise). A joint's angle q is measured from its rest turning
+  (``Structure.rest_turning_rad``: pi/2 at the corners of a square ring, 0 elsewhere).
 """
 
 from __future__ import annotations
@@ -139,14 +146,52 @@ class Joint:
 
 
 @dataclass(frozen=True)
+class Lattice:
+    """Copies of one closed ring on a rectangular grid (SPEC.md section 2, items 8-9).
+
+    Attributes:
+        rows, cols: grid shape (each 1..8).
+        spacing: "packed" (neighbouring rings side by side, their facing outer sides in
+            contact, bonded at the two corners where they meet) or "spaced" (rings at a
+            pitch of twice their own size, so a ring-sized hole between them, joined corner
+            to corner by bridges; see docs/metamaterials.md for the readings).
+        bridge_stiffness_Nm_per_rad: a spaced lattice's bridge hinge stiffness (None: the
+            film fold stiffness of the ring's joints).
+    """
+
+    rows: int
+    cols: int
+    spacing: Literal["packed", "spaced"] = "packed"
+
+    def __post_init__(self) -> None:
+        for name in ("rows", "cols"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 8):
+                raise InputError(f"lattice.{name}", v, "an integer 1..8")
+        if self.spacing not in ("packed", "spaced"):
+            raise InputError("lattice.spacing", self.spacing, '"packed" or "spaced"')
+
+    @property
+    def n_rings(self) -> int:
+        return self.rows * self.cols
+
+
+@dataclass(frozen=True)
 class Structure:
     """Cells joined by joints. An open chain has len(joints) == len(cells) - 1; a closed
-    ring has one joint per cell (the last joins the last cell to the first)."""
+    ring has one joint per cell (the last joins the last cell to the first).
+
+    A closed ring is a square of ``cells_per_side`` cells per side: joint i joins cell i to
+    cell i + 1, and the joints that end a side (i + 1 a multiple of cells_per_side) are the
+    corners, with a rest turning of pi/2; the others are straight at rest. ``lattice``
+    repeats the ring on a grid (each ring identical)."""
 
     cells: tuple[Cell, ...]
     joints: tuple[Joint, ...]
     film: Film = field(default_factory=Film)
     closed: bool = False
+    cells_per_side: int | None = None
+    lattice: Lattice | None = None
 
     def __post_init__(self) -> None:
         if len(self.cells) < 1:
@@ -161,6 +206,43 @@ class Structure:
             )
         if self.closed and len(self.cells) < 3:
             raise InputError("structure.cells", len(self.cells), "at least 3 cells for a ring")
+        if self.closed:
+            p = self.cells_per_side
+            if not (isinstance(p, int) and not isinstance(p, bool) and 1 <= p <= 16):
+                raise InputError("structure.cells_per_side", p, "an integer 1..16 for a square ring")
+            if len(self.cells) != 4 * p:
+                raise InputError(
+                    "structure.cells",
+                    len(self.cells),
+                    f"4 x cells_per_side = {4 * p}: a square ring of {p} cells per side closes "
+                    f"only with {4 * p} cells and {4 * p} joints",
+                )
+        elif self.cells_per_side is not None or self.lattice is not None:
+            raise InputError("structure.closed", False, "true wherever cells_per_side or a lattice is given")
+
+    @property
+    def planar(self) -> bool:
+        """True for 2D structures (rings, lattices) in the x-y plane."""
+        return self.closed
+
+    @property
+    def rest_turning_rad(self) -> tuple[float, ...]:
+        """Per joint, the turning of the centreline at rest (rad, counter-clockwise): pi/2
+        at a square ring's corners, 0 elsewhere and in open chains."""
+        if not self.closed:
+            return (0.0,) * len(self.joints)
+        p = self.cells_per_side or 1
+        return tuple(math.pi / 2.0 if (i + 1) % p == 0 else 0.0 for i in range(len(self.joints)))
+
+    @property
+    def rest_heading_rad(self) -> tuple[float, ...]:
+        """Per cell, the direction of its x axis at rest (rad from world +x, CCW)."""
+        out, heading = [], 0.0
+        for i in range(len(self.cells)):
+            out.append(heading)
+            if i < len(self.joints):
+                heading += self.rest_turning_rad[i]
+        return tuple(out)
 
     @property
     def n_cells(self) -> int:
@@ -190,6 +272,48 @@ def parse_sides(pattern: str, n_joints: int) -> list[int]:
     if len(tokens) != n_joints or any(t not in ("+", "-") for t in tokens):
         raise InputError("sides", pattern, f'{n_joints} of "+"/"-" separated by "/", e.g. "-/+/+"')
     return [1 if t == "+" else -1 for t in tokens]
+
+
+_WORLD_WORDS: dict[str, tuple[float, float] | None] = {
+    "+x": (1.0, 0.0),
+    "-x": (-1.0, 0.0),
+    "+y": (0.0, 1.0),
+    "-y": (0.0, -1.0),
+    "none": None,
+}
+
+
+def parse_world_magnetization(
+    spec: str | Sequence[str], headings_rad: Sequence[float]
+) -> list[tuple[float, float] | None]:
+    """In-plane magnetization of a 2D structure's cells given in the world frame ("+x",
+    "-x", "+y", "-y", "none"; "alternating" = +x, -x, +x, ...: the paper's rings,
+    "magnetized in the horizontal direction, adjacent cells opposite"), turned into each
+    cell's own (x, z) frame from its rest heading (the cell's z is the in-plane left normal)."""
+    n = len(headings_rad)
+    if isinstance(spec, str):
+        if spec == "alternating":
+            spec = ["+x" if i % 2 == 0 else "-x" for i in range(n)]
+        else:
+            spec = [s.strip() for s in spec.split(",")]
+    words = list(spec)
+    if len(words) != n or any(w not in _WORLD_WORDS for w in words):
+        raise InputError(
+            "magnetization",
+            spec,
+            f'"alternating" or {n} of ' + ", ".join(f'"{w}"' for w in _WORLD_WORDS)
+            + " (world frame)",
+        )
+    out: list[tuple[float, float] | None] = []
+    for w, phi in zip(words, headings_rad, strict=True):
+        v = _WORLD_WORDS[w]
+        if v is None:
+            out.append(None)
+            continue
+        c, s = math.cos(phi), math.sin(phi)
+        mx, mz = v[0] * c + v[1] * s, -v[0] * s + v[1] * c
+        out.append((round(mx, 15) + 0.0, round(mz, 15) + 0.0))
+    return out
 
 
 def parse_magnetization(

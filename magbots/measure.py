@@ -61,6 +61,8 @@ def energies(built: BuiltModel, data: mujoco.MjData) -> Energies:
     cells = sum(
         0.5 * s.stiffness_Nm_per_rad * q[dof_to_qpos[s.index]] ** 2 for s in built.cell_springs
     )
+    for s in built.closing_springs:  # a ring's closing joint: film spring on a tendon
+        film += 0.5 * s.stiffness_Nm_per_rad * data.ten_length[s.index] ** 2
     for s in built.stops:
         length = data.ten_length[s.index]
         lo, hi = s.free_range_rad

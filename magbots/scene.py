@@ -13,7 +13,11 @@ Schema (units in the key names; mm and mT at this user-facing surface, SI inside
     joints = "A-A-A-A-A-A-A"            # kinds, or one letter for all
     sides = "-/+/-/+/-/+/-"             # film side per joint, or one sign for all
     magnetization = "alternating"       # or a list of "+x" "-x" "+z" "-z" "none"
-    closed = false                      # a ring (built in a later version)
+    closed = false                      # true: a closed square ring in the x-y plane
+    cells_per_side = 2                  # a ring's cells per side (cells = 4 x this)
+    magnetization_frame = "cell"        # or "world" (rings: "+x" "-x" "+y" "-y" world words)
+    [structure.lattice]                 # optional (rings only): a grid of identical rings
+    shape = [4, 4]; spacing = "packed"  # or "spaced"
     gap_mm = 2.0                        # optional S-joint gap override (or one per joint)
     fold_stiffness_Nm_per_rad = ...     # optional overrides of the joint model (a number,
     block_stiffness_Nm_per_rad = ...    #   or a list: one per joint)
@@ -30,7 +34,10 @@ Schema (units in the key names; mm and mT at this user-facing surface, SI inside
     fluid_viscosity_Pa_s = 1.0e-3       # with "fluid"
     fluid_blunt_drag = 0.5              # optional: the ellipsoid model's blunt drag coefficient
     [field]
-    axes = ["z"]                        # field components the model carries: x, z
+    axes = ["z"]                        # field components the model carries: x, z (1D)
+                                        #   or x, y (2D: in the ring's plane)
+    drive_axis = "z"                    # the axis of the CLI's --field-mt (default: the
+                                        #   first of axes)
     coil_limit_mT = 200.0
     [effects]
     names = ["magnetic-torque", "gravity", "substrate"]
@@ -50,10 +57,12 @@ from magbots.design import (
     Cell,
     Film,
     Joint,
+    Lattice,
     Structure,
     parse_kinds,
     parse_magnetization,
     parse_sides,
+    parse_world_magnetization,
 )
 from magbots.errors import InputError, SceneError
 from magbots.presets import PRESETS
@@ -68,10 +77,13 @@ KNOWN_EFFECTS: dict[str, str] = {
     "cell-contact": "contact between non-adjacent cell segments",
     "fluid": "quadratic and viscous drag, lift and added-mass terms of a fluid (MuJoCo ellipsoid model)",
     "buoyancy": "Archimedes' force rho_fluid V g on every body, at its centre (gravcomp); needs gravity",
+    "magnetic-interaction": "forces and torques between magnetized cells (uniformly magnetized "
+    "cuboids, magpylib field; 2D structures)",
 }
 
-#: Field axes a model can carry (1D structures live in the x-z plane).
-FIELD_AXES = ("x", "z")
+#: Field axes a model can carry (1D structures live in the x-z plane, 2D ones in x-y).
+FIELD_AXES = ("x", "y", "z")
+PLANE_AXES = {False: ("x", "z"), True: ("x", "y")}
 
 
 @dataclass(frozen=True)
@@ -96,6 +108,8 @@ class Arena:
 class FieldSpec:
     axes: tuple[str, ...] = ("z",)
     coil_limit_mT: float = 200.0
+    #: the axis along which the CLI's single --field-mt value is applied
+    drive_axis: str = "z"
 
 
 @dataclass(frozen=True)
@@ -171,6 +185,9 @@ def _structure(t: _Table) -> Structure:
             "block_stiffness_Nm_per_rad",
             "cell",
             "film",
+            "cells_per_side",
+            "magnetization_frame",
+            "lattice",
         }
     )
     n = t.get("cells", None, int)
@@ -178,13 +195,30 @@ def _structure(t: _Table) -> Structure:
         raise t.fail("cells", n, "an integer 1..64")
     closed = t.get("closed", False, bool)
     n_joints = n if closed else n - 1
+    per_side = t.get("cells_per_side", None, (int, type(None))) if "cells_per_side" in t.data else None
+    if closed and per_side is None:
+        raise t.fail("cells_per_side", None, "an integer 1..16 for a closed (square) ring")
+    frame = t.get("magnetization_frame", "cell", str)
+    if frame not in ("cell", "world"):
+        raise t.fail("magnetization_frame", frame, '"cell" or "world"')
+    if frame == "world" and not closed:
+        raise t.fail("magnetization_frame", frame, '"cell" for an open chain (world frame: rings only)')
+    lattice = _lattice(t.sub("lattice")) if "lattice" in t.data else None
     ct, ft = t.sub("cell"), t.sub("film")
     ct.check_keys({"material", "materials", "length_mm", "width_mm", "thickness_mm"})
     ft.check_keys({"material", "thickness_mm"})
     try:
         kinds = parse_kinds(t.get("joints", "A", str), n_joints) if n_joints else []
         sides = parse_sides(t.get("sides", "+", str), n_joints) if n_joints else []
-        mag = parse_magnetization(t.get("magnetization", "alternating", (str, list)), n)
+        mag_spec = t.get("magnetization", "alternating", (str, list))
+        if frame == "world":
+            headings = Structure(
+                cells=(Cell(),) * n, joints=(Joint("A", 1),) * n_joints, closed=closed,
+                cells_per_side=per_side,
+            ).rest_heading_rad
+            mag = parse_world_magnetization(mag_spec, headings)
+        else:
+            mag = parse_magnetization(mag_spec, n)
         material = ct.get("material", "magnetic-pdms-20", str)
         materials = [material] * n
         if "materials" in ct.data:  # per-cell override, e.g. the swimmer's non-magnetic feet
@@ -218,11 +252,25 @@ def _structure(t: _Table) -> Structure:
             )
             for k, s, gap, fold, block in zip(kinds, sides, gaps, folds, blocks, strict=True)
         )
-        return Structure(cells=cells, joints=joints, film=film, closed=closed)
+        return Structure(cells=cells, joints=joints, film=film, closed=closed,
+                         cells_per_side=per_side, lattice=lattice)
     except InputError as e:
         raise SceneError(
             f"{t.file}: {t.path}.{e.field} = {e.value!r} is invalid; allowed: {e.allowed}"
         ) from None
+
+
+def _lattice(t: _Table) -> Lattice:
+    t.check_keys({"shape", "spacing"})
+    shape = t.data.get("shape")
+    ok = (isinstance(shape, list) and len(shape) == 2
+          and all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 8 for v in shape))
+    if not ok:
+        raise t.fail("shape", shape, "[rows, cols], two integers 1..8")
+    spacing = t.get("spacing", "packed", str)
+    if spacing not in ("packed", "spaced"):
+        raise t.fail("spacing", spacing, '"packed" or "spaced"')
+    return Lattice(rows=shape[0], cols=shape[1], spacing=spacing)  # type: ignore[arg-type]
 
 
 def _per_joint(t: _Table, key: str, n_joints: int) -> list[float | None]:
@@ -269,11 +317,19 @@ def scene_from_dict(raw: dict[str, Any], file: str = "<scene>", default_name: st
     )
 
     fl = top.sub("field")
-    fl.check_keys({"axes", "coil_limit_mT"})
-    axes = fl.get("axes", ["z"], list)
-    if not axes or any(a not in FIELD_AXES for a in axes) or len(set(axes)) != len(axes):
-        raise fl.fail("axes", axes, 'a non-empty list of distinct "x", "z"')
-    field_spec = FieldSpec(axes=tuple(axes), coil_limit_mT=fl.number("coil_limit_mT", 200.0, hi=1000.0))
+    fl.check_keys({"axes", "coil_limit_mT", "drive_axis"})
+    plane = PLANE_AXES[structure.planar]
+    kind = "a 2D (ring) scene: its plane is x-y, hinges about z" if structure.planar else (
+        "a 1D scene: its plane is x-z")
+    axes = fl.get("axes", list(plane[-1:]), list)
+    if not axes or any(a not in plane for a in axes) or len(set(axes)) != len(axes):
+        raise fl.fail("axes", axes, f'a non-empty list of distinct {" ".join(map(repr, plane))} for {kind}')
+    preferred = "y" if structure.planar else "z"  # perpendicular to the cells' length at rest
+    drive = fl.get("drive_axis", preferred if preferred in axes else axes[0], str)
+    if drive not in axes:
+        raise fl.fail("drive_axis", drive, "one of the field axes " + ", ".join(axes))
+    field_spec = FieldSpec(axes=tuple(axes), coil_limit_mT=fl.number("coil_limit_mT", 200.0, hi=1000.0),
+                           drive_axis=drive)
 
     et = top.sub("effects")
     et.check_keys({"names"})
@@ -287,6 +343,16 @@ def scene_from_dict(raw: dict[str, Any], file: str = "<scene>", default_name: st
         raise et.fail("names", names, 'no "substrate" for a clamped structure')
     if "buoyancy" in names and "gravity" not in names:
         raise et.fail("names", names, 'a list with "gravity" wherever "buoyancy" is named')
+    if structure.planar:
+        off_plane = [e for e in names if e in ("gravity", "substrate", "fluid", "buoyancy")]
+        if off_plane:
+            raise et.fail("names", off_plane, "magnetic-torque, cell-contact, magnetic-interaction "
+                          "for a 2D structure (it lies in the x-y plane, out of gravity's)")
+        if support == "clamped":
+            raise at.fail("support", support, '"free" for a 2D structure')
+    elif "magnetic-interaction" in names:
+        raise et.fail("names", "magnetic-interaction", "effects of a 1D chain: magnetic-interaction is "
+                      "built for 2D structures (rings, lattices)")
 
     st = top.sub("solver")
     st.check_keys({"preset"})

@@ -3,15 +3,26 @@ itself from its own module, and only when the scene names it (SPEC.md section 3)
 
 from __future__ import annotations
 
+import math
+import re
+
 import mujoco
 import numpy as np
 
-from magbots.physics import buoyancy, cell_contact, fluid, gravity, joint_model, magnetic, substrate
-from magbots.physics.joint_model import ResolvedJoint, resolve_joint
-from magbots.physics.model import BuiltModel, Segment, Spring
 from magbots.design import Cell, Structure
 from magbots.errors import InputError
 from magbots.materials import get_material
+from magbots.physics import (
+    buoyancy,
+    cell_contact,
+    fluid,
+    gravity,
+    joint_model,
+    magnetic,
+    substrate,
+)
+from magbots.physics.joint_model import ResolvedJoint, resolve_joint
+from magbots.physics.model import BuiltModel, Segment, Spring
 from magbots.presets import Preset, get_preset
 from magbots.scene import Scene
 
@@ -60,8 +71,6 @@ def build(scene: Scene, preset: Preset | str | None = None) -> BuiltModel:
     if isinstance(preset, str):
         preset = get_preset(preset)
     structure = scene.structure
-    if structure.closed:
-        raise InputError("structure.closed", True, "false: closed rings are not built in this version")
 
     spec = mujoco.MjSpec()
     spec.modelname = scene.name
@@ -71,12 +80,16 @@ def build(scene: Scene, preset: Preset | str | None = None) -> BuiltModel:
     spec.visual.global_.offwidth = 1920
     spec.visual.global_.offheight = 1080
 
-    resolved = [
-        resolve_joint(j, structure.cells[i], structure.cells[i + 1], structure.film)
+    n_cells = structure.n_cells
+    resolved = [  # a ring's last joint joins its last cell to the first
+        resolve_joint(j, structure.cells[i], structure.cells[(i + 1) % n_cells], structure.film)
         for i, j in enumerate(structure.joints)
     ]
-    chain = _Chain(spec, scene, preset, resolved)
-    chain.build()
+    if structure.closed:
+        chain = _build_rings(spec, scene, preset, resolved)
+    else:
+        chain = _Chain(spec, scene, preset, resolved)
+        chain.build()
 
     if scene.has("gravity"):
         gravity.add(spec)
@@ -84,6 +97,7 @@ def build(scene: Scene, preset: Preset | str | None = None) -> BuiltModel:
         substrate.add(spec, scene.arena)
     if scene.has("cell-contact"):
         cell_contact.add(chain.segment_geoms)
+        cell_contact.exclude(spec, getattr(chain, "contact_exclusions", []))
     added_mass = fluid.add(spec, chain.segment_geoms, scene.arena, preset.segments_per_cell,
                            structure.cells[0].length_m) if scene.has("fluid") else {}
     if scene.has("gravity") and (scene.has("buoyancy") or any(added_mass.values())):
@@ -103,7 +117,7 @@ def build(scene: Scene, preset: Preset | str | None = None) -> BuiltModel:
         for name, cell, length, moment in chain.segment_records
     ]
     cell_springs = [Spring(int(model.joint(n).dofadr[0]), k) for n, k in chain.cell_hinges]
-    by_joint = lambda item: int(item[0][1:].split("_")[0])  # noqa: E731 ("j3_film" -> 3)
+    by_joint = lambda item: _joint_key(item[0])  # noqa: E731 ("j3_film" -> (0, 3))
     film_springs = [Spring(int(model.joint(n).dofadr[0]), k)
                     for n, k in sorted(chain.film_hinges, key=by_joint)]
     stops = [Spring(model.tendon(n).id, k, r) for n, k, r in sorted(chain.stops, key=by_joint)]
@@ -125,9 +139,25 @@ def build(scene: Scene, preset: Preset | str | None = None) -> BuiltModel:
     for i, seg in enumerate(segments):
         for joint, sign in chain.pitch_paths[model.body(seg.body_id).name]:
             pitch_matrix[i, int(model.joint(joint).dofadr[0])] = sign
+    closing = [Spring(model.tendon(n).id, k) for n, k in sorted(getattr(chain, "closing_films", []),
+                                                                 key=by_joint)]
+    interaction = None
+    if scene.has("magnetic-interaction"):
+        from magbots.physics import magnetic_interaction
+
+        interaction = magnetic_interaction.MagneticInteraction.of(model, segments)
     return BuiltModel(scene, preset, spec, model, segments, cell_springs, film_springs, stops,
                       field_actuators, root_dofs, stabilizer_actuators=stabilizer_ids,
-                      stabilizer_onset_T=stabilizer_onset, pitch_matrix=pitch_matrix)
+                      stabilizer_onset_T=stabilizer_onset, pitch_matrix=pitch_matrix,
+                      closing_springs=closing, interaction=interaction)
+
+
+def _joint_key(name: str) -> tuple[int, int]:
+    """(ring, joint) of a film hinge or stop name: "j3_film" -> (0, 3), "r2_j3_stop" -> (2, 3)."""
+    match = re.match(r"(?:r(\d+)_)?j(\d+)_", name)
+    if match is None:
+        raise ValueError(f"not a joint element name: {name!r}")
+    return int(match.group(1) or 0), int(match.group(2))
 
 
 class _Chain:
@@ -136,6 +166,8 @@ class _Chain:
     def __init__(self, spec: mujoco.MjSpec, scene: Scene, preset: Preset,
                  joints: list[ResolvedJoint]):
         self.spec, self.scene, self.preset, self.joints = spec, scene, preset, joints
+        #: name prefix of every element ("" for a chain; "r3_" for ring 3 of a lattice)
+        self.prefix = ""
         self.segment_records: list[tuple[str, int, float, np.ndarray]] = []
         self.segment_geoms: list[mujoco.MjsGeom] = []
         self.magnetic_segments: list[magnetic.MagneticSegment] = []
@@ -212,7 +244,7 @@ class _Chain:
             cell = self.scene.structure.cells[lc]
             ds = cell.length_m / (self.preset.segments_per_cell - 1)
             k = cell_bending_stiffness(cell, self.scene.structure) / ds
-            name = f"c{rc}s{right[1]}_bend"
+            name = f"{self.prefix}c{rc}s{right[1]}_bend"
             pos = [0.0, 0.0, 0.0] if child_is_right else [left_length, 0.0, 0.0]
             child.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis, pos=pos,
                             stiffness=[k, 0.0, 0.0])
@@ -221,11 +253,11 @@ class _Chain:
         ji = lc
         rj = self.joints[ji]
         x = -rj.gap_m / 2.0 if child_is_right else left_length + rj.gap_m / 2.0
-        name = f"j{ji}_film"
+        name = f"{self.prefix}j{ji}_film"
         child.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis,
                         pos=[x, 0.0, rj.hinge_z_m], stiffness=[rj.fold_stiffness_Nm_per_rad, 0.0, 0.0])
         self.film_hinges.append((name, rj.fold_stiffness_Nm_per_rad))
-        stop = self.spec.add_tendon(name=f"j{ji}_stop")
+        stop = self.spec.add_tendon(name=f"{self.prefix}j{ji}_stop")
         stop.wrap_joint(name, 1.0)
         stop.stiffness[0] = rj.block_stiffness_Nm_per_rad
         stop.springlength[:] = list(rj.free_range_rad)
@@ -240,13 +272,14 @@ class _Chain:
             ("root_z", mujoco.mjtJoint.mjJNT_SLIDE, [0.0, 0.0, 1.0]),
             ("root_pitch", mujoco.mjtJoint.mjJNT_HINGE, list(HINGE_AXIS)),
         ):
+            name = self.prefix + name
             body.add_joint(name=name, type=jtype, axis=axis)
             self.root_joints.append(name)
 
     def _add_segment(self, body: mujoco.MjsBody, ci: int, si: int) -> None:
         cell = self.scene.structure.cells[ci]
         length = float(segment_lengths(cell.length_m, self.preset.segments_per_cell)[si])
-        name = f"c{ci}s{si}"
+        name = f"{self.prefix}c{ci}s{si}"
         density = get_material(cell.material).density_kg_per_m3
         geom = body.add_geom(
             name=f"{name}_geom",
@@ -273,3 +306,260 @@ def _cell_color(cell: Cell) -> list[float]:
         return [0.85, 0.85, 0.8, 1.0]
     positive = cell.magnetization[0] + cell.magnetization[1] > 0
     return [0.8, 0.25, 0.2, 1.0] if positive else [0.2, 0.35, 0.8, 1.0]
+
+
+# --- 2D structures: closed rings and lattices of rings (issue 10) ---------------------------
+
+#: A planar structure's bodies hang from a static frame turned -90 degrees about world x: the
+#: chain's own x-z plane (HINGE_AXIS -y) becomes the world x-y plane (hinges about +z).
+PLANE_QUAT = (math.sqrt(0.5), -math.sqrt(0.5), 0.0, 0.0)
+#: The loop closure: a site-based connect equality, stiff and critically damped
+#: (MUJOCO4.md "Closed loops": gap ~1e-8 m, stable under discrete at 0.5-5 ms; MuJoCo's
+#: default 0.02 s leaves a 0.5 mm gap).
+CLOSURE_SOLREF = (1e-4, 1.0)
+CLOSURE_SOLIMP = (0.95, 0.99, 1e-3, 0.5, 2.0)
+#: The rest pose must close to within this (m); else the ring's joints do not close it.
+CLOSURE_TOLERANCE_M = 1e-9
+
+
+def _rotate_design(angle: float) -> list[float]:
+    """Quaternion of a rotation by ``angle`` about HINGE_AXIS (positive: x turns towards z)."""
+    return [math.cos(angle / 2.0), 0.0, -math.sin(angle / 2.0), 0.0]
+
+
+def ring_size_m(scene: Scene, preset: Preset) -> float:
+    """Outer-to-outer side of one ring at rest (m), from its rest pose."""
+    ring = _Ring(mujoco.MjSpec(), scene, preset, [
+        resolve_joint(j, scene.structure.cells[i], scene.structure.cells[(i + 1) % scene.structure.n_cells],
+                      scene.structure.film) for i, j in enumerate(scene.structure.joints)], 0)
+    return ring.outer_size_m
+
+
+def _build_rings(spec: mujoco.MjSpec, scene: Scene, preset: Preset,
+                 joints: list[ResolvedJoint]) -> _Rings:
+    rings = _Rings(spec, scene, preset, joints)
+    rings.build()
+    return rings
+
+
+class _Ring(_Chain):
+    """One closed square ring in the x-y plane: the chain's segment bodies nested from a root
+    in the middle of the traversal towards both ends, each child placed at its rest pose
+    (corners turned by their rest angle, so every hinge angle is 0 at rest), the two ends
+    joined by a site-based connect equality (the closing joint), and the closing joint's
+    film spring and stop on fixed tendons over all the chain's hinges (its angle is minus
+    their sum: the loop turns by 2 pi)."""
+
+    def __init__(self, spec: mujoco.MjSpec, scene: Scene, preset: Preset,
+                 joints: list[ResolvedJoint], index: int, offset_m: tuple[float, float] = (0.0, 0.0)):
+        super().__init__(spec, scene, preset, joints)
+        self.index = index
+        self.prefix = f"r{index}_" if scene.structure.lattice is not None else ""
+        self.offset_m = offset_m
+        self.closing_films: list[tuple[str, float]] = []
+        self.contact_exclusions: list[tuple[str, str]] = []
+        self.poses = self._rest_poses()
+
+    # rest geometry -----------------------------------------------------------------------
+    def _rest_poses(self) -> dict[tuple[int, int], tuple[np.ndarray, float]]:
+        """(cell, segment) -> (origin (x, z) in the design plane, heading) at rest. The
+        traversal starts at cell 0's proximal end at the origin, heading +x; across joint i
+        the centreline turns by its rest angle about the joint's hinge point."""
+        structure = self.scene.structure
+        n = self.preset.segments_per_cell
+        out: dict[tuple[int, int], tuple[np.ndarray, float]] = {}
+        p, phi = np.zeros(2), 0.0
+        self.hinge_points: list[np.ndarray] = []
+        for ci, cell in enumerate(structure.cells):
+            for si, length in enumerate(segment_lengths(cell.length_m, n)):
+                out[(ci, si)] = (p.copy(), phi)
+                p = p + float(length) * _e(phi)
+            rj = self.joints[ci]
+            hinge = p + rj.gap_m / 2.0 * _e(phi) + rj.hinge_z_m * _n(phi)
+            self.hinge_points.append(hinge)
+            phi += structure.rest_turning_rad[ci]
+            p = hinge + rj.gap_m / 2.0 * _e(phi) - rj.hinge_z_m * _n(phi)
+        # closure at rest: the last joint's hinge point seen from cell 0's first segment
+        rj = self.joints[-1]
+        first = -rj.gap_m / 2.0 * _e(0.0) + rj.hinge_z_m * _n(0.0)
+        self.rest_closure_gap_m = float(np.linalg.norm(self.hinge_points[-1] - first))
+        if self.rest_closure_gap_m > CLOSURE_TOLERANCE_M or abs(phi - 2.0 * math.pi) > 1e-12:
+            raise InputError(
+                "structure.joints", self.scene.structure.n_cells,
+                f"joints that close the ring at rest (its rest pose misses by "
+                f"{self.rest_closure_gap_m * 1e3:.3g} mm; the sides must be alike: same joint "
+                f"kinds, gaps and film sides on each side)")
+        corners = np.array([pos for pos, _ in out.values()])
+        half_t = max(c.thickness_m for c in structure.cells) / 2.0
+        self.outer_size_m = float(np.ptp(corners[:, 0])) + 2.0 * half_t
+        return out
+
+    def build(self) -> None:
+        structure = self.scene.structure
+        n = self.preset.segments_per_cell
+        order = [(ci, si) for ci in range(structure.n_cells) for si in range(n)]
+        root_index = (structure.n_cells // 2) * n
+        frame = self.spec.worldbody.add_body(
+            name=f"{self.prefix}plane", pos=[self.offset_m[0], self.offset_m[1], 0.0], quat=list(PLANE_QUAT))
+        ci, si = order[root_index]
+        p, phi = self.poses[(ci, si)]
+        root = frame.add_body(name=f"{self.prefix}c{ci}s{si}", pos=[p[0], 0.0, p[1]], quat=_rotate_design(phi))
+        self._add_root(root)
+        self.pitch_paths[root.name] = [(f"{self.prefix}root_pitch", 1.0)]
+        self._add_segment(root, ci, si)
+        hinges: list[str] = []
+        for direction in (+1, -1):
+            parent, (pci, psi) = root, order[root_index]
+            k = root_index + direction
+            while 0 <= k < len(order):
+                ci, si = order[k]
+                (pp, pphi), (cp, cphi) = self.poses[(pci, psi)], self.poses[(ci, si)]
+                d = cp - pp
+                rel = [float(d @ _e(pphi)), 0.0, float(d @ _n(pphi))]
+                body = parent.add_body(name=f"{self.prefix}c{ci}s{si}", pos=rel,
+                                       quat=_rotate_design(cphi - pphi))
+                left, right = ((pci, psi), (ci, si)) if direction > 0 else ((ci, si), (pci, psi))
+                hinge = self._add_link(body, left, right, child_is_right=direction > 0)
+                hinges.append(hinge)
+                self.pitch_paths[body.name] = self.pitch_paths[parent.name] + [
+                    (hinge, 1.0 if direction > 0 else -1.0)]
+                self._add_segment(body, ci, si)
+                parent, (pci, psi) = body, (ci, si)
+                k += direction
+        self.segment_records.sort(key=lambda r: (r[1], int(r[0].split("s")[-1])))
+        self._close(hinges)
+        self._exclude_joint_neighbours()
+
+    def _close(self, hinges: list[str]) -> None:
+        """The closing joint (between the last cell and cell 0)."""
+        structure = self.scene.structure
+        n = self.preset.segments_per_cell
+        last, ji = structure.n_cells - 1, structure.n_cells - 1
+        rj = self.joints[ji]
+        last_length = float(segment_lengths(structure.cells[last].length_m, n)[-1])
+        a, b = f"{self.prefix}close_a", f"{self.prefix}close_b"
+        self.spec.body(f"{self.prefix}c{last}s{n - 1}").add_site(
+            name=a, pos=[last_length + rj.gap_m / 2.0, 0.0, rj.hinge_z_m], size=[2e-4] * 3, group=5)
+        self.spec.body(f"{self.prefix}c0s0").add_site(
+            name=b, pos=[-rj.gap_m / 2.0, 0.0, rj.hinge_z_m], size=[2e-4] * 3, group=5)
+        eq = self.spec.add_equality(name=f"{self.prefix}closure")
+        eq.type = mujoco.mjtEq.mjEQ_CONNECT
+        eq.objtype = mujoco.mjtObj.mjOBJ_SITE
+        eq.name1, eq.name2 = a, b
+        eq.solref[:] = list(CLOSURE_SOLREF)
+        eq.solimp[:] = list(CLOSURE_SOLIMP)
+        film = self.spec.add_tendon(name=f"{self.prefix}j{ji}_close")
+        stop = self.spec.add_tendon(name=f"{self.prefix}j{ji}_stop")
+        for tendon in (film, stop):
+            for h in hinges:  # the closing angle: minus the sum of all the chain's hinges
+                tendon.wrap_joint(h, -1.0)
+        film.stiffness[0] = rj.fold_stiffness_Nm_per_rad
+        film.springlength[:] = [0.0, 0.0]
+        stop.stiffness[0] = rj.block_stiffness_Nm_per_rad
+        stop.springlength[:] = list(rj.free_range_rad)
+        self.closing_films.append((film.name, rj.fold_stiffness_Nm_per_rad))
+        self.stops.append((stop.name, rj.block_stiffness_Nm_per_rad, rj.free_range_rad))
+
+    def _exclude_joint_neighbours(self) -> None:
+        """No contact between the segments of two neighbouring cells that lie within one cell
+        thickness of their joint at rest: at a square's corners the pivot on a film face
+        leaves the cells' ends overlapping (outside films) or notched (inside films), which
+        is the joint, not a collision. Cells that come together away from the joint (the
+        close-packed states) still touch."""
+        structure = self.scene.structure
+        n = self.preset.segments_per_cell
+        reach = 1.5 * max(c.thickness_m for c in structure.cells)
+        for ji, hinge in enumerate(self.hinge_points):
+            a, b = ji, (ji + 1) % structure.n_cells
+            near_a = [si for si in range(n) if self._distance(a, si, hinge) < reach]
+            near_b = [si for si in range(n) if self._distance(b, si, hinge) < reach]
+            for sa in near_a:
+                for sb in near_b:
+                    self.contact_exclusions.append((f"{self.prefix}c{a}s{sa}", f"{self.prefix}c{b}s{sb}"))
+
+    def _distance(self, ci: int, si: int, point: np.ndarray) -> float:
+        """Distance (m) from ``point`` to segment (ci, si)'s centreline at rest."""
+        p, phi = self.poses[(ci, si)]
+        length = float(segment_lengths(self.scene.structure.cells[ci].length_m, self.preset.segments_per_cell)[si])
+        t = float(np.clip((point - p) @ _e(phi), 0.0, length))
+        return float(np.linalg.norm(p + t * _e(phi) - point))
+
+    def _add_root(self, body: mujoco.MjsBody) -> None:
+        """A ring floats in its plane: two slides and a turn about the plane's normal."""
+        for name, jtype, axis in (
+            ("root_x", mujoco.mjtJoint.mjJNT_SLIDE, [1.0, 0.0, 0.0]),
+            ("root_z", mujoco.mjtJoint.mjJNT_SLIDE, [0.0, 0.0, 1.0]),
+            ("root_pitch", mujoco.mjtJoint.mjJNT_HINGE, list(HINGE_AXIS)),
+        ):
+            body.add_joint(name=self.prefix + name, type=jtype, axis=axis)
+            self.root_joints.append(self.prefix + name)
+
+
+class _Rings:
+    """All the rings of a 2D structure (one, or a lattice's grid), with the records the
+    builder reads from a chain, concatenated; cells are numbered ring by ring."""
+
+    def __init__(self, spec: mujoco.MjSpec, scene: Scene, preset: Preset, joints: list[ResolvedJoint]):
+        self.spec, self.scene, self.preset, self.joints = spec, scene, preset, joints
+        self.rings: list[_Ring] = []
+
+    def build(self) -> None:
+        lattice = self.scene.structure.lattice
+        if lattice is None:
+            ring = _Ring(self.spec, self.scene, self.preset, self.joints, 0)
+            ring.build()
+            self.rings = [ring]
+            return
+        probe = _Ring(mujoco.MjSpec(), self.scene, self.preset, self.joints, 0)
+        pitch = lattice_pitch_m(probe.outer_size_m, lattice.spacing)
+        for r in range(lattice.rows):
+            for c in range(lattice.cols):
+                ring = _Ring(self.spec, self.scene, self.preset, self.joints, r * lattice.cols + c,
+                             (c * pitch, r * pitch))
+                ring.build()
+                self.rings.append(ring)
+        lattice_links(self.spec, self.rings, lattice)
+
+    def _concat(self, attr: str) -> list:
+        return [item for ring in self.rings for item in getattr(ring, attr)]
+
+    @property
+    def segment_records(self) -> list:
+        n = self.scene.structure.n_cells
+        return [(name, ring.index * n + ci, length, moment)
+                for ring in self.rings for name, ci, length, moment in ring.segment_records]
+
+    segment_geoms = property(lambda self: self._concat("segment_geoms"))
+    magnetic_segments = property(lambda self: self._concat("magnetic_segments"))
+    cell_hinges = property(lambda self: self._concat("cell_hinges"))
+    film_hinges = property(lambda self: self._concat("film_hinges"))
+    stops = property(lambda self: self._concat("stops"))
+    root_joints = property(lambda self: self._concat("root_joints"))
+    closing_films = property(lambda self: self._concat("closing_films"))
+    contact_exclusions = property(lambda self: self._concat("contact_exclusions"))
+
+    @property
+    def pitch_paths(self) -> dict[str, list[tuple[str, float]]]:
+        return {k: v for ring in self.rings for k, v in ring.pitch_paths.items()}
+
+    def solid_masses(self) -> list[tuple[str, str, float]]:
+        return [m for ring in self.rings for m in ring.solid_masses()]
+
+
+def lattice_pitch_m(ring_size_m: float, spacing: str) -> float:
+    """Centre-to-centre distance of neighbouring rings: their outer size (packed: the facing
+    outer faces touch) or twice it (spaced: "placed at intervals of its own size")."""
+    return ring_size_m if spacing == "packed" else 2.0 * ring_size_m
+
+
+def lattice_links(spec: mujoco.MjSpec, rings: list[_Ring], lattice) -> None:
+    """Placeholder until the lattice readings are built (raises)."""
+    raise InputError("structure.lattice", f"{lattice.rows}x{lattice.cols}", "not built yet")
+
+
+def _e(phi: float) -> np.ndarray:
+    return np.array([math.cos(phi), math.sin(phi)])
+
+
+def _n(phi: float) -> np.ndarray:
+    return np.array([-math.sin(phi), math.cos(phi)])

@@ -16,7 +16,8 @@ import mujoco
 import numpy as np
 
 FIELD_FRAME_SITE = "field_frame"
-_AXIS_VECTORS = {"x": np.array([1.0, 0.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
+_AXIS_VECTORS = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]),
+                 "z": np.array([0.0, 0.0, 1.0])}
 
 
 @dataclass

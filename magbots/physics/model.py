@@ -64,6 +64,10 @@ class BuiltModel:
     #: (n_segments, nv): row i maps joint velocities to segment i's pitch rate about the
     #: hinge axis (0, -1, 0); its pitch is row i . qpos of the hinges (the chain is built flat)
     pitch_matrix: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    #: closed rings: the closing joints' film springs, on fixed tendons (index = tendon id)
+    closing_springs: list[Spring] = field(default_factory=list)
+    #: the "magnetic-interaction" effect (magbots.physics.magnetic_interaction), or None
+    interaction: object | None = None
 
     @property
     def hinge_dofs(self) -> np.ndarray:

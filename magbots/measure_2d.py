@@ -1,0 +1,144 @@
+"""Measurements on 2D structures (closed rings, lattices of rings) in the x-y plane.
+
+- ``area_ratio`` (SPEC.md section 2, items 6-9): deformed over initial area of the inner
+  boundary polygon for a ring (the cells' inner faces, segment by segment, in order round
+  the ring), and of the box through the four outer vertices for a lattice (the outer
+  corners of its four corner rings; the quadrilateral's area, a rectangle at rest).
+- ``outlines``: each ring's centreline polygon, for shapes in the JSON and the plots.
+- ``shape_name``: the SPEC.md vocabulary for a ring, from its joints' turning.
+Energies are those of magbots.measure (the closing joints' film springs included there).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from magbots.physics.model import BuiltModel
+
+
+def polygon_area_m2(points: np.ndarray) -> float:
+    """Shoelace area |sum x_i y_{i+1} - x_{i+1} y_i| / 2 of a closed polygon (N, 2)."""
+    p = np.asarray(points, dtype=float)
+    x, y = p[:, 0], p[:, 1]
+    return float(abs(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)) / 2.0)
+
+
+def _rings(built: BuiltModel) -> list[list[list]]:
+    """Per ring, per cell, its segments in order (cells are numbered ring by ring)."""
+    n = built.scene.structure.n_cells
+    lattice = built.scene.structure.lattice
+    n_rings = 1 if lattice is None else lattice.n_rings
+    out: list[list[list]] = [[[] for _ in range(n)] for _ in range(n_rings)]
+    for seg in built.segments:
+        out[seg.cell // n][seg.cell % n].append(seg)
+    return out
+
+
+def _face_points(built: BuiltModel, data: mujoco.MjData, seg, offset: float) -> np.ndarray:
+    """A segment's proximal and distal points on the line at ``offset`` (m) along its
+    in-plane face normal (+: the ring's inside), world x-y."""
+    frame = data.xmat[seg.body_id].reshape(3, 3)
+    start = data.xpos[seg.body_id] + offset * frame[:, 2]
+    return np.array([start[:2], (start + seg.length_m * frame[:, 0])[:2]])
+
+
+def outlines(built: BuiltModel, data: mujoco.MjData, offset: float = 0.0) -> list[np.ndarray]:
+    """Per ring, the polygon (N, 2) through every segment's end points on the line
+    ``offset`` from the centreline (0: the centreline; +T/2: the inner faces)."""
+    out = []
+    for ring in _rings(built):
+        pts = [p for cell in ring for seg in cell for p in _face_points(built, data, seg, offset)]
+        out.append(np.array(pts))
+    return out
+
+
+def inner_area_m2(built: BuiltModel, data: mujoco.MjData) -> float:
+    """Area inside the cells' inner faces of the first ring (m^2)."""
+    half = built.scene.structure.cells[0].thickness_m / 2.0
+    return polygon_area_m2(outlines(built, data, half)[0])
+
+
+def outer_vertices(built: BuiltModel, data: mujoco.MjData) -> np.ndarray:
+    """The lattice's four outer vertices (4, 2), counter-clockwise from bottom-left: the
+    outer corner of each corner ring (the distal end of the cell before that corner,
+    on its outer face)."""
+    lattice = built.scene.structure.lattice
+    p = built.scene.structure.cells_per_side or 1
+    rings = _rings(built)
+    rows, cols = (1, 1) if lattice is None else (lattice.rows, lattice.cols)
+    picks = ((0, 4 * p - 1), (cols - 1, p - 1), ((rows - 1) * cols + cols - 1, 2 * p - 1),
+             ((rows - 1) * cols, 3 * p - 1))
+    half = built.scene.structure.cells[0].thickness_m / 2.0
+    out = []
+    for ring, cell in picks:
+        seg = rings[ring][cell][-1]
+        out.append(_face_points(built, data, seg, -half)[1])
+    return np.array(out)
+
+
+def _rest_data(built: BuiltModel) -> mujoco.MjData:
+    rest = mujoco.MjData(built.model)
+    mujoco.mj_kinematics(built.model, rest)
+    return rest
+
+
+def area_m2(built: BuiltModel, data: mujoco.MjData) -> float:
+    """The area SPEC.md names: a ring's inner area, or a lattice's outer-vertex box."""
+    if built.scene.structure.lattice is None:
+        return inner_area_m2(built, data)
+    return polygon_area_m2(outer_vertices(built, data))
+
+
+def area_ratio(built: BuiltModel, data: mujoco.MjData) -> float | None:
+    """Deformed over initial area (None for an open chain)."""
+    if not built.scene.structure.closed:
+        return None
+    rest = getattr(built, "_rest_area_m2", None)
+    if rest is None:
+        rest = area_m2(built, _rest_data(built))
+        built._rest_area_m2 = rest  # type: ignore[attr-defined]
+    return area_m2(built, data) / rest
+
+
+def cell_turnings(built: BuiltModel, data: mujoco.MjData) -> np.ndarray:
+    """Per joint of the first ring, the turning (rad) of the chord from one cell to the
+    next, minus its rest turning: negative = the joint's vertex moved inward."""
+    structure = built.scene.structure
+    ring = _rings(built)[0]
+    headings = []
+    for cell in ring:
+        start = data.xpos[cell[0].body_id]
+        last = cell[-1]
+        end = data.xpos[last.body_id] + data.xmat[last.body_id].reshape(3, 3)[:, 0] * last.length_m
+        headings.append(np.arctan2(end[1] - start[1], end[0] - start[0]))
+    headings = np.array(headings)
+    turn = np.roll(headings, -1) - headings - np.array(structure.rest_turning_rad)
+    return (turn + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def shape_name(built: BuiltModel, data: mujoco.MjData, in_contact: bool) -> str:
+    """The ring's shape in SPEC.md's words, from the mid-side and corner turnings:
+    "flat"; mid-side vertices in (corners sharpening): "star", and "close-packed X" once
+    cells touch; mid-side vertices out: "octagon" (folded), "close-packed cross" once
+    cells touch, "flower" (bent, corners rounded); corners opening: "rotated square"."""
+    turn = cell_turnings(built, data)
+    p = built.scene.structure.cells_per_side or 1
+    corner = np.array([(i + 1) % p == 0 for i in range(len(turn))])
+    mid = turn[~corner].mean() if (~corner).any() else 0.0
+    cor = turn[corner].mean()
+    if max(abs(mid), abs(cor)) < 0.05:
+        return "flat"
+    if (~corner).any() and abs(mid) >= abs(cor):
+        if mid < 0:
+            return "close-packed X" if in_contact else "star"
+        return "close-packed cross" if in_contact else "octagon" if _folded(built, data) else "flower"
+    return "rotated square" if cor < 0 else "pinched square"
+
+
+def _folded(built: BuiltModel, data: mujoco.MjData) -> bool:
+    """True when the film hinges carry most of the joints' turning (folding, not bending)."""
+    adr = built.model.jnt_qposadr[built.model.dof_jntid]
+    hinge = np.array([abs(data.qpos[adr[s.index]]) for s in built.film_springs])
+    cells = np.array([abs(data.qpos[adr[s.index]]) for s in built.cell_springs])
+    return float(hinge.sum()) > float(cells.sum())

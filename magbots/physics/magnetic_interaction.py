@@ -1,0 +1,238 @@
+"""Effect "magnetic-interaction": forces and torques between magnetized cells (SPEC.md
+section 3: "magnetic attraction between cells, the close-packed 2D states").
+
+Model (the cheap in-step one; its error against magpylib-force is measured in
+tests/test_magnetic_interaction.py and docs/metamaterials.md):
+- each magnetic cell is one uniformly magnetized cuboid L x W x T_c (the material's M along
+  its own magnetization), placed on the chord of its segments (centre: the middle of its two
+  ends; x: from its proximal to its distal end; z: the middle segment's face normal made
+  orthogonal). A cell bent by a few degrees is still close to that box;
+- the field of every source cuboid is magpylib's closed form (``magpylib.core.
+  magnet_cuboid_Bfield``, the surface-charge expressions; not hand-written here);
+- the force on a target cell is that on its magnetic surface charges sigma = M . n, on the
+  faces its magnetization crosses: dF = sigma B_src dA, integrated by Gauss-Legendre
+  points on each face (3 x 3 on an end face, 5 x 3 on a long face); the torque about the
+  target's centre is sum (p - c) x dF (in the charge picture this is the whole torque). Where
+  a target point lies inside the source (cells pressed into each other by the contact
+  model's softness) the source's own polarization is removed, i.e. mu0 H is used there;
+- the interaction energy is -integral M_t . B_src dV over the target (3 x 2 x 3 Gauss
+  points), halved over ordered pairs; it is reported, not used by the dynamics.
+Pairs of cells whose centres are more than ``cutoff_m`` apart are skipped (the attraction
+there is below about 1e-3 N for these cells: MUJOCO4.md).
+
+It needs magpylib (the ``mag`` extra); a scene naming this effect without it gets one clear
+error. The forces go into ``data.xfrc_applied`` of each cell's middle segment (:meth:`apply`)
+or into a generalized force vector (:meth:`generalized_force`), from the current pose: the
+static solver refreshes them (magbots.statics_planar).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from magbots.errors import MagbotsError
+
+MU0 = 4e-7 * np.pi
+#: centre-to-centre distance beyond which a pair is skipped, in cell lengths
+CUTOFF_CELL_LENGTHS = 3.0
+END_FACE_POINTS = (3, 3)  # (across the thickness, across the width)
+LONG_FACE_POINTS = (5, 3)  # (along the length, across the width)
+VOLUME_POINTS = (3, 2, 3)  # (length, thickness, width) for the energy
+
+
+def _core():
+    try:
+        import magpylib.core as core
+    except ImportError:  # pragma: no cover - depends on the environment
+        raise MagbotsError(
+            'the "magnetic-interaction" effect needs magpylib: pip install "magbots[mag]"'
+        ) from None
+    return core
+
+
+def _gauss(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes in [-1/2, 1/2] and weights summing to 1."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    return x / 2.0, w / 2.0
+
+
+def _face_points(u_axis: int, v_axis: int, nu: int, nv: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unit-box face grid: (k, 3) offsets (fractions of the dimensions) and weights."""
+    xu, wu = _gauss(nu)
+    xv, wv = _gauss(nv)
+    pts = np.zeros((nu * nv, 3))
+    pts[:, u_axis] = np.repeat(xu, nv)
+    pts[:, v_axis] = np.tile(xv, nu)
+    return pts, np.outer(wu, wv).ravel()
+
+
+@dataclass(frozen=True)
+class CellCuboid:
+    """One magnetic cell as a cuboid: its segments' body ids (in order along the cell) and
+    the last segment's length, its dimensions (L, W, T, m) and magnetization (A/m) in the
+    cell frame (x along, y across the width, z the face normal)."""
+
+    bodies: tuple[int, ...]
+    last_length_m: float
+    dimensions_m: np.ndarray
+    magnetization_A_per_m: np.ndarray
+
+
+@dataclass
+class MagneticInteraction:
+    cells: list[CellCuboid]
+    cutoff_m: float
+    #: per target cell: charge points (k, 3) in units of its dimensions, and sigma dA / (M A)
+    _charges: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel, segments) -> MagneticInteraction:
+        _core()
+        by_cell: dict[int, list] = {}
+        for seg in segments:
+            by_cell.setdefault(seg.cell, []).append(seg)
+        cells = []
+        for _, segs in sorted(by_cell.items()):
+            moment = sum(float(np.linalg.norm(s.moment_body_Am2)) for s in segs)
+            if moment == 0.0:
+                continue
+            length = sum(s.length_m for s in segs)
+            geom = model.geom(int(np.flatnonzero(model.geom_bodyid == segs[0].body_id)[0]))
+            width, thickness = 2.0 * float(geom.size[1]), 2.0 * float(geom.size[2])
+            direction = segs[0].moment_body_Am2 / np.linalg.norm(segs[0].moment_body_Am2)
+            magnitude = moment / (length * width * thickness)
+            cells.append(CellCuboid(tuple(s.body_id for s in segs), segs[-1].length_m,
+                                    np.array([length, width, thickness]), magnitude * direction))
+        return cls.from_cuboids(cells)
+
+    @classmethod
+    def from_cuboids(cls, cells: list[CellCuboid]) -> MagneticInteraction:
+        longest = max((float(c.dimensions_m[0]) for c in cells), default=0.0)
+        out = cls(cells, CUTOFF_CELL_LENGTHS * longest)
+        out._charges = [out._charge_points(c) for c in cells]
+        return out
+
+    @staticmethod
+    def _charge_points(cell: CellCuboid) -> tuple[np.ndarray, np.ndarray]:
+        """Charge points (fractions of the dimensions) and the charge per point (A m):
+        sigma = M . n times the Gauss weight times the face area."""
+        dims, mag = cell.dimensions_m, cell.magnetization_A_per_m
+        pts, charges = [], []
+        for axis, (u, v), counts in ((0, (2, 1), END_FACE_POINTS), (2, (0, 1), LONG_FACE_POINTS)):
+            if abs(mag[axis]) < 1e-12 * np.linalg.norm(mag):
+                continue
+            grid, weights = _face_points(u, v, *counts)
+            area = dims[u] * dims[v]
+            for sign in (1.0, -1.0):
+                p = grid.copy()
+                p[:, axis] = sign * 0.5
+                pts.append(p)
+                charges.append(sign * mag[axis] * area * weights)
+        return np.vstack(pts), np.concatenate(charges)
+
+    # poses ----------------------------------------------------------------------------
+    def poses(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """Cell centres (n, 3) and frames (n, 3, 3), columns = cell x, y, z in world."""
+        centres = np.empty((len(self.cells), 3))
+        frames = np.empty((len(self.cells), 3, 3))
+        for i, c in enumerate(self.cells):
+            start = data.xpos[c.bodies[0]]
+            last = data.xmat[c.bodies[-1]].reshape(3, 3)
+            end = data.xpos[c.bodies[-1]] + last[:, 0] * c.last_length_m
+            ex = end - start
+            ex /= np.linalg.norm(ex)
+            ez = data.xmat[c.bodies[len(c.bodies) // 2]].reshape(3, 3)[:, 2]
+            ez = ez - (ez @ ex) * ex
+            ez /= np.linalg.norm(ez)
+            centres[i] = 0.5 * (start + end)
+            frames[i] = np.column_stack([ex, np.cross(ez, ex), ez])
+        return centres, frames
+
+    def wrenches(self, centres: np.ndarray, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Force (n, 3) on each cell and torque (n, 3) about its centre (world, N and N m)."""
+        n = len(self.cells)
+        forces, torques = np.zeros((n, 3)), np.zeros((n, 3))
+        obs, dims, pols, src_frames, owners, charges, arms = [], [], [], [], [], [], []
+        for t in range(n):
+            unit_pts, q = self._charges[t]
+            world = centres[t] + (unit_pts * self.cells[t].dimensions_m) @ frames[t].T
+            for s in range(n):
+                if s == t or np.linalg.norm(centres[s] - centres[t]) > self.cutoff_m:
+                    continue
+                local = (world - centres[s]) @ frames[s]
+                obs.append(local)
+                k = len(local)
+                dims.append(np.broadcast_to(self.cells[s].dimensions_m, (k, 3)))
+                pols.append(np.broadcast_to(MU0 * self.cells[s].magnetization_A_per_m, (k, 3)))
+                src_frames.append(np.broadcast_to(frames[s], (k, 3, 3)))
+                owners.append(np.full(k, t))
+                charges.append(q)
+                arms.append(world - centres[t])
+        if not obs:
+            return forces, torques
+        local = np.vstack(obs)
+        dim = np.vstack(dims)
+        pol = np.vstack(pols)
+        b_local = _core().magnet_cuboid_Bfield(local, dim, pol)
+        inside = np.all(np.abs(local) < dim / 2.0, axis=1)
+        b_local[inside] -= pol[inside]  # mu0 H inside the source
+        b_world = np.einsum("kij,kj->ki", np.vstack(src_frames), b_local)
+        df = np.concatenate(charges)[:, None] * b_world
+        who = np.concatenate(owners)
+        np.add.at(forces, who, df)
+        np.add.at(torques, who, np.cross(np.vstack(arms), df))
+        return forces, torques
+
+    def energy_J(self, data: mujoco.MjData) -> float:
+        """Interaction energy -1/2 sum_t integral M_t . B_s dV (J)."""
+        centres, frames = self.poses(data)
+        n = len(self.cells)
+        if n < 2:
+            return 0.0
+        xs, wx = _gauss(VOLUME_POINTS[0])
+        zs, wz = _gauss(VOLUME_POINTS[1])
+        ys, wy = _gauss(VOLUME_POINTS[2])
+        grid = np.array([[x, y, z] for x in xs for z in zs for y in ys])
+        weights = np.array([a * c * b for a in wx for c in wz for b in wy])
+        total = 0.0
+        core = _core()
+        for t in range(n):
+            dims = self.cells[t].dimensions_m
+            world = centres[t] + (grid * dims) @ frames[t].T
+            m_world = frames[t] @ self.cells[t].magnetization_A_per_m
+            for s in range(n):
+                if s == t or np.linalg.norm(centres[s] - centres[t]) > self.cutoff_m:
+                    continue
+                local = (world - centres[s]) @ frames[s]
+                k = len(local)
+                b = core.magnet_cuboid_Bfield(local, np.broadcast_to(self.cells[s].dimensions_m, (k, 3)),
+                                              np.broadcast_to(MU0 * self.cells[s].magnetization_A_per_m, (k, 3)))
+                b_world = b @ frames[s].T
+                total -= float(np.prod(dims) * np.sum(weights * (b_world @ m_world)))
+        return 0.5 * total
+
+    # application -------------------------------------------------------------------------
+    def _targets(self, model: mujoco.MjModel, data: mujoco.MjData):
+        centres, frames = self.poses(data)
+        forces, torques = self.wrenches(centres, frames)
+        for i, c in enumerate(self.cells):
+            yield c.bodies[len(c.bodies) // 2], forces[i], torques[i], centres[i]
+
+    def apply(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        """Write the wrenches at the current pose into ``data.xfrc_applied`` (at each cell's
+        middle segment's centre of mass)."""
+        data.xfrc_applied[:] = 0.0
+        for body, f, tau, point in self._targets(model, data):
+            data.xfrc_applied[body, :3] += f
+            data.xfrc_applied[body, 3:] += tau + np.cross(point - data.xipos[body], f)
+
+    def generalized_force(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+        """J^T of the wrenches at the current pose (nv,); needs positions computed."""
+        out = np.zeros(model.nv)
+        for body, f, tau, point in self._targets(model, data):
+            mujoco.mj_applyFT(model, data, f, tau, point, body, out)
+        return out
+

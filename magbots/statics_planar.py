@@ -1,0 +1,351 @@
+"""Static equilibria of 2D structures (closed rings, lattices): Newton on the closed loop,
+dynamic relaxation where contact or an instability needs it, and snap-through detection.
+
+Method, per field:
+1. Newton on the hinge angles with the loop closures as exact constraints (a KKT system;
+   the root's two slides are fixed, its turn is free): the static force f(q) is MuJoCo's
+   own (field couples, joint and tendon springs, the stops) plus the magnetic interaction's
+   generalized force where the scene names it; the Lagrangian's stiffness is a
+   finite-difference Jacobian. Accepted only at a stable point (the stiffness reduced to
+   the closure's null space is positive semi-definite; a rigid turn at zero field is
+   neutral). With the "cell-contact" effect, the contacts MuJoCo's collision pass finds
+   push the two cells apart with a stiff linear penalty, ``CONTACT_PENALTY_N_PER_M`` per
+   contact point times the overlap, along the contact normal (overlaps of a few um at the
+   forces here; MuJoCo's own soft contact, which the relaxation uses, is of the same
+   order). A jump of the field that Newton cannot follow in one go is split into up to
+   ``CONTINUATION_STEPS`` smaller ones.
+2. Otherwise dynamic relaxation in MuJoCo (magbots.statics.StaticSolver: contact, stops
+   and closure exactly the model's), started from the previous equilibrium with a small
+   fixed imperfection when Newton had found an unstable balance (a perfectly symmetric
+   ring could otherwise sit on it). The magnetic interaction's wrenches are refreshed
+   from the pose every ``INTERACTION_REFRESH_STEPS`` steps until they stop changing. A
+   relaxed state without contact is then polished by Newton (which checks its stability).
+A sweep warm-starts each field from the previous equilibrium. A point is flagged
+``snapped`` when the previous equilibrium's branch ended there (Newton from it found no
+stable contact-free state) and the shape jumped by more than ``SNAP_JUMP_RAD`` in some
+hinge; ``energy_released_mJ`` is the total energy (strain + magnetic + interaction) of the
+previous shape at the new field minus that of the new equilibrium.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
+from magbots.physics.model import BuiltModel
+from magbots.statics import StaticResult, StaticSolver
+
+NEWTON_MAX_ITERATIONS = 40
+NEWTON_FD_STEP_RAD = 1e-7
+NEWTON_MAX_STEP_RAD = 0.2
+#: contact penalty per contact point (N/m): 0.05 N through one point overlaps 5 um
+CONTACT_PENALTY_N_PER_M = 1e4
+CONTINUATION_STEPS = (4, 16)
+LINE_SEARCH_HALVINGS = 8
+#: closure gap (m) weighing like one load scale of residual force in the line search
+GAP_SCALE_M = 1e-6
+#: relative negative eigenvalue of the reduced stiffness still taken as neutral (rigid turn)
+NEUTRAL_EIGENVALUE = 1e-7
+#: the imperfection (rad per hinge, a fixed pseudo-random pattern) seeded before relaxing
+#: away from an unstable balance
+IMPERFECTION_RAD = 2e-3
+INTERACTION_REFRESH_STEPS = 200
+INTERACTION_MAX_ROUNDS = 200
+#: relative change of the interaction wrenches between refreshes taken as settled
+INTERACTION_SETTLED = 1e-3
+SNAP_JUMP_RAD = 0.25
+
+
+@dataclass
+class PlanarResult(StaticResult):
+    """A StaticResult plus what the sweep needs to flag a snap-through."""
+
+    branch_lost: bool = False
+
+
+class PlanarStaticSolver:
+    """Statics of one built 2D structure; keeps its MjData so sweeps warm-start."""
+
+    def __init__(self, built: BuiltModel):
+        self.built = built
+        self.relaxer = StaticSolver(built)
+        self.model, self.data = self.relaxer.model, self.relaxer.data
+        m = self.model
+        slides = {int(d) for d in built.root_dofs if m.jnt_type[m.dof_jntid[d]] == mujoco.mjtJoint.mjJNT_SLIDE}
+        self.free = np.array([d for d in range(m.nv) if d not in slides], dtype=int)
+        self.closures = [
+            (int(m.eq_obj1id[e]), int(m.eq_obj2id[e]))
+            for e in range(m.neq)
+            if m.eq_type[e] == mujoco.mjtEq.mjEQ_CONNECT and m.eq_objtype[e] == mujoco.mjtObj.mjOBJ_SITE
+        ]
+        self.interaction = built.interaction
+        self.contact = built.scene.has("cell-contact")
+        self._max_moment = max((float(np.linalg.norm(s.moment_body_Am2)) for s in built.segments), default=0.0)
+        rng = np.random.default_rng(10)
+        self._imperfection = IMPERFECTION_RAD * rng.uniform(-1.0, 1.0, len(built.hinge_dofs))
+        self._hinge_qpos = m.jnt_qposadr[m.dof_jntid[built.hinge_dofs]]
+        self._newton_residual = math.inf
+        self._last_field = np.zeros(3)
+
+    # --- forces and constraints -------------------------------------------------------------
+    def _positions(self) -> None:
+        m, d = self.model, self.data
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_fwdVelocity(m, d)
+        mujoco.mj_fwdActuation(m, d)
+
+    def _force(self) -> np.ndarray:
+        """The static generalized force (nv,) at d.qpos, qvel = 0 (positions computed here)."""
+        self._positions()
+        d = self.data
+        f = d.qfrc_actuator + d.qfrc_spring - d.qfrc_bias
+        if self.interaction is not None:
+            f = f + self.interaction.generalized_force(self.model, d)
+        if self.contact and d.ncon:
+            f = f + self._contact_force()
+        return f
+
+    def _contact_force(self) -> np.ndarray:
+        """The penalty contact's generalized force at the computed pose."""
+        m, d = self.model, self.data
+        out = np.zeros(m.nv)
+        torque = np.zeros(3)
+        for i in range(d.ncon):
+            con = d.contact[i]
+            if con.dist >= 0.0 or con.exclude:
+                continue
+            push = CONTACT_PENALTY_N_PER_M * (-con.dist) * con.frame[:3]
+            b1, b2 = int(m.geom_bodyid[con.geom[0]]), int(m.geom_bodyid[con.geom[1]])
+            mujoco.mj_applyFT(m, d, push, torque, con.pos, b2, out)
+            mujoco.mj_applyFT(m, d, -push, torque, con.pos, b1, out)
+        return out
+
+    def _closure(self) -> tuple[np.ndarray, np.ndarray]:
+        """In-plane closure gaps (2k,) and their Jacobian (2k, nv) at the computed pose."""
+        m, d = self.model, self.data
+        gaps, rows = [], []
+        ja, jb = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+        for a, b in self.closures:
+            mujoco.mj_jacSite(m, d, ja, None, a)
+            mujoco.mj_jacSite(m, d, jb, None, b)
+            gaps.append((d.site_xpos[a] - d.site_xpos[b])[:2])
+            rows.append((ja - jb)[:2])
+        if not gaps:
+            return np.zeros(0), np.zeros((0, m.nv))
+        return np.concatenate(gaps), np.vstack(rows)
+
+    def closure_gap_m(self) -> float:
+        """Largest closure gap (m) at the current state (full 3D distance)."""
+        mujoco.mj_kinematics(self.model, self.data)
+        d = self.data
+        return max((float(np.linalg.norm(d.site_xpos[a] - d.site_xpos[b])) for a, b in self.closures),
+                   default=0.0)
+
+    def _lagrangian_force(self, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        f = self._force()
+        c, jac = self._closure()
+        return f + jac.T @ mu, c, jac
+
+    # --- Newton -------------------------------------------------------------------------------
+    def _continued_newton(self, field_T: np.ndarray, scale: float, tol: float) -> tuple[str, int]:
+        """Newton at ``field_T``, else from the last field towards it in smaller steps."""
+        verdict, total = self._newton(scale, tol)
+        if verdict != "failed":
+            return verdict, total
+        start = self._last_field.copy()
+        q0 = self.data.qpos.copy()
+        for n in CONTINUATION_STEPS:
+            self.data.qpos[:] = q0
+            for k in range(1, n + 1):
+                self.built.set_field(self.data, start + (field_T - start) * k / n)
+                verdict, it = self._newton(scale, tol)
+                total += it
+                if verdict != "stable":
+                    break
+            if verdict == "stable" or k == n:
+                break
+        self.built.set_field(self.data, field_T)
+        return verdict, total
+
+    def _newton(self, scale: float, tol: float) -> tuple[str, int]:
+        """Returns ("stable" | "unstable" | "failed", iterations); on "stable" the solution
+        is in d.qpos."""
+        d, free = self.data, self.free
+        q0 = d.qpos.copy()
+        f = self._force()
+        c, jac = self._closure()
+        mu = np.linalg.lstsq(jac[:, free].T, -f[free], rcond=None)[0] if len(c) else np.zeros(0)
+        n, k = len(free), len(c)
+        stiffness = np.empty((n, n))
+        for iteration in range(1, NEWTON_MAX_ITERATIONS + 1):
+            g, c, jac = self._lagrangian_force(mu)
+            residual = float(np.max(np.abs(g[free]), initial=0.0)) / scale
+            base = d.qpos.copy()
+            for col, dof in enumerate(free):
+                d.qpos[:] = base
+                _add_dof(self.model, d, dof, NEWTON_FD_STEP_RAD)
+                gp, _, _ = self._lagrangian_force(mu)
+                stiffness[:, col] = -(gp[free] - g[free]) / NEWTON_FD_STEP_RAD
+            d.qpos[:] = base
+            sym = 0.5 * (stiffness + stiffness.T)
+            closed = float(np.max(np.abs(c), initial=0.0)) < 1e-10
+            self._newton_residual = residual
+            if residual < tol and closed:
+                self._positions()
+                return self._classify(sym, jac[:, free]), iteration
+            kkt = np.zeros((n + k, n + k))
+            kkt[:n, :n] = sym
+            kkt[:n, n:] = -jac[:, free].T
+            kkt[n:, :n] = jac[:, free]
+            rhs = np.concatenate([g[free], -c])
+            try:
+                sol = np.linalg.solve(kkt, rhs)
+            except np.linalg.LinAlgError:
+                sol = np.linalg.lstsq(kkt, rhs, rcond=None)[0]
+            step, dmu = sol[:n], sol[n:]
+            largest = float(np.max(np.abs(step), initial=0.0))
+            if not math.isfinite(largest):
+                break
+            if largest > NEWTON_MAX_STEP_RAD:
+                factor = NEWTON_MAX_STEP_RAD / largest
+                step, dmu = step * factor, dmu * factor
+            merit = _merit(g[free], c, scale)
+            for _ in range(LINE_SEARCH_HALVINGS):  # backtrack on the residual (the stops' kinks)
+                d.qpos[:] = base
+                for col, dof in enumerate(free):
+                    _add_dof(self.model, d, dof, float(step[col]))
+                trial_g, trial_c, _ = self._lagrangian_force(mu + dmu)
+                if _merit(trial_g[free], trial_c, scale) < merit:
+                    break
+                step, dmu = 0.5 * step, 0.5 * dmu
+            mu = mu + dmu
+        d.qpos[:] = q0
+        self._positions()
+        return "failed", NEWTON_MAX_ITERATIONS
+
+    def _classify(self, sym: np.ndarray, jac: np.ndarray) -> str:
+        if jac.shape[0]:
+            _, s, vt = np.linalg.svd(jac)
+            rank = int(np.sum(s > 1e-9 * max(float(s[0]), 1e-300)))
+            null = vt[rank:].T
+            reduced = null.T @ sym @ null
+        else:
+            reduced = sym
+        eig = np.linalg.eigvalsh(0.5 * (reduced + reduced.T))
+        if eig.size and eig[0] < -NEUTRAL_EIGENVALUE * max(float(np.max(np.abs(np.diag(sym)))), 1e-300):
+            return "unstable"
+        return "stable"
+
+    # --- relaxation -----------------------------------------------------------------------------
+    def _relax(self, field_T: np.ndarray, max_steps: int) -> StaticResult:
+        if self.interaction is None:
+            return self.relaxer.solve(field_T, max_steps=max_steps)
+        m, d = self.model, self.data
+        steps, previous, result = 0, None, None
+        for _ in range(INTERACTION_MAX_ROUNDS):
+            mujoco.mj_kinematics(m, d)
+            self.interaction.apply(m, d)
+            current = d.xfrc_applied.copy()
+            budget = min(INTERACTION_REFRESH_STEPS, max_steps - steps)
+            if budget <= 0:
+                break
+            result = self.relaxer.solve(field_T, max_steps=budget)
+            steps += result.steps
+            if not state_is_finite(d):
+                break
+            scale = max(float(np.max(np.abs(current))), 1e-12)
+            settled = previous is not None and float(np.max(np.abs(current - previous))) < INTERACTION_SETTLED * scale
+            if result.converged and settled:
+                break
+            previous = current
+        assert result is not None
+        result.steps = steps
+        result.converged = bool(result.converged and previous is not None)
+        return result
+
+    # --- public ---------------------------------------------------------------------------------
+    def reset(self) -> None:
+        self.relaxer.reset()
+        self._last_field = np.zeros(3)
+
+    def solve(self, field_T: np.ndarray, tolerance: float | None = None,
+              max_steps: int | None = None) -> PlanarResult:
+        t0 = time.perf_counter()
+        m, d = self.model, self.data
+        preset = self.built.preset
+        field_T = np.asarray(field_T, dtype=float)
+        self.built.set_field(d, field_T)
+        d.qvel[:] = 0.0
+        d.xfrc_applied[:] = 0.0
+        tol = preset.static_tolerance if tolerance is None else tolerance
+        max_steps = preset.static_max_steps if max_steps is None else max_steps
+        # the residual's scale: the field's load on one segment, floored at 1 mT's
+        scale = max(float(np.linalg.norm(field_T)), 1e-3) * max(self._max_moment, 1e-12)
+        reset_warnings(d)
+        start = d.qpos.copy()
+        verdict, iterations = self._continued_newton(field_T, scale, tol)
+        self._last_field = field_T.copy()
+        branch_lost = verdict != "stable"
+        method, converged, steps, warnings = "newton", verdict == "stable", iterations, []
+        if not converged:
+            d.qpos[:] = start
+            if verdict == "unstable":
+                d.qpos[self._hinge_qpos] += self._imperfection
+            relaxed = self._relax(field_T, max_steps)
+            method, converged, steps = "relaxation", relaxed.converged, iterations + relaxed.steps
+            warnings = [w for w in relaxed.warnings if "did not converge" not in w]
+            mujoco.mj_forward(m, d)
+            if converged and state_is_finite(d):
+                polished = d.qpos.copy()
+                verdict, more = self._newton(scale, tol)
+                steps += more
+                if verdict == "stable":
+                    method = "relaxation+newton"
+                else:
+                    d.qpos[:] = polished
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(m, d)
+        if self.interaction is not None:
+            self.interaction.apply(m, d)
+        finite = state_is_finite(d)
+        if not finite:
+            residual = math.inf
+        elif method == "relaxation":
+            residual = self._residual(scale)
+        else:  # the KKT balance (MuJoCo's soft closure would show its own 1 - impedance)
+            residual = self._newton_residual
+        warnings = collect_warnings(d) + warnings
+        if not finite:
+            converged = False
+            warnings.append(f"non-finite state after {steps} steps")
+        elif not converged:
+            warnings.append(f"static solve did not converge in {steps} steps (tolerance {tol:.1e}, "
+                            f"force residual {residual:.2e})")
+        return PlanarResult(field_T.copy(), bool(converged), int(steps), residual, warnings,
+                            time.perf_counter() - t0, method, branch_lost)
+
+    def _residual(self, scale: float) -> float:
+        """Largest net generalized force on the free dofs, constraint and contact forces
+        included (MuJoCo's), relative to the field's load on one segment."""
+        d = self.data
+        f = d.qfrc_actuator + d.qfrc_spring - d.qfrc_bias + d.qfrc_constraint
+        if self.interaction is not None:
+            f = f + self.interaction.generalized_force(self.model, d)
+        return float(np.max(np.abs(f[self.free]), initial=0.0)) / scale
+
+    def hinge_angles(self) -> np.ndarray:
+        return self.data.qpos[self._hinge_qpos].copy()
+
+
+def _merit(force: np.ndarray, gaps: np.ndarray, scale: float) -> float:
+    return float(np.linalg.norm(force)) / scale + float(np.linalg.norm(gaps)) / GAP_SCALE_M
+
+
+def _add_dof(model: mujoco.MjModel, data: mujoco.MjData, dof: int, amount: float) -> None:
+    """qpos of a hinge or slide dof += amount (every dof here is a 1-dof joint)."""
+    data.qpos[model.jnt_qposadr[model.dof_jntid[dof]]] += amount
