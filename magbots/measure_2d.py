@@ -118,22 +118,28 @@ def cell_turnings(built: BuiltModel, data: mujoco.MjData) -> np.ndarray:
 
 
 def shape_name(built: BuiltModel, data: mujoco.MjData, in_contact: bool) -> str:
-    """The ring's shape in SPEC.md's words, from the mid-side and corner turnings:
-    "flat"; mid-side vertices in (corners sharpening): "star", and "close-packed X" once
-    cells touch; mid-side vertices out: "octagon" (folded), "close-packed cross" once
-    cells touch, "flower" (bent, corners rounded); corners opening: "rotated square"."""
+    """The ring's shape in SPEC.md's words, from its joints' chord turnings (rad, beyond
+    rest; SHAPE_TURNING_RAD is "visibly turned"): the side middles' vertices moved in:
+    "star", and "close-packed X" once cells touch; moved out with the films folding:
+    "octagon", "close-packed cross" once cells touch; corners opened (or the middles bent
+    out): "flower"; else "flat"."""
     turn = cell_turnings(built, data)
     p = built.scene.structure.cells_per_side or 1
     corner = np.array([(i + 1) % p == 0 for i in range(len(turn))])
-    mid = turn[~corner].mean() if (~corner).any() else 0.0
-    cor = turn[corner].mean()
-    if max(abs(mid), abs(cor)) < 0.05:
-        return "flat"
-    if (~corner).any() and abs(mid) >= abs(cor):
-        if mid < 0:
-            return "close-packed X" if in_contact else "star"
-        return "close-packed cross" if in_contact else "octagon" if _folded(built, data) else "flower"
-    return "rotated square" if cor < 0 else "pinched square"
+    mid = float(turn[~corner].mean()) if (~corner).any() else 0.0
+    cor = float(turn[corner].mean())
+    if mid < -SHAPE_TURNING_RAD:
+        return "close-packed X" if in_contact else "star"
+    if mid > SHAPE_TURNING_RAD and _folded(built, data):
+        return "close-packed cross" if in_contact else "octagon"
+    if mid > SHAPE_TURNING_RAD or cor < -SHAPE_TURNING_RAD:
+        return "flower"
+    if cor > SHAPE_TURNING_RAD:
+        return "pinched square"
+    return "flat"
+
+
+SHAPE_TURNING_RAD = 0.05
 
 
 def _folded(built: BuiltModel, data: mujoco.MjData) -> bool:

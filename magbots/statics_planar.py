@@ -78,6 +78,7 @@ class PlanarStaticSolver:
         m = self.model
         slides = {int(d) for d in built.root_dofs if m.jnt_type[m.dof_jntid[d]] == mujoco.mjtJoint.mjJNT_SLIDE}
         self.free = np.array([d for d in range(m.nv) if d not in slides], dtype=int)
+        self._root_slide_qpos = np.array([m.jnt_qposadr[m.dof_jntid[d]] for d in sorted(slides)], dtype=int)
         self.closures = [
             (int(m.eq_obj1id[e]), int(m.eq_obj2id[e]))
             for e in range(m.neq)
@@ -99,12 +100,12 @@ class PlanarStaticSolver:
         mujoco.mj_fwdVelocity(m, d)
         mujoco.mj_fwdActuation(m, d)
 
-    def _force(self) -> np.ndarray:
+    def _force(self, interaction: bool = True) -> np.ndarray:
         """The static generalized force (nv,) at d.qpos, qvel = 0 (positions computed here)."""
         self._positions()
         d = self.data
         f = d.qfrc_actuator + d.qfrc_spring - d.qfrc_bias
-        if self.interaction is not None:
+        if interaction and self.interaction is not None:
             f = f + self.interaction.generalized_force(self.model, d)
         if self.contact and d.ncon:
             f = f + self._contact_force()
@@ -146,8 +147,8 @@ class PlanarStaticSolver:
         return max((float(np.linalg.norm(d.site_xpos[a] - d.site_xpos[b])) for a, b in self.closures),
                    default=0.0)
 
-    def _lagrangian_force(self, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        f = self._force()
+    def _lagrangian_force(self, mu: np.ndarray, interaction: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        f = self._force(interaction)
         c, jac = self._closure()
         return f + jac.T @ mu, c, jac
 
@@ -181,21 +182,33 @@ class PlanarStaticSolver:
         c, jac = self._closure()
         mu = np.linalg.lstsq(jac[:, free].T, -f[free], rcond=None)[0] if len(c) else np.zeros(0)
         n, k = len(free), len(c)
-        stiffness = np.empty((n, n))
+        interaction_k = np.zeros((n, n))
+        previous, fresh = math.inf, False
         for iteration in range(1, NEWTON_MAX_ITERATIONS + 1):
             g, c, jac = self._lagrangian_force(mu)
             residual = float(np.max(np.abs(g[free]), initial=0.0)) / scale
-            base = d.qpos.copy()
-            for col, dof in enumerate(free):
-                d.qpos[:] = base
-                _add_dof(self.model, d, dof, NEWTON_FD_STEP_RAD)
-                gp, _, _ = self._lagrangian_force(mu)
-                stiffness[:, col] = -(gp[free] - g[free]) / NEWTON_FD_STEP_RAD
-            d.qpos[:] = base
-            sym = 0.5 * (stiffness + stiffness.T)
             closed = float(np.max(np.abs(c), initial=0.0)) < 1e-10
+            base = d.qpos.copy()
+            # the stiffness is refreshed unless the last (chord) step cut the residual
+            # tenfold, and always before a converged point is classified
+            converged = residual < tol and closed
+            if iteration == 1 or residual > 0.1 * previous or (converged and not fresh):
+                # the interaction's (costly) part of the stiffness is taken once per solve
+                if iteration == 1 and self.interaction is not None:
+                    interaction_k = self._fd(mu, base, g, free, only_interaction=True)
+                g_rest = g if self.interaction is None else self._lagrangian_force(mu, False)[0]
+                stiffness = self._fd(mu, base, g_rest, free, interaction=False)
+                if self.interaction is not None:
+                    stiffness = stiffness + interaction_k
+                d.qpos[:] = base
+                self._positions()
+                sym = 0.5 * (stiffness + stiffness.T)
+                fresh = True
+            else:
+                fresh = False
+            previous = residual
             self._newton_residual = residual
-            if residual < tol and closed:
+            if converged:
                 self._positions()
                 return self._classify(sym, jac[:, free]), iteration
             kkt = np.zeros((n + k, n + k))
@@ -227,6 +240,29 @@ class PlanarStaticSolver:
         d.qpos[:] = q0
         self._positions()
         return "failed", NEWTON_MAX_ITERATIONS
+
+    def _fd(self, mu: np.ndarray, base: np.ndarray, g: np.ndarray, free: np.ndarray,
+            interaction: bool = True, only_interaction: bool = False) -> np.ndarray:
+        """-d(force)/dq over the free dofs by forward differences from ``base`` (where the
+        force is ``g``): the whole Lagrangian force, or it without the magnetic
+        interaction, or the interaction's generalized force alone."""
+        d, m = self.data, self.model
+        out = np.empty((len(free), len(free)))
+        if only_interaction:
+            self._positions()
+            g = self.interaction.generalized_force(m, d)
+        for col, dof in enumerate(free):
+            d.qpos[:] = base
+            _add_dof(m, d, dof, NEWTON_FD_STEP_RAD)
+            if only_interaction:
+                mujoco.mj_kinematics(m, d)
+                mujoco.mj_comPos(m, d)
+                gp = self.interaction.generalized_force(m, d)
+            else:
+                gp = self._lagrangian_force(mu, interaction)[0]
+            out[:, col] = -(gp[free] - g[free]) / NEWTON_FD_STEP_RAD
+        d.qpos[:] = base
+        return out
 
     def _classify(self, sym: np.ndarray, jac: np.ndarray) -> str:
         if jac.shape[0]:
@@ -290,8 +326,19 @@ class PlanarStaticSolver:
         start = d.qpos.copy()
         verdict, iterations = self._continued_newton(field_T, scale, tol)
         self._last_field = field_T.copy()
-        branch_lost = verdict != "stable"
+        # the branch ended where Newton from the last equilibrium found none stable; leaving
+        # the unloaded rest state is not a snap (every stop has its kink there)
+        at_rest = bool(np.all(np.abs(start[self._hinge_qpos]) < 1e-6))
+        branch_lost = verdict != "stable" and not at_rest
         method, converged, steps, warnings = "newton", verdict == "stable", iterations, []
+        if not converged and verdict == "failed":
+            # Newton lost its way (the stops' kinks): try once from the rest pose
+            d.qpos[:] = m.qpos0
+            d.qpos[self._root_slide_qpos] = start[self._root_slide_qpos]
+            verdict, more = self._newton(scale, tol)
+            iterations += more
+            converged = verdict == "stable"
+            method = "newton (from rest)"
         if not converged:
             d.qpos[:] = start
             if verdict == "unstable":

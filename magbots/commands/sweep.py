@@ -1,5 +1,14 @@
-"""`magbots sweep SCENE --from-mt A --to-mt B --steps N`: equilibria along a field sweep,
-each warm-started from the previous one (so sweeping up and down can differ)."""
+"""`magbots sweep SCENE --from-mt A --to-mt B --steps N [--both-ways]`: equilibria along a
+field sweep, each warm-started from the previous one (so sweeping up and down can differ).
+
+Every point carries ``area_ratio`` (null for open chains), ``snapped`` and
+``energy_released_mJ``: a point snapped when the shape jumped there from the previous point
+(the largest hinge angle change exceeds magbots.statics_planar.SNAP_JUMP_RAD, and for a 2D
+structure the previous equilibrium's branch ended: Newton from it found no stable state),
+and the energy released is the previous shape's total energy (strain + interaction - m . B)
+at the new field minus the new equilibrium's (0 where it did not snap). ``--both-ways``
+sweeps A -> B and back to A (2N + 1 points); each point says its ``direction``
+("up"/"down": the field's sense of change, "start" for the first)."""
 
 from __future__ import annotations
 
@@ -9,13 +18,12 @@ import sys
 
 import numpy as np
 
-from magbots.physics import build
 from magbots.commands._common import add_preset, check_output_path, emit, field_mT, positive_int
-from magbots.commands.static import field_vector_T
 from magbots.io import atomic_path
-from magbots.reports import static_point
+from magbots.physics import build
+from magbots.reports_2d import field_vector_T, make_solver, point, total_moment_Am2
 from magbots.scene import load_scene
-from magbots.statics import StaticSolver
+from magbots.statics_planar import SNAP_JUMP_RAD
 
 NAME = "sweep"
 HELP = "quasi-static sweep of the field from A to B in N steps (N + 1 points), warm-started"
@@ -30,6 +38,8 @@ CSV_COLUMNS = (
     "mode",
     "converged",
 )
+#: appended for 2D scenes
+PLANAR_CSV_COLUMNS = ("area_ratio", "direction", "snapped", "energy_released_mJ")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,7 +52,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_preset(parser)
     parser.add_argument("--json", action="store_true", help='print {"points": [...]} as JSON')
     parser.add_argument("--csv", metavar="F", help="write a CSV table")
-    parser.add_argument("--plot", metavar="F.png", help="write a plot of amplitude and energies")
+    parser.add_argument("--plot", metavar="F.png", help="write a plot of amplitude and energies "
+                        "(2D scenes: area ratio and energies, with the shapes)")
+    parser.add_argument("--both-ways", action="store_true",
+                        help="sweep from A to B and back to A, flagging snap-through points")
+
+
+def sweep_fields_mT(start_mT: float, stop_mT: float, steps: int, both_ways: bool = False) -> np.ndarray:
+    up = np.linspace(start_mT, stop_mT, steps + 1)
+    return np.concatenate([up, up[-2::-1]]) if both_ways else up
 
 
 def sweep_points(
@@ -52,24 +70,49 @@ def sweep_points(
     steps: int,
     preset: str | None,
     progress: bool = False,
+    both_ways: bool = False,
 ) -> list[dict]:
     built = build(load_scene(scene_arg), preset)
-    solver = StaticSolver(built)
-    fields = np.linspace(start_mT, stop_mT, steps + 1)
+    solver = make_solver(built)
+    fields = sweep_fields_mT(start_mT, stop_mT, steps, both_ways)
     iterator = fields
     if progress:
         from tqdm import tqdm
 
         iterator = tqdm(fields, desc=f"sweep {built.scene.name}", unit="pt", file=sys.stderr)
-    return [static_point(built, solver, solver.solve(field_vector_T(float(b)))) for b in iterator]
+    points: list[dict] = []
+    hinge_qpos = solver.model.jnt_qposadr[solver.model.dof_jntid[built.hinge_dofs]]
+    previous_q = previous_m = None
+    for i, b in enumerate(iterator):
+        field_T = field_vector_T(built.scene, float(b))
+        result = solver.solve(field_T)
+        p = point(built, solver, result)
+        q = solver.data.qpos[hinge_qpos].copy()
+        moment = total_moment_Am2(built, solver.data)
+        p["direction"] = "start" if i == 0 else ("up" if fields[i] > fields[i - 1] else "down")
+        p["snapped"], p["energy_released_mJ"] = False, 0.0
+        if previous_q is not None and p["strain_energy_mJ"]["total"] is not None:
+            jump = float(np.max(np.abs(q - previous_q), initial=0.0))
+            lost = getattr(result, "branch_lost", True)
+            if jump > SNAP_JUMP_RAD and lost:
+                from magbots.reports_2d import energy_at
+
+                released = energy_at(points[-1], previous_m, field_T) - energy_at(p, moment, field_T)
+                p["snapped"], p["energy_released_mJ"] = True, released * 1e3
+        p["hinge_jump_rad"] = 0.0 if previous_q is None else float(np.max(np.abs(q - previous_q), initial=0.0))
+        points.append(p)
+        previous_q, previous_m = q, moment
+    return points
 
 
 def write_csv(path: str, points: list[dict]) -> None:
+    planar = bool(points) and points[0].get("area_ratio") is not None
     with atomic_path(path) as tmp, tmp.open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(CSV_COLUMNS)
+        w.writerow(CSV_COLUMNS + (PLANAR_CSV_COLUMNS if planar else ()))
         for p in points:
             e = p["strain_energy_mJ"]
+            extra = [p[k] for k in PLANAR_CSV_COLUMNS] if planar else []
             w.writerow(
                 [
                     p["field_mT"],
@@ -81,10 +124,16 @@ def write_csv(path: str, points: list[dict]) -> None:
                     p["mode"],
                     p["converged"],
                 ]
+                + extra
             )
 
 
 def write_plot(path: str, points: list[dict], title: str) -> None:
+    if points and points[0].get("area_ratio") is not None:
+        from magbots.plots_2d import write_sweep_plot
+
+        write_sweep_plot(path, points, title)
+        return
     import matplotlib
 
     matplotlib.use("Agg")
@@ -108,7 +157,8 @@ def run(args: argparse.Namespace) -> int:
     check_output_path(args.csv, "--csv")
     check_output_path(args.plot, "--plot")
     points = sweep_points(
-        args.scene, args.from_mt, args.to_mt, args.steps, args.preset, progress=sys.stderr.isatty()
+        args.scene, args.from_mt, args.to_mt, args.steps, args.preset, progress=sys.stderr.isatty(),
+        both_ways=args.both_ways,
     )
     if args.csv:
         write_csv(args.csv, points)
@@ -117,7 +167,9 @@ def run(args: argparse.Namespace) -> int:
     human = "\n".join(
         f"{p['field_mT']:+9.3f} mT  amplitude {p['amplitude_mm']:8.3f} mm  "
         f"strain {p['strain_energy_mJ']['total']:8.4f} mJ  {p['mode']}"
-        f"{'' if p['converged'] else '  (not converged)'}"
+        + ("" if p.get("area_ratio") is None else f"  area ratio {p['area_ratio']:.3f}")
+        + (f"  SNAPPED, released {p['energy_released_mJ']:.4f} mJ" if p.get("snapped") else "")
+        + f"{'' if p['converged'] else '  (not converged)'}"
         for p in points
     )
     emit({"points": points}, args.json, human)

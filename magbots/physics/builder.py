@@ -145,7 +145,8 @@ def build(scene: Scene, preset: Preset | str | None = None) -> BuiltModel:
     if scene.has("magnetic-interaction"):
         from magbots.physics import magnetic_interaction
 
-        interaction = magnetic_interaction.MagneticInteraction.of(model, segments)
+        interaction = magnetic_interaction.MagneticInteraction.of(
+            model, segments, structure.n_cells if structure.closed else 0)
     return BuiltModel(scene, preset, spec, model, segments, cell_springs, film_springs, stops,
                       field_actuators, root_dofs, stabilizer_actuators=stabilizer_ids,
                       stabilizer_onset_T=stabilizer_onset, pitch_matrix=pitch_matrix,

@@ -11,14 +11,18 @@ tests/test_magnetic_interaction.py and docs/metamaterials.md):
   magnet_cuboid_Bfield``, the surface-charge expressions; not hand-written here);
 - the force on a target cell is that on its magnetic surface charges sigma = M . n, on the
   faces its magnetization crosses: dF = sigma B_src dA, integrated by Gauss-Legendre
-  points on each face (3 x 3 on an end face, 5 x 3 on a long face); the torque about the
+  points on each face (3 x 2 on an end face, 5 x 2 on a long face); the torque about the
   target's centre is sum (p - c) x dF (in the charge picture this is the whole torque). Where
   a target point lies inside the source (cells pressed into each other by the contact
   model's softness) the source's own polarization is removed, i.e. mu0 H is used there;
 - the interaction energy is -integral M_t . B_src dV over the target (3 x 2 x 3 Gauss
   points), halved over ordered pairs; it is reported, not used by the dynamics.
 Pairs of cells whose centres are more than ``cutoff_m`` apart are skipped (the attraction
-there is below about 1e-3 N for these cells: MUJOCO4.md).
+there is below about 1e-3 N for these cells: MUJOCO4.md). So are two cells joined by a joint
+(neighbours in a ring): their magnetostatics acts in the 1D chains too, where the joint
+model (assets/joints.toml) was derived and checked against the paper without it, so it is
+part of that joint's stiffness; counting it again would fold every joint at zero field
+(end to end, opposite magnetizations repel with 0.1 N, about 1.2e-4 N m about the film).
 
 It needs magpylib (the ``mag`` extra); a scene naming this effect without it gets one clear
 error. The forces go into ``data.xfrc_applied`` of each cell's middle segment (:meth:`apply`)
@@ -38,8 +42,10 @@ from magbots.errors import MagbotsError
 MU0 = 4e-7 * np.pi
 #: centre-to-centre distance beyond which a pair is skipped, in cell lengths
 CUTOFF_CELL_LENGTHS = 3.0
-END_FACE_POINTS = (3, 3)  # (across the thickness, across the width)
-LONG_FACE_POINTS = (5, 3)  # (along the length, across the width)
+#: Gauss points on a charged face; across the width (out of the plane, where the pose is
+#: symmetric) two points integrate the smooth field well
+END_FACE_POINTS = (3, 2)  # (across the thickness, across the width)
+LONG_FACE_POINTS = (5, 2)  # (along the length, across the width)
 VOLUME_POINTS = (3, 2, 3)  # (length, thickness, width) for the energy
 
 
@@ -85,17 +91,21 @@ class CellCuboid:
 class MagneticInteraction:
     cells: list[CellCuboid]
     cutoff_m: float
+    #: index pairs (into ``cells``) that do not interact (cells joined by a joint)
+    skip: frozenset[tuple[int, int]] = frozenset()
     #: per target cell: charge points (k, 3) in units of its dimensions, and sigma dA / (M A)
     _charges: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
 
     @classmethod
-    def of(cls, model: mujoco.MjModel, segments) -> MagneticInteraction:
+    def of(cls, model: mujoco.MjModel, segments, ring_cells: int = 0) -> MagneticInteraction:
+        """From the built segments; ``ring_cells`` > 0: cells are numbered ring by ring,
+        that many per ring, and a ring's neighbours (joined by a joint) do not interact."""
         _core()
         by_cell: dict[int, list] = {}
         for seg in segments:
             by_cell.setdefault(seg.cell, []).append(seg)
-        cells = []
-        for _, segs in sorted(by_cell.items()):
+        cells, index = [], []
+        for ci, segs in sorted(by_cell.items()):
             moment = sum(float(np.linalg.norm(s.moment_body_Am2)) for s in segs)
             if moment == 0.0:
                 continue
@@ -106,12 +116,21 @@ class MagneticInteraction:
             magnitude = moment / (length * width * thickness)
             cells.append(CellCuboid(tuple(s.body_id for s in segs), segs[-1].length_m,
                                     np.array([length, width, thickness]), magnitude * direction))
-        return cls.from_cuboids(cells)
+            index.append(ci)
+        skip = set()
+        if ring_cells:
+            for a, ca in enumerate(index):
+                for b, cb in enumerate(index):
+                    same_ring = ca // ring_cells == cb // ring_cells
+                    if same_ring and (ca - cb) % ring_cells in (1, ring_cells - 1):
+                        skip.add((a, b))
+        return cls.from_cuboids(cells, frozenset(skip))
 
     @classmethod
-    def from_cuboids(cls, cells: list[CellCuboid]) -> MagneticInteraction:
+    def from_cuboids(cls, cells: list[CellCuboid],
+                     skip: frozenset[tuple[int, int]] = frozenset()) -> MagneticInteraction:
         longest = max((float(c.dimensions_m[0]) for c in cells), default=0.0)
-        out = cls(cells, CUTOFF_CELL_LENGTHS * longest)
+        out = cls(cells, CUTOFF_CELL_LENGTHS * longest, skip)
         out._charges = [out._charge_points(c) for c in cells]
         return out
 
@@ -151,39 +170,50 @@ class MagneticInteraction:
             frames[i] = np.column_stack([ex, np.cross(ez, ex), ez])
         return centres, frames
 
+    def _pairs(self, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(source, target) index arrays of the interacting pairs at these centres."""
+        n = len(self.cells)
+        s_idx, t_idx = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+        s_idx, t_idx = s_idx.ravel(), t_idx.ravel()
+        keep = s_idx != t_idx
+        keep &= np.linalg.norm(centres[s_idx] - centres[t_idx], axis=1) <= self.cutoff_m
+        if self.skip:
+            keep &= np.array([(a, b) not in self.skip for a, b in zip(s_idx, t_idx, strict=True)])
+        return s_idx[keep], t_idx[keep]
+
     def wrenches(self, centres: np.ndarray, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Force (n, 3) on each cell and torque (n, 3) about its centre (world, N and N m)."""
         n = len(self.cells)
         forces, torques = np.zeros((n, 3)), np.zeros((n, 3))
-        obs, dims, pols, src_frames, owners, charges, arms = [], [], [], [], [], [], []
-        for t in range(n):
-            unit_pts, q = self._charges[t]
-            world = centres[t] + (unit_pts * self.cells[t].dimensions_m) @ frames[t].T
-            for s in range(n):
-                if s == t or np.linalg.norm(centres[s] - centres[t]) > self.cutoff_m:
-                    continue
-                local = (world - centres[s]) @ frames[s]
-                obs.append(local)
-                k = len(local)
-                dims.append(np.broadcast_to(self.cells[s].dimensions_m, (k, 3)))
-                pols.append(np.broadcast_to(MU0 * self.cells[s].magnetization_A_per_m, (k, 3)))
-                src_frames.append(np.broadcast_to(frames[s], (k, 3, 3)))
-                owners.append(np.full(k, t))
-                charges.append(q)
-                arms.append(world - centres[t])
-        if not obs:
+        sources, targets = self._pairs(centres)
+        if not len(sources):
             return forces, torques
-        local = np.vstack(obs)
-        dim = np.vstack(dims)
-        pol = np.vstack(pols)
-        b_local = _core().magnet_cuboid_Bfield(local, dim, pol)
-        inside = np.all(np.abs(local) < dim / 2.0, axis=1)
-        b_local[inside] -= pol[inside]  # mu0 H inside the source
-        b_world = np.einsum("kij,kj->ki", np.vstack(src_frames), b_local)
-        df = np.concatenate(charges)[:, None] * b_world
-        who = np.concatenate(owners)
+        if not hasattr(self, "_flat"):
+            counts = np.array([len(q) for _, q in self._charges])
+            self._flat = (
+                np.vstack([u * c.dimensions_m for (u, _), c in zip(self._charges, self.cells, strict=True)]),
+                np.concatenate([q for _, q in self._charges]),
+                np.repeat(np.arange(n), counts),
+                np.concatenate([[0], np.cumsum(counts)]),
+                np.array([c.dimensions_m for c in self.cells]),
+                np.array([MU0 * c.magnetization_A_per_m for c in self.cells]),
+            )
+        offsets, charges, owner, starts, dims, pols = self._flat
+        # every target's charge points in world coordinates
+        world = centres[owner] + np.einsum("kij,kj->ki", frames[owner], offsets)
+        arm = world - centres[owner]
+        # one row per (pair, charge point of the pair's target)
+        lengths = starts[targets + 1] - starts[targets]
+        rows = np.concatenate([np.arange(starts[t], starts[t + 1]) for t in targets])
+        src = np.repeat(sources, lengths)
+        local = np.einsum("kji,kj->ki", frames[src], world[rows] - centres[src])
+        b_local = _core().magnet_cuboid_Bfield(local, dims[src], pols[src])
+        inside = np.all(np.abs(local) < dims[src] / 2.0, axis=1)
+        b_local[inside] -= pols[src][inside]  # mu0 H inside the source
+        df = charges[rows, None] * np.einsum("kij,kj->ki", frames[src], b_local)
+        who = owner[rows]
         np.add.at(forces, who, df)
-        np.add.at(torques, who, np.cross(np.vstack(arms), df))
+        np.add.at(torques, who, np.cross(arm[rows], df))
         return forces, torques
 
     def energy_J(self, data: mujoco.MjData) -> float:
@@ -204,7 +234,7 @@ class MagneticInteraction:
             world = centres[t] + (grid * dims) @ frames[t].T
             m_world = frames[t] @ self.cells[t].magnetization_A_per_m
             for s in range(n):
-                if s == t or np.linalg.norm(centres[s] - centres[t]) > self.cutoff_m:
+                if s == t or (s, t) in self.skip or np.linalg.norm(centres[s] - centres[t]) > self.cutoff_m:
                     continue
                 local = (world - centres[s]) @ frames[s]
                 k = len(local)
