@@ -2,7 +2,8 @@
 
 - ``area_ratio`` (SPEC.md section 2, items 6-9): deformed over initial area of the inner
   boundary polygon for a ring (the cells' inner faces, segment by segment, in order round
-  the ring), and of the box through the four outer vertices for a lattice (the outer
+  the ring; at a turned joint the two cells' face lines are cut at their intersection, so
+  a corner's overlap or notch does not count), and of the box through the four outer vertices for a lattice (the outer
   corners of its four corner rings; the quadrilateral's area, a rectangle at rest).
 - ``outlines``: each ring's centreline polygon, for shapes in the JSON and the plots.
 - ``shape_name``: the SPEC.md vocabulary for a ring, from its joints' turning.
@@ -48,9 +49,26 @@ def outlines(built: BuiltModel, data: mujoco.MjData, offset: float = 0.0) -> lis
     ``offset`` from the centreline (0: the centreline; +T/2: the inner faces)."""
     out = []
     for ring in _rings(built):
-        pts = [p for cell in ring for seg in cell for p in _face_points(built, data, seg, offset)]
-        out.append(np.array(pts))
+        cells = [[p for seg in cell for p in _face_points(built, data, seg, offset)] for cell in ring]
+        if offset != 0.0:  # at a turned joint the two face lines meet at their intersection
+            for i in range(len(cells)):
+                a, b = cells[i], cells[(i + 1) % len(cells)]
+                meet = _intersection(a[-2], a[-1], b[0], b[1])
+                if meet is not None:
+                    a[-1], b[0] = meet, meet
+        out.append(np.array([p for cell in cells for p in cell]))
     return out
+
+
+def _intersection(p1: np.ndarray, p2: np.ndarray, q1: np.ndarray, q2: np.ndarray) -> np.ndarray | None:
+    """Where the lines p1-p2 and q1-q2 meet, unless they are within ~3 degrees of parallel."""
+    u, v = p2 - p1, q2 - q1
+    cross = u[0] * v[1] - u[1] * v[0]
+    if abs(cross) < 0.05 * np.linalg.norm(u) * np.linalg.norm(v):
+        return None
+    w = q1 - p1
+    t = (w[0] * v[1] - w[1] * v[0]) / cross
+    return p1 + t * u
 
 
 def inner_area_m2(built: BuiltModel, data: mujoco.MjData) -> float:
@@ -143,8 +161,28 @@ SHAPE_TURNING_RAD = 0.05
 
 
 def _folded(built: BuiltModel, data: mujoco.MjData) -> bool:
-    """True when the film hinges carry most of the joints' turning (folding, not bending)."""
+    """True when the side middles' joints fold (their film hinges carry the turning)."""
+    p = built.scene.structure.cells_per_side or 1
+    folds = joint_folds(built, data)
+    mids = [f for i, f in enumerate(folds) if (i + 1) % p != 0]
+    return bool(mids) and all(f == "fold" for f in mids)
+
+
+def joint_folds(built: BuiltModel, d: mujoco.MjData) -> list[str]:
+    """Per joint of the first ring: "fold" when its film hinge (within the free range)
+    carries more of the turning than the stop and the cells, else "bend"."""
     adr = built.model.jnt_qposadr[built.model.dof_jntid]
-    hinge = np.array([abs(data.qpos[adr[s.index]]) for s in built.film_springs])
-    cells = np.array([abs(data.qpos[adr[s.index]]) for s in built.cell_springs])
-    return float(hinge.sum()) > float(cells.sum())
+    n = built.scene.structure.n_cells
+    turn = cell_turnings(built, d)
+    out = []
+    for j in range(n):
+        if j < n - 1:
+            q = float(d.qpos[adr[built.film_springs[j].index]])
+        else:  # the closing joint's angle is its tendon's length
+            q = float(d.ten_length[built.closing_springs[0].index])
+        lo, hi = built.stops[j].free_range_rad
+        within = min(max(q, lo), hi)
+        out.append("fold" if abs(within) > 0.5 * abs(turn[j]) else "bend")
+    return out
+
+

@@ -72,7 +72,7 @@ def planar_point(built: BuiltModel, solver, result) -> dict[str, Any]:
     e = measure.energies(built, d) if finite else None
     interaction = built.interaction.energy_J(d) if (finite and built.interaction is not None) else None
     turn = measure_2d.cell_turnings(built, d) if finite else np.zeros(0)
-    folded = _joint_folds(built, d) if finite else []
+    folded = measure_2d.joint_folds(built, d) if finite else []
     extent = (float(np.ptp(np.vstack(outlines)[:, drive])) * 1e3) if finite else None
     return {
         "scene": scene.name,
@@ -97,24 +97,6 @@ def planar_point(built: BuiltModel, solver, result) -> dict[str, Any]:
         "warnings": list(result.warnings),
         "wall_s": float(result.wall_s),
     }
-
-
-def _joint_folds(built: BuiltModel, d: mujoco.MjData) -> list[str]:
-    """Per joint of the first ring: "fold" when its film hinge (within the free range)
-    carries more of the turning than the stop and the cells, else "bend"."""
-    adr = built.model.jnt_qposadr[built.model.dof_jntid]
-    n = built.scene.structure.n_cells
-    turn = measure_2d.cell_turnings(built, d)
-    out = []
-    for j in range(n):
-        if j < n - 1:
-            q = float(d.qpos[adr[built.film_springs[j].index]])
-        else:  # the closing joint's angle is its tendon's length
-            q = float(d.ten_length[built.closing_springs[0].index])
-        lo, hi = built.stops[j].free_range_rad
-        within = min(max(q, lo), hi)
-        out.append("fold" if abs(within) > 0.5 * abs(turn[j]) else "bend")
-    return out
 
 
 def energy_at(point_: dict[str, Any], moment_Am2: np.ndarray, field_T: np.ndarray) -> float:

@@ -76,7 +76,15 @@ class PlanarStaticSolver:
         self.relaxer = StaticSolver(built)
         self.model, self.data = self.relaxer.model, self.relaxer.data
         m = self.model
-        slides = {int(d) for d in built.root_dofs if m.jnt_type[m.dof_jntid[d]] == mujoco.mjtJoint.mjJNT_SLIDE}
+        # the first ring's root slides are fixed (a lattice's other rings move with the links)
+        slides = {int(d) for d in built.root_dofs[:3] if m.jnt_type[m.dof_jntid[d]] == mujoco.mjtJoint.mjJNT_SLIDE}
+        self._fixed_slides = sorted(slides)
+        #: an extra generalized force f(model, data), and extra equality constraints
+        #: (model, data) -> (values (k,), Jacobian (k, nv)) (e.g. magbots.stiffness's platens)
+        self.extra_force = None
+        self.extra_constraints = None
+        #: the last Newton solve's constraint multipliers (closures first, then the extras)
+        self.multipliers = np.zeros(0)
         self.free = np.array([d for d in range(m.nv) if d not in slides], dtype=int)
         self._root_slide_qpos = np.array([m.jnt_qposadr[m.dof_jntid[d]] for d in sorted(slides)], dtype=int)
         self.closures = [
@@ -91,6 +99,9 @@ class PlanarStaticSolver:
         self._imperfection = IMPERFECTION_RAD * rng.uniform(-1.0, 1.0, len(built.hinge_dofs))
         self._hinge_qpos = m.jnt_qposadr[m.dof_jntid[built.hinge_dofs]]
         self._newton_residual = math.inf
+        # independent trees (rings) for the colored finite differences, where nothing but
+        # the equality constraints couples them (no contact, no interaction)
+        self._colors = self._coloring()
         self._last_field = np.zeros(3)
 
     # --- forces and constraints -------------------------------------------------------------
@@ -109,7 +120,17 @@ class PlanarStaticSolver:
             f = f + self.interaction.generalized_force(self.model, d)
         if self.contact and d.ncon:
             f = f + self._contact_force()
+        if self.extra_force is not None:
+            f = f + self.extra_force(self.model, d)
         return f
+
+    def release_dofs(self, dofs: list[int]) -> None:
+        """Let these root dofs (fixed by default) move in the Newton balance, e.g. the
+        slide along a compression test's axis; [] restores the default."""
+        m = self.model
+        fixed = [d for d in self._fixed_slides if d not in dofs]
+        self.free = np.array([d for d in range(m.nv) if d not in fixed], dtype=int)
+        self._colors = self._coloring()
 
     def _contact_force(self) -> np.ndarray:
         """The penalty contact's generalized force at the computed pose."""
@@ -136,6 +157,10 @@ class PlanarStaticSolver:
             mujoco.mj_jacSite(m, d, jb, None, b)
             gaps.append((d.site_xpos[a] - d.site_xpos[b])[:2])
             rows.append((ja - jb)[:2])
+        if self.extra_constraints is not None:
+            c2, j2 = self.extra_constraints(m, d)
+            gaps.append(c2)
+            rows.append(j2)
         if not gaps:
             return np.zeros(0), np.zeros((0, m.nv))
         return np.concatenate(gaps), np.vstack(rows)
@@ -210,6 +235,7 @@ class PlanarStaticSolver:
             self._newton_residual = residual
             if converged:
                 self._positions()
+                self.multipliers = mu.copy()
                 return self._classify(sym, jac[:, free]), iteration
             kkt = np.zeros((n + k, n + k))
             kkt[:n, :n] = sym
@@ -247,6 +273,9 @@ class PlanarStaticSolver:
         force is ``g``): the whole Lagrangian force, or it without the magnetic
         interaction, or the interaction's generalized force alone."""
         d, m = self.data, self.model
+        if not only_interaction and not (interaction and self.interaction is not None) \
+                and self._colors is not None:
+            return self._colored_fd(mu, base, g, free)
         out = np.empty((len(free), len(free)))
         if only_interaction:
             self._positions()
@@ -261,6 +290,38 @@ class PlanarStaticSolver:
             else:
                 gp = self._lagrangian_force(mu, interaction)[0]
             out[:, col] = -(gp[free] - g[free]) / NEWTON_FD_STEP_RAD
+        d.qpos[:] = base
+        return out
+
+    def _coloring(self) -> tuple[np.ndarray, np.ndarray] | None:
+        m = self.model
+        roots = m.body_rootid[m.dof_bodyid[self.free]]
+        if len(set(roots.tolist())) <= 1 or self.contact or self.interaction is not None:
+            return None
+        groups = np.unique(roots, return_inverse=True)[1]
+        colors = np.zeros(len(self.free), dtype=int)
+        for gi in range(int(groups.max()) + 1):
+            members = np.flatnonzero(groups == gi)
+            colors[members] = np.arange(len(members))
+        return groups, colors
+
+    def _colored_fd(self, mu: np.ndarray, base: np.ndarray, g: np.ndarray, free: np.ndarray) -> np.ndarray:
+        """The same Jacobian for independent trees (a lattice's rings, whose forces and
+        closure terms depend on their own dofs only): one dof of every ring is perturbed at
+        once, so the cost is that of one ring, not of all."""
+        d, m = self.data, self.model
+        out = np.zeros((len(free), len(free)))
+        groups, colors = self._colors
+        for color in range(int(colors.max()) + 1):
+            cols = np.flatnonzero(colors == color)
+            d.qpos[:] = base
+            for col in cols:
+                _add_dof(m, d, int(free[col]), NEWTON_FD_STEP_RAD)
+            gp = self._lagrangian_force(mu, False)[0]
+            delta = -(gp[free] - g[free]) / NEWTON_FD_STEP_RAD
+            for col in cols:
+                rows = groups == groups[col]
+                out[rows, col] = delta[rows]
         d.qpos[:] = base
         return out
 

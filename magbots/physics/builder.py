@@ -390,10 +390,29 @@ class _Ring(_Chain):
                 f"joints that close the ring at rest (its rest pose misses by "
                 f"{self.rest_closure_gap_m * 1e3:.3g} mm; the sides must be alike: same joint "
                 f"kinds, gaps and film sides on each side)")
-        corners = np.array([pos for pos, _ in out.values()])
         half_t = max(c.thickness_m for c in structure.cells) / 2.0
-        self.outer_size_m = float(np.ptp(corners[:, 0])) + 2.0 * half_t
+        box = []
+        for (ci, si), (pos, heading) in out.items():
+            length = float(segment_lengths(structure.cells[ci].length_m, n)[si])
+            for a in (0.0, length):
+                for b in (-half_t, half_t):
+                    box.append(pos + a * _e(heading) + b * _n(heading))
+        box = np.array(box)
+        #: outer-to-outer extent of the ring at rest (m)
+        self.outer_size_m = float(np.ptp(box[:, 0]))
+        self.outer_min_m = box.min(axis=0)
         return out
+
+    def corner_site(self, joint: int, tag: str) -> tuple[str, np.ndarray]:
+        """A site at joint ``joint``'s hinge point (on the last segment of the cell before
+        it); returns its name and its rest position in the world plane (m)."""
+        n = self.preset.segments_per_cell
+        rj = self.joints[joint]
+        length = float(segment_lengths(self.scene.structure.cells[joint].length_m, n)[-1])
+        name = f"{self.prefix}corner{joint}_{tag}"
+        self.spec.body(f"{self.prefix}c{joint}s{n - 1}").add_site(
+            name=name, pos=[length + rj.gap_m / 2.0, 0.0, rj.hinge_z_m], size=[2e-4] * 3, group=5)
+        return name, np.asarray(self.offset_m) + self.hinge_points[joint]
 
     def build(self) -> None:
         structure = self.scene.structure
@@ -503,6 +522,7 @@ class _Rings:
     def __init__(self, spec: mujoco.MjSpec, scene: Scene, preset: Preset, joints: list[ResolvedJoint]):
         self.spec, self.scene, self.preset, self.joints = spec, scene, preset, joints
         self.rings: list[_Ring] = []
+        self.bridge_hinges: list[tuple[str, float]] = []
 
     def build(self) -> None:
         lattice = self.scene.structure.lattice
@@ -519,7 +539,7 @@ class _Rings:
                              (c * pitch, r * pitch))
                 ring.build()
                 self.rings.append(ring)
-        lattice_links(self.spec, self.rings, lattice)
+        self.bridge_hinges = lattice_links(self.spec, self.rings, lattice)
 
     def _concat(self, attr: str) -> list:
         return [item for ring in self.rings for item in getattr(ring, attr)]
@@ -533,7 +553,7 @@ class _Rings:
     segment_geoms = property(lambda self: self._concat("segment_geoms"))
     magnetic_segments = property(lambda self: self._concat("magnetic_segments"))
     cell_hinges = property(lambda self: self._concat("cell_hinges"))
-    film_hinges = property(lambda self: self._concat("film_hinges"))
+    film_hinges = property(lambda self: self._concat("film_hinges") + self.bridge_hinges)
     stops = property(lambda self: self._concat("stops"))
     root_joints = property(lambda self: self._concat("root_joints"))
     closing_films = property(lambda self: self._concat("closing_films"))
@@ -553,9 +573,71 @@ def lattice_pitch_m(ring_size_m: float, spacing: str) -> float:
     return ring_size_m if spacing == "packed" else 2.0 * ring_size_m
 
 
-def lattice_links(spec: mujoco.MjSpec, rings: list[_Ring], lattice) -> None:
-    """Placeholder until the lattice readings are built (raises)."""
-    raise InputError("structure.lattice", f"{lattice.rows}x{lattice.cols}", "not built yet")
+def lattice_links(spec: mujoco.MjSpec, rings: list[_Ring], lattice) -> list[tuple[str, float]]:
+    """Join neighbouring rings at their facing corners (the corner joints' hinge points):
+    "packed": the two corner points coincide at rest and are pinned together by a connect
+    equality (the rings' films bonded there); "spaced": a straight non-magnetic bar of the
+    cells' cross-section spans the gap, hinged on the first ring's corner with the film fold
+    stiffness and pinned by a connect equality to the second's. Returns the bar hinges'
+    (name, stiffness), which count as film springs."""
+    p = rings[0].scene.structure.cells_per_side or 1
+    br, tr, tl, bl = p - 1, 2 * p - 1, 3 * p - 1, 4 * p - 1
+    pairs = []
+    for r in range(lattice.rows):
+        for c in range(lattice.cols):
+            a = rings[r * lattice.cols + c]
+            if c + 1 < lattice.cols:
+                b = rings[r * lattice.cols + c + 1]
+                pairs += [(a, br, b, bl), (a, tr, b, tl)]
+            if r + 1 < lattice.rows:
+                b = rings[(r + 1) * lattice.cols + c]
+                pairs += [(a, tl, b, bl), (a, tr, b, br)]
+    hinges = []
+    for k, (a, ja, b, jb) in enumerate(pairs):
+        sa, pa = a.corner_site(ja, f"link{k}")
+        sb, pb = b.corner_site(jb, f"link{k}")
+        if lattice.spacing == "spaced":
+            sa, hinge = _bridge(spec, a, ja, pa, pb, k)
+            hinges.append(hinge)
+        elif np.linalg.norm(pa - pb) > CLOSURE_TOLERANCE_M:
+            raise InputError("structure.lattice.spacing", "packed",
+                             f"rings whose corners meet (their facing corners miss by "
+                             f"{np.linalg.norm(pa - pb) * 1e3:.3g} mm; packed rings need outside films)")
+        eq = spec.add_equality(name=f"link{k}")
+        eq.type = mujoco.mjtEq.mjEQ_CONNECT
+        eq.objtype = mujoco.mjtObj.mjOBJ_SITE
+        eq.name1, eq.name2 = sa, sb
+        eq.solref[:] = list(CLOSURE_SOLREF)
+        eq.solimp[:] = list(CLOSURE_SOLIMP)
+    return hinges
+
+
+def _bridge(spec: mujoco.MjSpec, ring: _Ring, joint: int, start: np.ndarray, end: np.ndarray,
+            k: int) -> tuple[str, tuple[str, float]]:
+    """A spaced lattice's bar from ``start`` to ``end`` (world plane, m), a child of the
+    corner segment of ``ring`` before ``joint``; returns its far-end site and hinge."""
+    n = ring.preset.segments_per_cell
+    structure = ring.scene.structure
+    cell = structure.cells[joint]
+    rj = ring.joints[joint]
+    length_last = float(segment_lengths(cell.length_m, n)[-1])
+    heading = ring.poses[(joint, n - 1)][1]
+    direction = end - start
+    span = float(np.linalg.norm(direction))
+    angle = math.atan2(direction[1], direction[0]) - heading
+    parent = spec.body(f"{ring.prefix}c{joint}s{n - 1}")
+    body = parent.add_body(name=f"bridge{k}", pos=[length_last + rj.gap_m / 2.0, 0.0, rj.hinge_z_m],
+                           quat=_rotate_design(angle))
+    hinge = f"{ring.prefix}j{100 + k}_film"
+    body.add_joint(name=hinge, type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(HINGE_AXIS),
+                   stiffness=[rj.fold_stiffness_Nm_per_rad, 0.0, 0.0])
+    body.add_geom(name=f"bridge{k}_geom", type=mujoco.mjtGeom.mjGEOM_BOX,
+                  size=[span / 2.0, cell.width_m / 2.0, cell.thickness_m / 2.0], pos=[span / 2.0, 0.0, 0.0],
+                  density=get_material("pdms-15").density_kg_per_m3, contype=0, conaffinity=0,
+                  rgba=[0.85, 0.85, 0.8, 1.0])
+    site = f"bridge{k}_end"
+    body.add_site(name=site, pos=[span, 0.0, 0.0], size=[2e-4] * 3, group=5)
+    return site, (hinge, rj.fold_stiffness_Nm_per_rad)
 
 
 def _e(phi: float) -> np.ndarray:

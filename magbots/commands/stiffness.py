@@ -1,0 +1,52 @@
+"""`magbots stiffness SCENE --field-mt B [--axis x|y] [--strain S] [--json]`: the effective
+stiffness of a 2D structure by a small uniaxial platen compression of its equilibrium at a
+fixed field (magbots.stiffness; SPEC.md section 2)."""
+
+from __future__ import annotations
+
+import argparse
+
+from magbots.commands._common import add_preset, emit, field_mT
+from magbots.physics import build
+from magbots.scene import load_scene
+from magbots.stiffness import MAX_STRAIN, check_strain, stiffness_report
+
+NAME = "stiffness"
+HELP = "effective stiffness (kPa) of a ring or lattice scene: platen compression at a fixed field"
+
+
+def _strain(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"strain {text!r} is not a number; allowed: a compression strain in (0, {MAX_STRAIN:g}]") from None
+    if not (0.0 < value <= MAX_STRAIN):
+        raise argparse.ArgumentTypeError(
+            f"strain {value!r} is invalid; allowed: a compression strain in (0, {MAX_STRAIN:g}]")
+    return check_strain(value)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scene", help="a 2D scene (ring or lattice) or a path to a .toml file")
+    parser.add_argument("--field-mt", type=field_mT, required=True,
+                        help="field in mT along the scene's field.drive_axis")
+    parser.add_argument("--axis", choices=("x", "y"), default="x", help="compression axis (default x)")
+    parser.add_argument("--strain", type=_strain, default=0.01,
+                        help=f"nominal compression strain in (0, {MAX_STRAIN:g}] (default 0.01)")
+    add_preset(parser)
+    parser.add_argument("--json", action="store_true", help="print the JSON result")
+
+
+def run(args: argparse.Namespace) -> int:
+    built = build(load_scene(args.scene), args.preset)
+    report = stiffness_report(built, args.field_mt, args.axis, args.strain)
+    human = (
+        f"{report['scene']} at {report['field_mT']:+.3g} mT, compressed along {report['axis']} by "
+        f"{report['strain']:.3g}: effective stiffness {report['effective_stiffness_kPa']:.4g} kPa "
+        f"(force {report['force_N']:.3e} N; at half the strain "
+        f"{report['strain_check']['effective_stiffness_kPa']:.4g} kPa), converged: {report['converged']}"
+        + "".join(f"\n  warning: {w}" for w in report["warnings"])
+    )
+    emit(report, args.json, human)
+    return 0

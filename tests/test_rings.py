@@ -1,0 +1,151 @@
+"""2D structures (issue 10): ring closure and its stability under `discrete` at every
+preset, the area measure on known polygons, SPEC.md's shapes, effects only when named,
+sweeps both ways, and the bad-input lines."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import mujoco
+import numpy as np
+import pytest
+
+from magbots import measure_2d
+from magbots.errors import InputError, SceneError
+from magbots.physics import build
+from magbots.reports_2d import make_solver, point
+from magbots.scene import load_scene, scene_from_dict
+from magbots.statics_planar import PlanarStaticSolver
+
+RING = {
+    "structure": {"cells": 8, "closed": True, "cells_per_side": 2, "joints": "A", "sides": "-",
+                  "magnetization": "alternating", "magnetization_frame": "world"},
+    "field": {"axes": ["x", "y"]},
+    "effects": {"names": ["magnetic-torque"]},
+}
+
+
+def _ring(**structure) -> dict:
+    raw = json.loads(json.dumps(RING))
+    raw["structure"].update(structure)
+    return raw
+
+
+@pytest.mark.parametrize("preset", ["fast", "balanced", "accurate"])
+def test_ring_stays_closed_and_stable_under_discrete(preset):
+    """The closure is exact in the static solve and stays closed (gap < 1 um) and finite
+    through 0.1 s of dynamics at the preset's own step, released at -20 mT."""
+    built = build(load_scene("ring-outside"), preset)
+    solver = PlanarStaticSolver(built)
+    for field_mT in (-5.0, -20.0):
+        result = solver.solve(np.array([0.0, field_mT * 1e-3, 0.0]))
+        assert result.converged, result.warnings
+    # Newton closes exactly; a relaxed point keeps MuJoCo's soft closure (~1e-8 m)
+    assert solver.closure_gap_m() < 1e-7
+    m, d = built.model, mujoco.MjData(built.model)
+    d.qpos[:] = solver.data.qpos
+    built.set_field(d, np.array([0.0, -30e-3, 0.0]))  # a jump: the ring moves
+    a, b = m.site("close_a").id, m.site("close_b").id
+    worst = 0.0
+    for _ in range(int(0.1 / m.opt.timestep)):
+        mujoco.mj_step(m, d)
+        worst = max(worst, float(np.linalg.norm(d.site_xpos[a] - d.site_xpos[b])))
+    assert np.isfinite(d.qpos).all()
+    assert worst < 1e-6, f"closure gap {worst:.2e} m at {preset}"
+
+
+def test_polygon_area_on_known_shapes():
+    square = np.array([[0, 0], [2, 0], [2, 2], [0, 2]], dtype=float)
+    assert measure_2d.polygon_area_m2(square) == pytest.approx(4.0)
+    assert measure_2d.polygon_area_m2(square[::-1]) == pytest.approx(4.0)  # orientation-free
+    tri = np.array([[0, 0], [3, 0], [0, 4]], dtype=float)
+    assert measure_2d.polygon_area_m2(tri) == pytest.approx(6.0)
+    hexagon = np.array([[math.cos(t), math.sin(t)] for t in np.linspace(0, 2 * math.pi, 7)[:-1]])
+    assert measure_2d.polygon_area_m2(hexagon) == pytest.approx(1.5 * math.sqrt(3))
+
+
+def test_rest_ring_inner_area_is_the_square_inside_the_cells():
+    built = build(load_scene("ring-outside"), "fast")
+    d = mujoco.MjData(built.model)
+    mujoco.mj_kinematics(built.model, d)
+    assert measure_2d.area_ratio(built, d) == pytest.approx(1.0)
+    # outside films: the cells' centrelines span 28 mm (30 mm outer, 2 mm thick), so the
+    # inner faces bound a 26 mm square
+    assert measure_2d.inner_area_m2(built, d) == pytest.approx(0.026**2, rel=1e-9)
+
+
+def test_spec_shapes_outside_and_inside():
+    """SPEC 2.6: ring-outside folds into a star / close-packed X under a negative field
+    (area down), bends into a flower under a positive one (area up); SPEC 2.7: ring-inside
+    bends (star) under a negative field and folds its side middles outward under a positive."""
+    out = build(load_scene("ring-outside"), "fast")
+    s = make_solver(out)
+    neg = point(out, s, s.solve(np.array([0.0, -30e-3, 0.0])))
+    assert neg["mode"] in ("star", "close-packed X") and neg["area_ratio"] < 0.5
+    pos = point(out, s, s.solve(np.array([0.0, 20e-3, 0.0])))
+    assert pos["mode"] == "flower" and pos["area_ratio"] > 1.1
+    inside = load_scene("ring-inside")
+    inside_built = build(scene_from_dict({**RING, "structure": {**RING["structure"], "sides": "+",
+                                          "magnetization": ["-x", "+x"] * 4}}), "fast")
+    assert inside.structure.joints[0].side == 1
+    s = make_solver(inside_built)
+    neg = point(inside_built, s, s.solve(np.array([0.0, -10e-3, 0.0])))
+    assert neg["mode"] == "star" and neg["joint_modes"][0::2] == ["in-bend"] * 4  # middles bend
+    pos = point(inside_built, s, s.solve(np.array([0.0, 10e-3, 0.0])))
+    assert pos["area_ratio"] > 1.0 and pos["mode"] == "octagon"
+    assert [m for m in pos["joint_modes"][0::2]] == ["out-fold"] * 4  # the side middles fold out
+
+
+def test_effects_only_when_named():
+    bare = build(scene_from_dict(RING), "fast")
+    assert bare.interaction is None
+    assert bare.model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    assert not np.any(bare.model.geom_contype)
+    outside = build(load_scene("ring-outside"), "fast")
+    assert outside.interaction is None and np.all(outside.model.geom_contype > 0)
+    pytest.importorskip("magpylib")
+    inside = build(load_scene("ring-inside"), "fast")
+    assert inside.interaction is not None and len(inside.interaction.cells) == 8
+
+
+def test_open_chain_point_has_null_area_ratio():
+    built = build(load_scene("four-cell-sas"), "fast")
+    s = make_solver(built)
+    p = point(built, s, s.solve(np.array([0.0, 0.0, 5e-3])))
+    assert p["area_ratio"] is None and p["converged"]
+
+
+BAD = {
+    "ring-not-closing": (_ring(cells=7), "4 x cells_per_side = 8"),
+    "lattice-bad-shape": ({**_ring(), "structure": {**_ring()["structure"], "lattice": {"shape": [0, 4]}}},
+                          "lattice.shape"),
+    "in-plane-field-on-1d": ({"structure": {"cells": 2}, "field": {"axes": ["y"]}}, "field.axes"),
+    "vertical-field-on-ring": ({**RING, "field": {"axes": ["z"]}}, "field.axes"),
+    "gravity-on-ring": ({**RING, "effects": {"names": ["magnetic-torque", "gravity"]}}, "effects.names"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD))
+def test_bad_2d_scenes_fail_with_one_line(name):
+    raw, needle = BAD[name]
+    with pytest.raises((SceneError, InputError)) as err:
+        scene_from_dict(raw)
+    assert needle in str(err.value) and "\n" not in str(err.value)
+
+
+def test_cli_sweep_both_ways_and_bad_strain(tmp_path):
+    env_cmd = [sys.executable, "-m", "magbots"]
+    out = subprocess.run(env_cmd + ["sweep", "ring-outside", "--from-mt", "-10", "--to-mt", "10", "--steps", "2",
+                                    "--both-ways", "--preset", "fast", "--json"],
+                         capture_output=True, text=True, check=True)
+    points = json.loads(out.stdout)["points"]
+    assert [p["field_mT"] for p in points] == [-10, 0, 10, 0, -10]
+    assert all(p["area_ratio"] is not None and "snapped" in p and p["converged"] for p in points)
+    assert [p["direction"] for p in points] == ["start", "up", "up", "down", "down"]
+    bad = subprocess.run(env_cmd + ["stiffness", "ring-outside", "--field-mt", "-10", "--strain", "0.2",
+                                    "--json"], capture_output=True, text=True)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "(0, 0.1]" in bad.stderr
+    assert bad.stdout == ""
