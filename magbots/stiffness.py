@@ -28,10 +28,12 @@ from magbots.physics.model import BuiltModel
 from magbots.reports_2d import AXIS_INDEX, field_vector_T
 from magbots.statics_planar import PlanarStaticSolver
 
-PLATEN_PENALTY_N_PER_M = 1e4
 TOUCH_TOLERANCE_M = 1e-6
 RAMP_STEPS = 4
 MAX_STRAIN = 0.1
+#: the CLI's default strain: the ring star's reading still moves by ~4 % per halving of
+#: the strain there (measured: 4.0, 5.1, 5.9, 6.4, 6.7 kPa at 0.02 ... 0.00125, fast preset)
+DEFAULT_STRAIN = 0.0025
 
 
 def check_strain(strain: float) -> float:
@@ -54,7 +56,7 @@ class Compression:
 
 
 class _Platens:
-    """The two platens' penalty force on the segments' in-plane box corners."""
+    """The segments' in-plane box corners, where platens touch."""
 
     def __init__(self, built: BuiltModel, axis: int):
         self.built, self.axis = built, axis
@@ -76,28 +78,6 @@ class _Platens:
         x = self.corners(data)[..., self.axis]
         return float(x.min()), float(x.max())
 
-    def reactions(self, data: mujoco.MjData) -> tuple[float, float]:
-        x = self.corners(data)[..., self.axis]
-        return (float(PLATEN_PENALTY_N_PER_M * np.sum(np.maximum(self.lo - x, 0.0))),
-                float(PLATEN_PENALTY_N_PER_M * np.sum(np.maximum(x - self.hi, 0.0))))
-
-    def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
-        out = np.zeros(model.nv)
-        pts = self.corners(data)
-        x = pts[..., self.axis]
-        push = PLATEN_PENALTY_N_PER_M * (np.maximum(self.lo - x, 0.0) - np.maximum(x - self.hi, 0.0))
-        torque = np.zeros(3)
-        for i, k in zip(*np.nonzero(push), strict=True):
-            f = np.zeros(3)
-            f[self.axis] = push[i, k]
-            mujoco.mj_applyFT(model, data, f, torque, pts[i, k], int(self.bodies[i]), out)
-        return out
-
-    def energy_J(self, data: mujoco.MjData) -> float:
-        x = self.corners(data)[..., self.axis]
-        over = np.maximum(self.lo - x, 0.0) + np.maximum(x - self.hi, 0.0)
-        return float(0.5 * PLATEN_PENALTY_N_PER_M * np.sum(over**2))
-
 
 def s_thickness(built: BuiltModel, seg) -> float:
     return built.scene.structure.cells[seg.cell % built.scene.structure.n_cells].thickness_m
@@ -111,7 +91,7 @@ def _total_energy(built: BuiltModel, solver: PlanarStaticSolver) -> float:
     return e.strain_J + e.magnetic_J + inter
 
 
-def compress(built: BuiltModel, field_mT: float, axis: str = "x", strain: float = 0.01,
+def compress(built: BuiltModel, field_mT: float, axis: str = "x", strain: float = DEFAULT_STRAIN,
              solver: PlanarStaticSolver | None = None) -> Compression:
     """One compression test (see the module docstring); ``solver`` may hold the
     equilibrium already (it is solved again at the field, warm-started)."""

@@ -9,7 +9,7 @@ import argparse
 from magbots.commands._common import add_preset, emit, field_mT
 from magbots.physics import build
 from magbots.scene import load_scene
-from magbots.stiffness import MAX_STRAIN, check_strain, stiffness_report
+from magbots.stiffness import DEFAULT_STRAIN, MAX_STRAIN, check_strain, stiffness_report
 
 NAME = "stiffness"
 HELP = "effective stiffness (kPa) of a ring or lattice scene: platen compression at a fixed field"
@@ -32,8 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--field-mt", type=field_mT, required=True,
                         help="field in mT along the scene's field.drive_axis")
     parser.add_argument("--axis", choices=("x", "y"), default="x", help="compression axis (default x)")
-    parser.add_argument("--strain", type=_strain, default=0.01,
-                        help=f"nominal compression strain in (0, {MAX_STRAIN:g}] (default 0.01)")
+    parser.add_argument("--strain", type=_strain, default=DEFAULT_STRAIN,
+                        help=f"nominal compression strain in (0, {MAX_STRAIN:g}] (default {DEFAULT_STRAIN:g})")
     add_preset(parser)
     parser.add_argument("--json", action="store_true", help="print the JSON result")
 

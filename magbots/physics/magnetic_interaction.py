@@ -11,7 +11,7 @@ tests/test_magnetic_interaction.py and docs/metamaterials.md):
   magnet_cuboid_Bfield``, the surface-charge expressions; not hand-written here);
 - the force on a target cell is that on its magnetic surface charges sigma = M . n, on the
   faces its magnetization crosses: dF = sigma B_src dA, integrated by Gauss-Legendre
-  points on each face (3 x 2 on an end face, 5 x 2 on a long face); the torque about the
+  points on each face (3 x 3 on an end face, 5 x 3 on a long face); the torque about the
   target's centre is sum (p - c) x dF (in the charge picture this is the whole torque). Where
   a target point lies inside the source (cells pressed into each other by the contact
   model's softness) the source's own polarization is removed, i.e. mu0 H is used there;
@@ -42,10 +42,9 @@ from magbots.errors import MagbotsError
 MU0 = 4e-7 * np.pi
 #: centre-to-centre distance beyond which a pair is skipped, in cell lengths
 CUTOFF_CELL_LENGTHS = 3.0
-#: Gauss points on a charged face; across the width (out of the plane, where the pose is
-#: symmetric) two points integrate the smooth field well
-END_FACE_POINTS = (3, 2)  # (across the thickness, across the width)
-LONG_FACE_POINTS = (5, 2)  # (along the length, across the width)
+#: Gauss points on a charged face (2 across the width instead of 3 cost 4 % at 1 mm gap)
+END_FACE_POINTS = (3, 3)  # (across the thickness, across the width)
+LONG_FACE_POINTS = (5, 3)  # (along the length, across the width)
 VOLUME_POINTS = (3, 2, 3)  # (length, thickness, width) for the energy
 
 
