@@ -49,6 +49,8 @@ class SceneFrames:
     seconds: float
     completed: bool
     warnings: list[str]
+    #: a 2D structure: drawn from above (TOP_VIEW)
+    top_view: bool = False
 
 
 def simulate_scene_frames(
@@ -60,6 +62,8 @@ def simulate_scene_frames(
     from magbots.scene import load_scene
 
     scene = load_scene(scene_of(target))
+    if scene.structure.closed:  # 2D scenes have no paper profile: a quasi-static sweep
+        return planar_sweep_frames(target, seconds, fps, preset)
     profile = paper_profile(scene.name)  # InputError naming the scenes that have one
     if seconds is None:
         seconds = getattr(profile, "duration_s", None) or 2.0 * profile.period_s
@@ -79,3 +83,39 @@ def simulate_scene_frames(
     result = rollout.run(profile, seconds, record_every=every, on_step=keep)
     return SceneFrames(rollout.built.model, frames, fields, texts, 1.0 / (every * rollout.control_dt_s),
                        float(result.times_s[-1]), result.completed, list(result.warnings))
+
+
+#: a 2D scene's clip: equilibria along a sweep 0 -> -40 -> +40 -> 0 mT (waypoints, mT)
+PLANAR_SWEEP_MT = (0.0, -40.0, 0.0, 40.0, 0.0)
+#: seen from above (MuJoCo's free camera: elevation -90 looks down the world z axis)
+TOP_VIEW = {"azimuth": 90.0, "elevation": -89.9}
+
+
+def planar_sweep_frames(target: str, seconds: float | None = None, fps: float = 30.0,
+                        preset: str | None = None, points: int = 41) -> SceneFrames:
+    """A ring or lattice morphing through a quasi-static sweep: ``points`` equilibria along
+    PLANAR_SWEEP_MT (each warm-started from the last, magbots.statics_planar), each held for
+    an equal share of ``seconds`` (default 8 s)."""
+    from magbots.physics.builder import build
+    from magbots.reports_2d import field_vector_T, make_solver
+    from magbots.scene import load_scene
+
+    scene = load_scene(scene_of(target))
+    built = build(scene, preset)
+    solver = make_solver(built)
+    seconds = 8.0 if seconds is None else seconds
+    s = np.linspace(0.0, len(PLANAR_SWEEP_MT) - 1, points)
+    fields_mT = np.interp(s, np.arange(len(PLANAR_SWEEP_MT)), PLANAR_SWEEP_MT)
+    hold = max(1, round(seconds * fps / points))
+    frames, fields, texts, warnings, completed = [], [], [], [], True
+    for b in fields_mT:
+        field = field_vector_T(scene, float(b))
+        result = solver.solve(field)
+        completed = completed and result.converged
+        warnings += result.warnings
+        for _ in range(hold):
+            frames.append(solver.data.qpos.copy())
+            fields.append(field)
+            texts.append(f"{scene.name}: quasi-static sweep   B{scene.field.drive_axis} = {b:+6.1f} mT")
+    return SceneFrames(built.model, frames, fields, texts, fps, len(frames) / fps, completed,
+                       list(dict.fromkeys(warnings)), top_view=True)

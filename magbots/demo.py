@@ -4,7 +4,9 @@
    slowly while the structure relaxes with the statics' damping (every frame is close to
    the equilibrium at its field), 0 -> +10 mT (zigzag fold) -> 0 -> -10 mT (bending) -> 0;
 2. the crawler under the paper's crawler cycle (two cycles);
-3. the frog swimmer under the paper's swimmer cycle (the 7 strokes in 2.45 s).
+3. the frog swimmer under the paper's swimmer cycle (the 7 strokes in 2.45 s);
+4. the ring-outside ring seen from above, morphing through a quasi-static sweep
+   0 -> -40 mT (star, close-packed X) -> +40 mT (flower) -> 0 (magbots.clips).
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import mujoco
 import numpy as np
 
 from magbots.physics import build
-from magbots.clips import SceneFrames, simulate_scene_frames
+from magbots.clips import TOP_VIEW, SceneFrames, simulate_scene_frames
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
 from magbots.errors import SimulationError
 from magbots.render import SceneRenderer, VideoWriter
@@ -26,6 +28,7 @@ DEMO_SCENE = "eight-cell"
 DEMO_FIELDS_MT = (0.0, 10.0, 10.0, 0.0, -10.0, -10.0, 0.0)  # waypoints, linearly interpolated
 DEMO_FPS = 30.0
 LOCOMOTION_CLIPS = (("crawler", 2.0), ("frog-swimmer", None))  # (scene, seconds or its profile's)
+RING_CLIP = ("ring-outside", 4.0)  # (scene, seconds): a 2D scene's quasi-static sweep
 
 
 def field_schedule_mT(frames: int, waypoints: tuple[float, ...] = DEMO_FIELDS_MT) -> np.ndarray:
@@ -60,10 +63,12 @@ def demo_video(path: str | Path, frames: int = 120, width: int = 640, height: in
     clips = [sweep_frames(frames=frames)]
     if locomotion:
         clips += [simulate_scene_frames(name, seconds, DEMO_FPS) for name, seconds in LOCOMOTION_CLIPS]
+        clips.append(simulate_scene_frames(RING_CLIP[0], RING_CLIP[1], DEMO_FPS, preset="fast"))
     written = 0
     with VideoWriter(path, fps=DEMO_FPS, width=width, height=height) as video:
         for clip in clips:
-            renderer = SceneRenderer(clip.model, width=width, height=height)
+            view = TOP_VIEW if clip.top_view else {}
+            renderer = SceneRenderer(clip.model, width=width, height=height, **view)
             data = mujoco.MjData(clip.model)
             renderer.frame_trajectory(data, clip.qpos)
             for qpos, field, text in zip(clip.qpos, clip.fields_T, clip.texts, strict=True):

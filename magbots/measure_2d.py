@@ -3,7 +3,8 @@
 - ``area_ratio`` (SPEC.md section 2, items 6-9): deformed over initial area of the inner
   boundary polygon for a ring (the cells' inner faces, segment by segment, in order round
   the ring; at a turned joint the two cells' face lines are cut at their intersection, so
-  a corner's overlap or notch does not count), and of the box through the four outer vertices for a lattice (the outer
+  a corner's overlap or notch does not count), and of the box through the four outer
+  vertices for a lattice (the outer
   corners of its four corner rings; the quadrilateral's area, a rectangle at rest).
 - ``outlines``: each ring's centreline polygon, for shapes in the JSON and the plots.
 - ``shape_name``: the SPEC.md vocabulary for a ring, from its joints' turning.
@@ -85,8 +86,12 @@ def outer_vertices(built: BuiltModel, data: mujoco.MjData) -> np.ndarray:
     p = built.scene.structure.cells_per_side or 1
     rings = _rings(built)
     rows, cols = (1, 1) if lattice is None else (lattice.rows, lattice.cols)
-    picks = ((0, 4 * p - 1), (cols - 1, p - 1), ((rows - 1) * cols + cols - 1, 2 * p - 1),
-             ((rows - 1) * cols, 3 * p - 1))
+    picks = (
+        (0, 4 * p - 1),
+        (cols - 1, p - 1),
+        ((rows - 1) * cols + cols - 1, 2 * p - 1),
+        ((rows - 1) * cols, 3 * p - 1),
+    )
     half = built.scene.structure.cells[0].thickness_m / 2.0
     out = []
     for ring, cell in picks:
@@ -184,5 +189,3 @@ def joint_folds(built: BuiltModel, d: mujoco.MjData) -> list[str]:
         within = min(max(q, lo), hi)
         out.append("fold" if abs(within) > 0.5 * abs(turn[j]) else "bend")
     return out
-
-

@@ -21,10 +21,13 @@ def write_sweep_plot(path: str, points: list[dict], title: str) -> None:
     fig = plt.figure(figsize=(4.2 * ncols, 7.2))
     grid = fig.add_gridspec(2, max(ncols, SNAPSHOTS))
     span = max(ncols, SNAPSHOTS) // ncols
-    axes = [fig.add_subplot(grid[0, i * span:(i + 1) * span]) for i in range(ncols)]
+    axes = [fig.add_subplot(grid[0, i * span : (i + 1) * span]) for i in range(ncols)]
     for direction, style in (("up", "o-"), ("down", "s--")):
-        sel = [p for i, p in enumerate(points) if p.get("direction", "up") in (direction, "start")
-               or (direction == "up" and i == 0)]
+        sel = [
+            p
+            for i, p in enumerate(points)
+            if p.get("direction", "up") in (direction, "start") or (direction == "up" and i == 0)
+        ]
         if direction == "down" and not any(p.get("direction") == "down" for p in points):
             continue
         if direction == "down":  # the way back starts at the turning point
@@ -34,13 +37,16 @@ def write_sweep_plot(path: str, points: list[dict], title: str) -> None:
             sel = points[: next(i for i, p in enumerate(points) if p.get("direction") == "down")]
         b = [p["field_mT"] for p in sel]
         axes[0].plot(b, [p["area_ratio"] for p in sel], style, ms=3, label=direction)
-        axes[1].plot(b, [p["strain_energy_mJ"]["total"] for p in sel], style, ms=3, label=f"total ({direction})")
+        axes[1].plot(
+            b, [p["strain_energy_mJ"]["total"] for p in sel], style, ms=3, label=f"total ({direction})"
+        )
         if has_k:
             axes[2].plot(b, [p.get("effective_stiffness_kPa") for p in sel], style, ms=3, label=direction)
     snapped = [p for p in points if p.get("snapped")]
     if snapped:
-        axes[0].plot([p["field_mT"] for p in snapped], [p["area_ratio"] for p in snapped], "r*", ms=10,
-                     label="snapped")
+        axes[0].plot(
+            [p["field_mT"] for p in snapped], [p["area_ratio"] for p in snapped], "r*", ms=10, label="snapped"
+        )
     axes[0].set(xlabel="field (mT)", ylabel="area ratio (deformed / initial)", title=title)
     axes[1].set(xlabel="field (mT)", ylabel="strain energy (mJ)")
     if has_k:

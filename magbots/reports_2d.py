@@ -81,12 +81,15 @@ def planar_point(built: BuiltModel, solver, result) -> dict[str, Any]:
         "amplitude_mm": extent,
         "shape_mm": (outlines[0] * 1e3).round(6).tolist() if finite else [],
         "strain_energy_mJ": {"film": e.film_J * 1e3, "cells": e.cells_J * 1e3, "total": e.strain_J * 1e3}
-        if e else {"film": None, "cells": None, "total": None},
+        if e
+        else {"film": None, "cells": None, "total": None},
         "magnetic_energy_mJ": e.magnetic_J * 1e3 if e else None,
         "interaction_energy_mJ": interaction * 1e3 if interaction is not None else None,
         "mode": measure_2d.shape_name(built, d, d.ncon > 0) if finite else None,
-        "joint_modes": [f"{'in' if t < 0 else 'out'}-{f}" if abs(t) > 1e-3 else "flat"
-                        for t, f in zip(turn, folded, strict=False)],
+        "joint_modes": [
+            f"{'in' if t < 0 else 'out'}-{f}" if abs(t) > 1e-3 else "flat"
+            for t, f in zip(turn, folded, strict=False)
+        ],
         "area_ratio": measure_2d.area_ratio(built, d) if finite else None,
         "closure_gap_mm": solver.closure_gap_m() * 1e3 if finite else None,
         "contacts": int(d.ncon),

@@ -21,9 +21,9 @@ Method, per field:
    from the pose every ``INTERACTION_REFRESH_STEPS`` steps until they stop changing. A
    relaxed state without contact is then polished by Newton (which checks its stability).
 A sweep warm-starts each field from the previous equilibrium. A point is flagged
-``snapped`` when the previous equilibrium's branch ended there (Newton from it found no
-stable contact-free state) and the shape jumped by more than ``SNAP_JUMP_RAD`` in some
-hinge; ``energy_released_mJ`` is the total energy (strain + magnetic + interaction) of the
+``snapped`` when the previous equilibrium's branch ended there (Newton from it converged to
+an unstable balance, or could not follow it and the state that was found instead made or
+broke cell contacts) and the shape jumped by more than ``SNAP_JUMP_RAD`` in some hinge; ``energy_released_mJ`` is the total energy (strain + magnetic + interaction) of the
 previous shape at the new field minus that of the new equilibrium.
 """
 
@@ -77,7 +77,9 @@ class PlanarStaticSolver:
         self.model, self.data = self.relaxer.model, self.relaxer.data
         m = self.model
         # the first ring's root slides are fixed (a lattice's other rings move with the links)
-        slides = {int(d) for d in built.root_dofs[:3] if m.jnt_type[m.dof_jntid[d]] == mujoco.mjtJoint.mjJNT_SLIDE}
+        slides = {
+            int(d) for d in built.root_dofs[:3] if m.jnt_type[m.dof_jntid[d]] == mujoco.mjtJoint.mjJNT_SLIDE
+        }
         self._fixed_slides = sorted(slides)
         #: an extra generalized force f(model, data), and extra equality constraints
         #: (model, data) -> (values (k,), Jacobian (k, nv)) (e.g. magbots.stiffness's platens)
@@ -94,7 +96,9 @@ class PlanarStaticSolver:
         ]
         self.interaction = built.interaction
         self.contact = built.scene.has("cell-contact")
-        self._max_moment = max((float(np.linalg.norm(s.moment_body_Am2)) for s in built.segments), default=0.0)
+        self._max_moment = max(
+            (float(np.linalg.norm(s.moment_body_Am2)) for s in built.segments), default=0.0
+        )
         rng = np.random.default_rng(10)
         self._imperfection = IMPERFECTION_RAD * rng.uniform(-1.0, 1.0, len(built.hinge_dofs))
         self._hinge_qpos = m.jnt_qposadr[m.dof_jntid[built.hinge_dofs]]
@@ -169,10 +173,13 @@ class PlanarStaticSolver:
         """Largest closure gap (m) at the current state (full 3D distance)."""
         mujoco.mj_kinematics(self.model, self.data)
         d = self.data
-        return max((float(np.linalg.norm(d.site_xpos[a] - d.site_xpos[b])) for a, b in self.closures),
-                   default=0.0)
+        return max(
+            (float(np.linalg.norm(d.site_xpos[a] - d.site_xpos[b])) for a, b in self.closures), default=0.0
+        )
 
-    def _lagrangian_force(self, mu: np.ndarray, interaction: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _lagrangian_force(
+        self, mu: np.ndarray, interaction: bool = True
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         f = self._force(interaction)
         c, jac = self._closure()
         return f + jac.T @ mu, c, jac
@@ -267,14 +274,24 @@ class PlanarStaticSolver:
         self._positions()
         return "failed", NEWTON_MAX_ITERATIONS
 
-    def _fd(self, mu: np.ndarray, base: np.ndarray, g: np.ndarray, free: np.ndarray,
-            interaction: bool = True, only_interaction: bool = False) -> np.ndarray:
+    def _fd(
+        self,
+        mu: np.ndarray,
+        base: np.ndarray,
+        g: np.ndarray,
+        free: np.ndarray,
+        interaction: bool = True,
+        only_interaction: bool = False,
+    ) -> np.ndarray:
         """-d(force)/dq over the free dofs by forward differences from ``base`` (where the
         force is ``g``): the whole Lagrangian force, or it without the magnetic
         interaction, or the interaction's generalized force alone."""
         d, m = self.data, self.model
-        if not only_interaction and not (interaction and self.interaction is not None) \
-                and self._colors is not None:
+        if (
+            not only_interaction
+            and not (interaction and self.interaction is not None)
+            and self._colors is not None
+        ):
             return self._colored_fd(mu, base, g, free)
         out = np.empty((len(free), len(free)))
         if only_interaction:
@@ -356,7 +373,10 @@ class PlanarStaticSolver:
             if not state_is_finite(d):
                 break
             scale = max(float(np.max(np.abs(current))), 1e-12)
-            settled = previous is not None and float(np.max(np.abs(current - previous))) < INTERACTION_SETTLED * scale
+            settled = (
+                previous is not None
+                and float(np.max(np.abs(current - previous))) < INTERACTION_SETTLED * scale
+            )
             if result.converged and settled:
                 break
             previous = current
@@ -370,8 +390,9 @@ class PlanarStaticSolver:
         self.relaxer.reset()
         self._last_field = np.zeros(3)
 
-    def solve(self, field_T: np.ndarray, tolerance: float | None = None,
-              max_steps: int | None = None) -> PlanarResult:
+    def solve(
+        self, field_T: np.ndarray, tolerance: float | None = None, max_steps: int | None = None
+    ) -> PlanarResult:
         t0 = time.perf_counter()
         m, d = self.model, self.data
         preset = self.built.preset
@@ -387,10 +408,12 @@ class PlanarStaticSolver:
         start = d.qpos.copy()
         verdict, iterations = self._continued_newton(field_T, scale, tol)
         self._last_field = field_T.copy()
-        # the branch ended where Newton from the last equilibrium found none stable; leaving
-        # the unloaded rest state is not a snap (every stop has its kink there)
-        at_rest = bool(np.all(np.abs(start[self._hinge_qpos]) < 1e-6))
-        branch_lost = verdict != "stable" and not at_rest
+        # the branch ended where Newton from the last equilibrium converged to an unstable
+        # balance, or could not follow it and the new state made or broke cell contacts
+        # (a failure of Newton alone, e.g. at the stops' kinks near the unloaded state, is not)
+        mujoco.mj_kinematics(m, d)
+        start_contacts = self._contact_count(start)
+        first_verdict = verdict
         method, converged, steps, warnings = "newton", verdict == "stable", iterations, []
         if not converged and verdict == "failed":
             # Newton lost its way (the stops' kinks): try once from the rest pose
@@ -418,6 +441,8 @@ class PlanarStaticSolver:
                     d.qpos[:] = polished
         d.qvel[:] = 0.0
         mujoco.mj_forward(m, d)
+        branch_lost = first_verdict == "unstable" or (
+            first_verdict == "failed" and int(d.ncon) != start_contacts)
         if self.interaction is not None:
             self.interaction.apply(m, d)
         finite = state_is_finite(d)
@@ -432,10 +457,20 @@ class PlanarStaticSolver:
             converged = False
             warnings.append(f"non-finite state after {steps} steps")
         elif not converged:
-            warnings.append(f"static solve did not converge in {steps} steps (tolerance {tol:.1e}, "
-                            f"force residual {residual:.2e})")
-        return PlanarResult(field_T.copy(), bool(converged), int(steps), residual, warnings,
-                            time.perf_counter() - t0, method, branch_lost)
+            warnings.append(
+                f"static solve did not converge in {steps} steps (tolerance {tol:.1e}, "
+                f"force residual {residual:.2e})"
+            )
+        return PlanarResult(
+            field_T.copy(),
+            bool(converged),
+            int(steps),
+            residual,
+            warnings,
+            time.perf_counter() - t0,
+            method,
+            branch_lost,
+        )
 
     def _residual(self, scale: float) -> float:
         """Largest net generalized force on the free dofs, constraint and contact forces
@@ -445,6 +480,17 @@ class PlanarStaticSolver:
         if self.interaction is not None:
             f = f + self.interaction.generalized_force(self.model, d)
         return float(np.max(np.abs(f[self.free]), initial=0.0)) / scale
+
+    def _contact_count(self, qpos: np.ndarray) -> int:
+        """Contacts MuJoCo's collision finds at ``qpos`` (the state is restored)."""
+        m, d = self.model, self.data
+        saved = d.qpos.copy()
+        d.qpos[:] = qpos
+        mujoco.mj_fwdPosition(m, d)
+        count = int(d.ncon)
+        d.qpos[:] = saved
+        mujoco.mj_fwdPosition(m, d)
+        return count
 
     def hinge_angles(self) -> np.ndarray:
         return self.data.qpos[self._hinge_qpos].copy()

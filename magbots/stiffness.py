@@ -66,8 +66,14 @@ class _Platens:
         corners = []
         for s in segs:
             half_t = s_thickness(built, s) / 2.0
-            corners.append([[0.0, 0.0, -half_t], [0.0, 0.0, half_t],
-                            [s.length_m, 0.0, -half_t], [s.length_m, 0.0, half_t]])
+            corners.append(
+                [
+                    [0.0, 0.0, -half_t],
+                    [0.0, 0.0, half_t],
+                    [s.length_m, 0.0, -half_t],
+                    [s.length_m, 0.0, half_t],
+                ]
+            )
         self.local = np.array(corners)  # (n, 4, 3) in body frames
 
     def corners(self, data: mujoco.MjData) -> np.ndarray:
@@ -91,8 +97,13 @@ def _total_energy(built: BuiltModel, solver: PlanarStaticSolver) -> float:
     return e.strain_J + e.magnetic_J + inter
 
 
-def compress(built: BuiltModel, field_mT: float, axis: str = "x", strain: float = DEFAULT_STRAIN,
-             solver: PlanarStaticSolver | None = None) -> Compression:
+def compress(
+    built: BuiltModel,
+    field_mT: float,
+    axis: str = "x",
+    strain: float = DEFAULT_STRAIN,
+    solver: PlanarStaticSolver | None = None,
+) -> Compression:
     """One compression test (see the module docstring); ``solver`` may hold the
     equilibrium already (it is solved again at the field, warm-started)."""
     check_strain(strain)
@@ -113,8 +124,14 @@ def compress(built: BuiltModel, field_mT: float, axis: str = "x", strain: float 
     slide = built.root_dofs[0] if ax == 0 else built.root_dofs[1]
     solver.release_dofs([int(slide)])
     x = platens.corners(solver.data)[..., ax]
-    left = [(int(platens.bodies[i]), platens.local[i, k]) for i, k in zip(*np.nonzero(x < lo + TOUCH_TOLERANCE_M), strict=True)]
-    right = [(int(platens.bodies[i]), platens.local[i, k]) for i, k in zip(*np.nonzero(x > hi - TOUCH_TOLERANCE_M), strict=True)]
+    left = [
+        (int(platens.bodies[i]), platens.local[i, k])
+        for i, k in zip(*np.nonzero(x < lo + TOUCH_TOLERANCE_M), strict=True)
+    ]
+    right = [
+        (int(platens.bodies[i]), platens.local[i, k])
+        for i, k in zip(*np.nonzero(x > hi - TOUCH_TOLERANCE_M), strict=True)
+    ]
     targets = {"lo": lo, "hi": hi}
     jac = np.zeros((3, built.model.nv))
 
@@ -140,7 +157,7 @@ def compress(built: BuiltModel, field_mT: float, axis: str = "x", strain: float 
             converged = converged and r.converged and r.method.startswith("newton")
             warnings += r.warnings
             mu = solver.multipliers[n_closure:]
-            push_left, push_right = float(np.sum(mu[:len(left)])), float(-np.sum(mu[len(left):]))
+            push_left, push_right = float(np.sum(mu[: len(left)])), float(-np.sum(mu[len(left) :]))
             force = 0.5 * (push_left + push_right)
             work += 0.5 * (force + previous_force) * (delta - previous_delta)
             previous_force, previous_delta = force, delta
@@ -153,8 +170,17 @@ def compress(built: BuiltModel, field_mT: float, axis: str = "x", strain: float 
     side = _rest_side_m(built, 1 - ax if ax < 2 else 0)
     width = built.scene.structure.cells[0].width_m
     stress = previous_force / (width * side)
-    return Compression(strain, previous_force, stress, stress / strain * 1e-3, bool(converged), warnings,
-                       extent, work, energy1 - energy0)
+    return Compression(
+        strain,
+        previous_force,
+        stress,
+        stress / strain * 1e-3,
+        bool(converged),
+        warnings,
+        extent,
+        work,
+        energy1 - energy0,
+    )
 
 
 def _rest_side_m(built: BuiltModel, axis: int) -> float:
@@ -171,8 +197,10 @@ def stiffness_report(built: BuiltModel, field_mT: float, axis: str, strain: floa
     spread = abs(main.stiffness_kPa - half.stiffness_kPa) / max(abs(main.stiffness_kPa), 1e-300)
     warnings = list(dict.fromkeys(main.warnings + half.warnings))
     if spread > STRAIN_AGREEMENT:
-        warnings.append(f"stiffness at strain {strain:g} and {strain / 2:g} differ by {spread:.1%}: "
-                        "not in the linear (small-strain) range")
+        warnings.append(
+            f"stiffness at strain {strain:g} and {strain / 2:g} differ by {spread:.1%}: "
+            "not in the linear (small-strain) range"
+        )
     return {
         "scene": built.scene.name,
         "field_mT": field_mT,
@@ -182,8 +210,11 @@ def stiffness_report(built: BuiltModel, field_mT: float, axis: str, strain: floa
         "force_N": main.force_N,
         "stress_Pa": main.stress_Pa,
         "extent_mm": main.extent_m * 1e3,
-        "strain_check": {"strain": strain / 2.0, "effective_stiffness_kPa": half.stiffness_kPa,
-                         "relative_difference": spread},
+        "strain_check": {
+            "strain": strain / 2.0,
+            "effective_stiffness_kPa": half.stiffness_kPa,
+            "relative_difference": spread,
+        },
         "work_mJ": main.work_J * 1e3,
         "energy_change_mJ": main.energy_change_J * 1e3,
         "converged": bool(main.converged and half.converged),

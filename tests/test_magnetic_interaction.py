@@ -28,20 +28,31 @@ def _cases(gap: float):
     tilt = 0.35  # 20 degrees
     yield "end-end", np.array([L + gap, 0, 0]), np.eye(3), (1, 0, 0), (1, 0, 0)
     yield "face-antiparallel", np.array([0, 0, T + gap]), np.eye(3), (1, 0, 0), (-1, 0, 0)
-    yield "end-tilted", np.array([L / 2 + gap + L / 2 * np.cos(tilt) + T / 2 * np.sin(tilt), 0,
-                                  L / 2 * np.sin(tilt)]), _rot_y(-tilt), (1, 0, 0), (1, 0, 0)
+    yield (
+        "end-tilted",
+        np.array([L / 2 + gap + L / 2 * np.cos(tilt) + T / 2 * np.sin(tilt), 0, L / 2 * np.sin(tilt)]),
+        _rot_y(-tilt),
+        (1, 0, 0),
+        (1, 0, 0),
+    )
 
 
 def _model(m1, m2) -> MagneticInteraction:
-    cells = [CellCuboid((0,), 0.0, np.array([L, W, T]), M * np.array(m1, float)),
-             CellCuboid((0,), 0.0, np.array([L, W, T]), M * np.array(m2, float))]
+    cells = [
+        CellCuboid((0,), 0.0, np.array([L, W, T]), M * np.array(m1, float)),
+        CellCuboid((0,), 0.0, np.array([L, W, T]), M * np.array(m2, float)),
+    ]
     return MagneticInteraction.from_cuboids(cells)
 
 
 def _reference(centre, frame, m1, m2):
     src = magpy.magnet.Cuboid(dimension=(L, W, T), polarization=MU0 * M * np.array(m1, float))
-    tgt = magpy.magnet.Cuboid(dimension=(L, W, T), polarization=MU0 * M * np.array(m2, float),
-                              position=centre, orientation=Rotation.from_matrix(frame))
+    tgt = magpy.magnet.Cuboid(
+        dimension=(L, W, T),
+        polarization=MU0 * M * np.array(m2, float),
+        position=centre,
+        orientation=Rotation.from_matrix(frame),
+    )
     tgt.meshing = REFERENCE_MESH
     force, torque = mf.getFT(src, tgt, anchor=centre)
     return np.asarray(force), np.asarray(torque)
@@ -51,8 +62,14 @@ def _reference(centre, frame, m1, m2):
 #: 1.3-2.3 % at 0.5 mm, 3-6 % (force) and up to 19 % (the tilted pair's torque) at contact,
 #: where the reference mesh itself is coarsest against the field's edge singularity
 #: (MUJOCO4.md: the exact closed form gives 0.103 N end to end at contact, as does our model).
-TOLERANCES = [(1e-9, 0.08, 0.25), (1e-4, 0.07, 0.15), (5e-4, 0.03, 0.04), (1e-3, 0.01, 0.02),
-              (2e-3, 0.01, 0.01), (5e-3, 0.01, 0.01)]
+TOLERANCES = [
+    (1e-9, 0.08, 0.25),
+    (1e-4, 0.07, 0.15),
+    (5e-4, 0.03, 0.04),
+    (1e-3, 0.01, 0.02),
+    (2e-3, 0.01, 0.01),
+    (5e-3, 0.01, 0.01),
+]
 
 
 @pytest.mark.parametrize("gap,force_tol,torque_tol", TOLERANCES)

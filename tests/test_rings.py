@@ -21,8 +21,15 @@ from magbots.scene import load_scene, scene_from_dict
 from magbots.statics_planar import PlanarStaticSolver
 
 RING = {
-    "structure": {"cells": 8, "closed": True, "cells_per_side": 2, "joints": "A", "sides": "-",
-                  "magnetization": "alternating", "magnetization_frame": "world"},
+    "structure": {
+        "cells": 8,
+        "closed": True,
+        "cells_per_side": 2,
+        "joints": "A",
+        "sides": "-",
+        "magnetization": "alternating",
+        "magnetization_frame": "world",
+    },
     "field": {"axes": ["x", "y"]},
     "effects": {"names": ["magnetic-torque"]},
 }
@@ -88,8 +95,12 @@ def test_spec_shapes_outside_and_inside():
     pos = point(out, s, s.solve(np.array([0.0, 20e-3, 0.0])))
     assert pos["mode"] == "flower" and pos["area_ratio"] > 1.1
     inside = load_scene("ring-inside")
-    inside_built = build(scene_from_dict({**RING, "structure": {**RING["structure"], "sides": "+",
-                                          "magnetization": ["-x", "+x"] * 4}}), "fast")
+    inside_built = build(
+        scene_from_dict(
+            {**RING, "structure": {**RING["structure"], "sides": "+", "magnetization": ["-x", "+x"] * 4}}
+        ),
+        "fast",
+    )
     assert inside.structure.joints[0].side == 1
     s = make_solver(inside_built)
     neg = point(inside_built, s, s.solve(np.array([0.0, -10e-3, 0.0])))
@@ -120,8 +131,10 @@ def test_open_chain_point_has_null_area_ratio():
 
 BAD = {
     "ring-not-closing": (_ring(cells=7), "4 x cells_per_side = 8"),
-    "lattice-bad-shape": ({**_ring(), "structure": {**_ring()["structure"], "lattice": {"shape": [0, 4]}}},
-                          "lattice.shape"),
+    "lattice-bad-shape": (
+        {**_ring(), "structure": {**_ring()["structure"], "lattice": {"shape": [0, 4]}}},
+        "lattice.shape",
+    ),
     "in-plane-field-on-1d": ({"structure": {"cells": 2}, "field": {"axes": ["y"]}}, "field.axes"),
     "vertical-field-on-ring": ({**RING, "field": {"axes": ["z"]}}, "field.axes"),
     "gravity-on-ring": ({**RING, "effects": {"names": ["magnetic-torque", "gravity"]}}, "effects.names"),
@@ -138,14 +151,34 @@ def test_bad_2d_scenes_fail_with_one_line(name):
 
 def test_cli_sweep_both_ways_and_bad_strain(tmp_path):
     env_cmd = [sys.executable, "-m", "magbots"]
-    out = subprocess.run(env_cmd + ["sweep", "ring-outside", "--from-mt", "-10", "--to-mt", "10", "--steps", "2",
-                                    "--both-ways", "--preset", "fast", "--json"],
-                         capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        env_cmd
+        + [
+            "sweep",
+            "ring-outside",
+            "--from-mt",
+            "-10",
+            "--to-mt",
+            "10",
+            "--steps",
+            "2",
+            "--both-ways",
+            "--preset",
+            "fast",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     points = json.loads(out.stdout)["points"]
     assert [p["field_mT"] for p in points] == [-10, 0, 10, 0, -10]
     assert all(p["area_ratio"] is not None and "snapped" in p and p["converged"] for p in points)
     assert [p["direction"] for p in points] == ["start", "up", "up", "down", "down"]
-    bad = subprocess.run(env_cmd + ["stiffness", "ring-outside", "--field-mt", "-10", "--strain", "0.2",
-                                    "--json"], capture_output=True, text=True)
+    bad = subprocess.run(
+        env_cmd + ["stiffness", "ring-outside", "--field-mt", "-10", "--strain", "0.2", "--json"],
+        capture_output=True,
+        text=True,
+    )
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "(0, 0.1]" in bad.stderr
     assert bad.stdout == ""

@@ -5,7 +5,9 @@ gravity), all at one preset, stepped under the same field in one run.
 Variants are made with ``dataclasses.replace`` on the loaded scene, so the structure, arena
 and field are the scene's own. Substrate contact starts the chain resting on the floor (the
 builder does that), so its cost includes live contacts. Cost = wall time per physics step,
-best of a few alternating repeats; ``ratio`` = variant / baseline.
+best of a few alternating repeats; ``ratio`` = variant / baseline. The magnetic
+interaction (2D scenes only) is refreshed from Python before every step, and its cost is in
+the row.
 """
 
 from __future__ import annotations
@@ -22,6 +24,9 @@ from magbots.scene import KNOWN_EFFECTS, Scene
 
 FIELD_T = 0.01
 REQUIRES = {"buoyancy": ("gravity",)}
+#: effects only 2D structures (rings, lattices) take, and those both kinds take
+PLANAR_EFFECTS = ("magnetic-interaction",)
+BOTH_EFFECTS = ("cell-contact",)
 #: Pairs worth showing beside the single effects: contact only matters once gravity presses
 #: the chain onto the floor (without gravity the chain lifts off and has few contacts).
 EXTRA = (
@@ -32,13 +37,16 @@ EXTRA = (
 
 def _variants(scene: Scene) -> list[tuple[str, frozenset[str]]]:
     out = [("magnetic-torque only", frozenset({"magnetic-torque"}))]
+    planar = scene.structure.closed
     for effect in KNOWN_EFFECTS:
         if effect == "magnetic-torque":
             continue
+        if effect not in BOTH_EFFECTS and planar != (effect in PLANAR_EFFECTS):
+            continue  # each kind of structure gets the effects it can have
         names = {"magnetic-torque", effect, *REQUIRES.get(effect, ())}
         label = effect + "".join(f" (+{r}, required)" for r in REQUIRES.get(effect, ()))
         out.append((label, frozenset(names)))
-    for label, extra in EXTRA:
+    for label, extra in EXTRA if not planar else ():
         if all(e in KNOWN_EFFECTS for e in extra):
             out.append((label, frozenset({"magnetic-torque", *extra})))
     out.append((f"the scene's own ({', '.join(sorted(scene.effects))})", scene.effects))
@@ -66,7 +74,7 @@ def run_effects(
         m = built.model
         d = mujoco.MjData(m)
         field = np.zeros(3)
-        field[{"x": 0, "z": 2}[scene.field.axes[-1]]] = FIELD_T
+        field[{"x": 0, "y": 1, "z": 2}[scene.field.drive_axis]] = FIELD_T
         built.set_field(d, field)
         mujoco.mj_step(m, d, nstep=20)
         cases.append(
@@ -78,6 +86,7 @@ def run_effects(
                 "ngeom": int(m.ngeom),
                 "nv": int(m.nv),
                 "best": float("inf"),
+                "interaction": built.interaction,
             }
         )
     for _ in range(3):  # alternate the variants so that load from other jobs hits all alike
@@ -86,7 +95,12 @@ def run_effects(
             import time
 
             t0 = time.perf_counter()
-            mujoco.mj_step(c["m"], c["d"], nstep=steps)
+            if c["interaction"] is None:
+                mujoco.mj_step(c["m"], c["d"], nstep=steps)
+            else:  # the cell-to-cell wrenches are refreshed from Python before every step
+                for _ in range(steps):
+                    c["interaction"].apply(c["m"], c["d"])
+                    mujoco.mj_step(c["m"], c["d"])
             c["best"] = min(c["best"], (time.perf_counter() - t0) / steps)
     rows = []
     base = cases[0]["best"] if cases else float("nan")

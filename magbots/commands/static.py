@@ -6,14 +6,17 @@ import argparse
 
 import numpy as np
 
-from magbots.physics import build
 from magbots.commands._common import add_preset, emit, field_mT
+from magbots.physics import build
 from magbots.reports_2d import field_vector_T as scene_field_T
 from magbots.reports_2d import make_solver, point
 from magbots.scene import load_scene
 
 NAME = "static"
-HELP = "quasi-static equilibrium of a scene at a fixed field (mT; along z for chains, along the scene's in-plane drive axis for rings)"
+HELP = (
+    "quasi-static equilibrium of a scene at a fixed field (mT; along z for chains, along the "
+    "scene's in-plane drive axis for rings)"
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -20,20 +20,27 @@ def _strain(text: str) -> float:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"strain {text!r} is not a number; allowed: a compression strain in (0, {MAX_STRAIN:g}]") from None
+            f"strain {text!r} is not a number; allowed: a compression strain in (0, {MAX_STRAIN:g}]"
+        ) from None
     if not (0.0 < value <= MAX_STRAIN):
         raise argparse.ArgumentTypeError(
-            f"strain {value!r} is invalid; allowed: a compression strain in (0, {MAX_STRAIN:g}]")
+            f"strain {value!r} is invalid; allowed: a compression strain in (0, {MAX_STRAIN:g}]"
+        )
     return check_strain(value)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", help="a 2D scene (ring or lattice) or a path to a .toml file")
-    parser.add_argument("--field-mt", type=field_mT, required=True,
-                        help="field in mT along the scene's field.drive_axis")
+    parser.add_argument(
+        "--field-mt", type=field_mT, required=True, help="field in mT along the scene's field.drive_axis"
+    )
     parser.add_argument("--axis", choices=("x", "y"), default="x", help="compression axis (default x)")
-    parser.add_argument("--strain", type=_strain, default=DEFAULT_STRAIN,
-                        help=f"nominal compression strain in (0, {MAX_STRAIN:g}] (default {DEFAULT_STRAIN:g})")
+    parser.add_argument(
+        "--strain",
+        type=_strain,
+        default=DEFAULT_STRAIN,
+        help=f"nominal compression strain in (0, {MAX_STRAIN:g}] (default {DEFAULT_STRAIN:g})",
+    )
     add_preset(parser)
     parser.add_argument("--json", action="store_true", help="print the JSON result")
 

@@ -99,7 +99,8 @@ def sweep_points(
 
                 released = energy_at(points[-1], previous_m, field_T) - energy_at(p, moment, field_T)
                 p["snapped"], p["energy_released_mJ"] = True, released * 1e3
-        p["hinge_jump_rad"] = 0.0 if previous_q is None else float(np.max(np.abs(q - previous_q), initial=0.0))
+        jump = 0.0 if previous_q is None else float(np.max(np.abs(q - previous_q), initial=0.0))
+        p["hinge_jump_rad"] = jump
         points.append(p)
         previous_q, previous_m = q, moment
     return points

@@ -59,8 +59,9 @@ def render_scene_video(
     from magbots.render import render_trajectory
 
     clip = simulate_scene_frames(target, seconds, fps, preset)
+    camera = _top_camera(clip, width, height) if _is_planar(target) else None
     path = render_trajectory(clip.model, clip.qpos, output, fps=clip.fps, field_frames_T=clip.fields_T,
-                             texts=clip.texts, width=width, height=height)
+                             texts=clip.texts, width=width, height=height, camera=camera)
     return {"path": str(path), "frames": len(clip.qpos), "seconds": clip.seconds,
             "completed": clip.completed, "warnings": clip.warnings}
 
@@ -95,3 +96,21 @@ def run(args: argparse.Namespace) -> int:
     for w in summary["warnings"]:
         print(f"  warning: {w}")
     return 0 if summary["completed"] else 1
+
+
+def _is_planar(target: str) -> bool:
+    from magbots.scene import load_scene
+
+    return load_scene(scene_of(target)).structure.closed
+
+
+def _top_camera(clip: SceneFrames, width: int, height: int):
+    """A fixed camera looking down on a 2D structure, framed on the whole clip."""
+    import mujoco
+
+    from magbots.clips import TOP_VIEW
+    from magbots.render import frame_for_trajectory
+
+    frame = frame_for_trajectory(clip.model, mujoco.MjData(clip.model), clip.qpos, width=width,
+                                 height=height, **TOP_VIEW)
+    return frame.apply(mujoco.MjvCamera())

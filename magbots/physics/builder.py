@@ -423,7 +423,8 @@ class _Ring(_Chain):
             name=f"{self.prefix}plane", pos=[self.offset_m[0], self.offset_m[1], 0.0], quat=list(PLANE_QUAT))
         ci, si = order[root_index]
         p, phi = self.poses[(ci, si)]
-        root = frame.add_body(name=f"{self.prefix}c{ci}s{si}", pos=[p[0], 0.0, p[1]], quat=_rotate_design(phi))
+        root = frame.add_body(name=f"{self.prefix}c{ci}s{si}", pos=[p[0], 0.0, p[1]],
+                              quat=_rotate_design(phi))
         self._add_root(root)
         self.pitch_paths[root.name] = [(f"{self.prefix}root_pitch", 1.0)]
         self._add_segment(root, ci, si)
@@ -500,7 +501,8 @@ class _Ring(_Chain):
     def _distance(self, ci: int, si: int, point: np.ndarray) -> float:
         """Distance (m) from ``point`` to segment (ci, si)'s centreline at rest."""
         p, phi = self.poses[(ci, si)]
-        length = float(segment_lengths(self.scene.structure.cells[ci].length_m, self.preset.segments_per_cell)[si])
+        cell_length = self.scene.structure.cells[ci].length_m
+        length = float(segment_lengths(cell_length, self.preset.segments_per_cell)[si])
         t = float(np.clip((point - p) @ _e(phi), 0.0, length))
         return float(np.linalg.norm(p + t * _e(phi) - point))
 

@@ -113,8 +113,14 @@ class MagneticInteraction:
             width, thickness = 2.0 * float(geom.size[1]), 2.0 * float(geom.size[2])
             direction = segs[0].moment_body_Am2 / np.linalg.norm(segs[0].moment_body_Am2)
             magnitude = moment / (length * width * thickness)
-            cells.append(CellCuboid(tuple(s.body_id for s in segs), segs[-1].length_m,
-                                    np.array([length, width, thickness]), magnitude * direction))
+            cells.append(
+                CellCuboid(
+                    tuple(s.body_id for s in segs),
+                    segs[-1].length_m,
+                    np.array([length, width, thickness]),
+                    magnitude * direction,
+                )
+            )
             index.append(ci)
         skip = set()
         if ring_cells:
@@ -126,8 +132,9 @@ class MagneticInteraction:
         return cls.from_cuboids(cells, frozenset(skip))
 
     @classmethod
-    def from_cuboids(cls, cells: list[CellCuboid],
-                     skip: frozenset[tuple[int, int]] = frozenset()) -> MagneticInteraction:
+    def from_cuboids(
+        cls, cells: list[CellCuboid], skip: frozenset[tuple[int, int]] = frozenset()
+    ) -> MagneticInteraction:
         longest = max((float(c.dimensions_m[0]) for c in cells), default=0.0)
         out = cls(cells, CUTOFF_CELL_LENGTHS * longest, skip)
         out._charges = [out._charge_points(c) for c in cells]
@@ -237,8 +244,11 @@ class MagneticInteraction:
                     continue
                 local = (world - centres[s]) @ frames[s]
                 k = len(local)
-                b = core.magnet_cuboid_Bfield(local, np.broadcast_to(self.cells[s].dimensions_m, (k, 3)),
-                                              np.broadcast_to(MU0 * self.cells[s].magnetization_A_per_m, (k, 3)))
+                b = core.magnet_cuboid_Bfield(
+                    local,
+                    np.broadcast_to(self.cells[s].dimensions_m, (k, 3)),
+                    np.broadcast_to(MU0 * self.cells[s].magnetization_A_per_m, (k, 3)),
+                )
                 b_world = b @ frames[s].T
                 total -= float(np.prod(dims) * np.sum(weights * (b_world @ m_world)))
         return 0.5 * total
@@ -264,4 +274,3 @@ class MagneticInteraction:
         for body, f, tau, point in self._targets(model, data):
             mujoco.mj_applyFT(model, data, f, tau, point, body, out)
         return out
-
