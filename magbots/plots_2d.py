@@ -41,7 +41,10 @@ def write_sweep_plot(path: str, points: list[dict], title: str) -> None:
             b, [p["strain_energy_mJ"]["total"] for p in sel], style, ms=3, label=f"total ({direction})"
         )
         if has_k:
-            axes[2].plot(b, [p.get("effective_stiffness_kPa") for p in sel], style, ms=3, label=direction)
+            k = [np.nan if p.get("effective_stiffness_kPa") is None else p["effective_stiffness_kPa"]
+                 for p in sel]
+            if np.any(np.isfinite(k)):
+                axes[2].plot(b, k, style, ms=3, label=direction)
     snapped = [p for p in points if p.get("snapped")]
     if snapped:
         axes[0].plot(

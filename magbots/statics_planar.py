@@ -19,11 +19,12 @@ Method, per field:
    fixed imperfection when Newton had found an unstable balance (a perfectly symmetric
    ring could otherwise sit on it). The magnetic interaction's wrenches are refreshed
    from the pose every ``INTERACTION_REFRESH_STEPS`` steps until they stop changing. A
-   relaxed state without contact is then polished by Newton (which checks its stability).
+   relaxed state is then polished by Newton (which checks its stability).
 A sweep warm-starts each field from the previous equilibrium. A point is flagged
 ``snapped`` when the previous equilibrium's branch ended there (Newton from it converged to
 an unstable balance, or could not follow it and the state that was found instead made or
-broke cell contacts) and the shape jumped by more than ``SNAP_JUMP_RAD`` in some hinge; ``energy_released_mJ`` is the total energy (strain + magnetic + interaction) of the
+broke cell contacts) and the shape jumped by more than ``SNAP_JUMP_RAD`` in some hinge;
+``energy_released_mJ`` is the total energy (strain + magnetic + interaction) of the
 previous shape at the new field minus that of the new equilibrium.
 """
 
