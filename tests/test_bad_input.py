@@ -124,6 +124,11 @@ def _cases(tmp: str) -> list[list[str]]:
         ["bench", "speed", "--plot", f"{tmp}/plot.txt"],
         ["bench", "accuracy", "--out", f"{missing}/a.json"],
         ["bench", "speed", "--scene", "eight-cell"],
+        # stiffness (2D scenes; issue 10)
+        ["stiffness", "ring-outside", "--field-mt", "-10", "--strain", "0.2"],
+        ["stiffness", "ring-outside", "--field-mt", "-10", "--strain", "0"],
+        ["stiffness", "ring-outside", "--field-mt", "-10", "--axis", "z"],
+        ["stiffness", "eight-cell", "--field-mt", "5"],
     ]
     for bad in BAD_NUMBERS:
         cases.append(["static", "eight-cell", "--field-mt", bad])

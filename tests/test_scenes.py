@@ -34,6 +34,8 @@ def effects_in_model(model: mujoco.MjModel) -> set[str]:
         found.add("fluid")
     if np.any(model.body_gravcomp > 0):
         found.add("buoyancy")
+    if any(model.numeric(i).name == "magnetic_interaction" for i in range(model.nnumeric)):
+        found.add("magnetic-interaction")  # applied from Python; the model carries its marker
     return found
 
 

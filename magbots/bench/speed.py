@@ -129,6 +129,9 @@ def run_speed(quick: bool = False, progress: Callable[[str], None] = lambda _m: 
     scenes = []
     for name in scene_names():
         progress(f"scene {name}")
+        if load_scene(name).structure.closed:  # 2D: magbots.statics_planar, see docs/metamaterials.md
+            notes.append(f"scene {name}: a 2D structure, timed in docs/metamaterials.md (not here)")
+            continue
         try:
             scenes.append(scene_speed(name, steps, with_statics=not quick))
         except Exception as e:

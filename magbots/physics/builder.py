@@ -26,7 +26,9 @@ from magbots.physics.model import BuiltModel, Segment, Spring
 from magbots.presets import Preset, get_preset
 from magbots.scene import Scene
 
-HINGE_AXIS = (0.0, -1.0, 0.0)  # positive angle = counter-clockwise seen from -y (distal end up)
+HINGE_AXIS = (0.0, -1.0, 0.0)
+#: a numeric element naming the magnetic-interaction effect in a compiled model
+INTERACTION_MARKER = "magnetic_interaction"  # positive angle = counter-clockwise seen from -y (distal end up)
 
 _INTEGRATORS = {
     "discrete": mujoco.mjtIntegrator.mjINT_DISCRETE,
@@ -105,6 +107,8 @@ def build(scene: Scene, preset: Preset | str | None = None) -> BuiltModel:
     if not (scene.has("substrate") or scene.has("cell-contact")):
         spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     field_names = magnetic.add(spec, chain.magnetic_segments, scene.field.axes)
+    if scene.has("magnetic-interaction"):  # computed from Python; the model records that it is on
+        spec.add_numeric(name=INTERACTION_MARKER, data=[1.0])
     stabilizer_names = (
         magnetic.add_stabilizer(spec, chain.magnetic_segments, chain.pitch_paths,
                                 preset.timestep_s, preset.magnetic_damping)
