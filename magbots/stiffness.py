@@ -124,14 +124,9 @@ def compress(
     slide = built.root_dofs[0] if ax == 0 else built.root_dofs[1]
     solver.release_dofs([int(slide)])
     x = platens.corners(solver.data)[..., ax]
-    left = [
-        (int(platens.bodies[i]), platens.local[i, k])
-        for i, k in zip(*np.nonzero(x < lo + TOUCH_TOLERANCE_M), strict=True)
-    ]
-    right = [
-        (int(platens.bodies[i]), platens.local[i, k])
-        for i, k in zip(*np.nonzero(x > hi - TOUCH_TOLERANCE_M), strict=True)
-    ]
+    # one touching corner per segment (two corners of one rigid segment would be redundant)
+    left = _touching(platens, x, x < lo + TOUCH_TOLERANCE_M, lowest=True, data=solver.data)
+    right = _touching(platens, x, x > hi - TOUCH_TOLERANCE_M, lowest=False, data=solver.data)
     targets = {"lo": lo, "hi": hi}
     jac = np.zeros((3, built.model.nv))
 
@@ -181,6 +176,22 @@ def compress(
         work,
         energy1 - energy0,
     )
+
+
+def _touching(platens: _Platens, x: np.ndarray, mask: np.ndarray, lowest: bool, data=None) -> list:
+    """(body, local corner) of each segment that touches: its most extreme corner; corners of
+    two segments that are one point (a joint's vertex) count once (a repeated constraint)."""
+    out, seen = [], []
+    points = platens.corners(data) if data is not None else None
+    for i in np.flatnonzero(mask.any(axis=1)):
+        k = int(np.argmin(x[i]) if lowest else np.argmax(x[i]))
+        if points is not None:
+            p = points[i, k]
+            if any(np.linalg.norm(p - q) < 1e-7 for q in seen):
+                continue
+            seen.append(p)
+        out.append((int(platens.bodies[i]), platens.local[i, k]))
+    return out
 
 
 def _rest_side_m(built: BuiltModel, axis: int) -> float:

@@ -57,3 +57,13 @@ def test_bad_strain(strain):
 def test_open_chain_refused():
     with pytest.raises(InputError):
         compress(build(load_scene("four-cell-sas"), "fast"), 5.0)
+
+
+def test_flower_is_softer_than_star(fast_ring):
+    """At +10 mT (flower: the corners folded open) the ring is far softer than the star at
+    -10 mT (its folds closing): the compression acts on open film folds."""
+    flower = compress(fast_ring, 10.0, "x", 0.0025)
+    star = compress(fast_ring, -10.0, "x", 0.0025)
+    assert flower.converged and star.converged
+    assert flower.work_J == pytest.approx(flower.energy_change_J, rel=0.02)
+    assert 0 < flower.stiffness_kPa < 0.5 * star.stiffness_kPa
