@@ -411,7 +411,8 @@ class PlanarStaticSolver:
         self._last_field = field_T.copy()
         # the branch ended where Newton from the last equilibrium converged to an unstable
         # balance, or could not follow it and the new state made or broke cell contacts
-        # (a failure of Newton alone, e.g. at the stops' kinks near the unloaded state, is not)
+        # (a failure of Newton alone is not, nor is leaving the unloaded rest state, where
+        # every stop has its kink and Newton may first land on a spurious unstable balance)
         mujoco.mj_kinematics(m, d)
         start_contacts = self._contact_count(start)
         first_verdict = verdict
@@ -442,8 +443,9 @@ class PlanarStaticSolver:
                     d.qpos[:] = polished
         d.qvel[:] = 0.0
         mujoco.mj_forward(m, d)
-        branch_lost = first_verdict == "unstable" or (
-            first_verdict == "failed" and int(d.ncon) != start_contacts)
+        at_rest = bool(np.all(np.abs(start[self._hinge_qpos]) < 1e-9))
+        branch_lost = not at_rest and (first_verdict == "unstable" or (
+            first_verdict == "failed" and int(d.ncon) != start_contacts))
         if self.interaction is not None:
             self.interaction.apply(m, d)
         finite = state_is_finite(d)

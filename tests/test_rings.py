@@ -175,6 +175,8 @@ def test_cli_sweep_both_ways_and_bad_strain(tmp_path):
     assert [p["field_mT"] for p in points] == [-10, 0, 10, 0, -10]
     assert all(p["area_ratio"] is not None and "snapped" in p and p["converged"] for p in points)
     assert [p["direction"] for p in points] == ["start", "up", "up", "down", "down"]
+    # a smooth response (leaving the rest state included) is never flagged as a snap
+    assert not any(p["snapped"] for p in points) and all(p["energy_released_mJ"] == 0 for p in points)
     bad = subprocess.run(
         env_cmd + ["stiffness", "ring-outside", "--field-mt", "-10", "--strain", "0.2", "--json"],
         capture_output=True,
