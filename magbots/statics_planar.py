@@ -60,6 +60,8 @@ INTERACTION_MAX_ROUNDS = 200
 #: relative change of the interaction wrenches between refreshes taken as settled
 INTERACTION_SETTLED = 1e-3
 SNAP_JUMP_RAD = 0.25
+#: hinge angles (rad) below which a state counts as the unloaded rest state
+AT_REST_RAD = 1e-4
 
 
 @dataclass
@@ -443,7 +445,7 @@ class PlanarStaticSolver:
                     d.qpos[:] = polished
         d.qvel[:] = 0.0
         mujoco.mj_forward(m, d)
-        at_rest = bool(np.all(np.abs(start[self._hinge_qpos]) < 1e-9))
+        at_rest = bool(np.all(np.abs(start[self._hinge_qpos]) < AT_REST_RAD))
         branch_lost = not at_rest and (first_verdict == "unstable" or (
             first_verdict == "failed" and int(d.ncon) != start_contacts))
         if self.interaction is not None:

@@ -8,7 +8,10 @@ from magbots.commands._common import check_output_path, positive_int
 from magbots.demo import demo_video
 
 NAME = "demo"
-HELP = "render the eight-cell sweep, the crawler and the frog swimmer into one MP4 (headless)"
+HELP = (
+    "render the eight-cell sweep, the crawler, the frog swimmer and a ring (from above) into "
+    "one MP4 (headless)"
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
