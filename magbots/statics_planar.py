@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from magbots import measure
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
 from magbots.physics.model import BuiltModel
 from magbots.statics import StaticResult, StaticSolver
@@ -60,8 +61,9 @@ INTERACTION_MAX_ROUNDS = 200
 #: relative change of the interaction wrenches between refreshes taken as settled
 INTERACTION_SETTLED = 1e-3
 SNAP_JUMP_RAD = 0.25
-#: hinge angles (rad) below which a state counts as the unloaded rest state
-AT_REST_RAD = 1e-4
+#: strain energy (J) below which a state counts as the unloaded rest state (the interaction
+#: prestresses ring-inside at zero field by 7e-8 J; the rings store 0.07 mJ at 5 mT)
+AT_REST_J = 1e-6
 
 
 @dataclass
@@ -191,8 +193,9 @@ class PlanarStaticSolver:
     def _continued_newton(self, field_T: np.ndarray, scale: float, tol: float) -> tuple[str, int]:
         """Newton at ``field_T``, else from the last field towards it in smaller steps."""
         verdict, total = self._newton(scale, tol)
-        if verdict != "failed":
+        if verdict == "stable":
             return verdict, total
+        # failed, or landed on an unstable balance: follow the branch in smaller field steps
         start = self._last_field.copy()
         q0 = self.data.qpos.copy()
         for n in CONTINUATION_STEPS:
@@ -417,6 +420,8 @@ class PlanarStaticSolver:
         # every stop has its kink and Newton may first land on a spurious unstable balance)
         mujoco.mj_kinematics(m, d)
         start_contacts = self._contact_count(start)
+        mujoco.mj_fwdPosition(m, d)
+        start_strain_J = measure.energies(self.built, d).strain_J
         first_verdict = verdict
         method, converged, steps, warnings = "newton", verdict == "stable", iterations, []
         if not converged and verdict == "failed":
@@ -445,7 +450,7 @@ class PlanarStaticSolver:
                     d.qpos[:] = polished
         d.qvel[:] = 0.0
         mujoco.mj_forward(m, d)
-        at_rest = bool(np.all(np.abs(start[self._hinge_qpos]) < AT_REST_RAD))
+        at_rest = start_strain_J < AT_REST_J
         branch_lost = not at_rest and (first_verdict == "unstable" or (
             first_verdict == "failed" and int(d.ncon) != start_contacts))
         if self.interaction is not None:
