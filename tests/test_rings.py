@@ -152,8 +152,8 @@ def test_bad_2d_scenes_fail_with_one_line(name):
 def test_cli_sweep_both_ways_and_bad_strain(tmp_path):
     env_cmd = [sys.executable, "-m", "magbots"]
     out = subprocess.run(
-        env_cmd
-        + [
+        [
+            *env_cmd,
             "sweep",
             "ring-outside",
             "--from-mt",
@@ -178,7 +178,7 @@ def test_cli_sweep_both_ways_and_bad_strain(tmp_path):
     # a smooth response (leaving the rest state included) is never flagged as a snap
     assert not any(p["snapped"] for p in points) and all(p["energy_released_mJ"] == 0 for p in points)
     bad = subprocess.run(
-        env_cmd + ["stiffness", "ring-outside", "--field-mt", "-10", "--strain", "0.2", "--json"],
+        [*env_cmd, "stiffness", "ring-outside", "--field-mt", "-10", "--strain", "0.2", "--json"],
         capture_output=True,
         text=True,
     )

@@ -4,6 +4,8 @@ discretization, and bad strains are refused."""
 
 from __future__ import annotations
 
+import itertools
+
 import pytest
 
 from magbots.errors import InputError
@@ -28,7 +30,7 @@ def test_work_equals_stored_energy_and_strain_convergence(fast_ring):
         assert c.force_N > 0 and c.stiffness_kPa > 0
         assert c.work_J == pytest.approx(c.energy_change_J, rel=0.02)
         readings.append(c.stiffness_kPa)
-    steps = [abs(b - a) for a, b in zip(readings, readings[1:], strict=False)]
+    steps = [abs(b - a) for a, b in itertools.pairwise(readings)]
     assert steps[1] < steps[0]
     assert steps[1] / readings[2] < 0.1
 

@@ -110,7 +110,7 @@ def write_csv(path: str, points: list[dict]) -> None:
     planar = bool(points) and points[0].get("area_ratio") is not None
     with atomic_path(path) as tmp, tmp.open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(CSV_COLUMNS + (PLANAR_CSV_COLUMNS if planar else ()))
+        w.writerow((*CSV_COLUMNS, *(PLANAR_CSV_COLUMNS if planar else ())))
         for p in points:
             e = p["strain_energy_mJ"]
             extra = [p[k] for k in PLANAR_CSV_COLUMNS] if planar else []
@@ -124,8 +124,8 @@ def write_csv(path: str, points: list[dict]) -> None:
                     p["magnetic_energy_mJ"],
                     p["mode"],
                     p["converged"],
+                    *extra,
                 ]
-                + extra
             )
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 
-from magbots.clips import SceneFrames, scene_of, simulate_scene_frames  # noqa: F401 (re-exported)
+from magbots.clips import SceneFrames, scene_of, simulate_scene_frames
 from magbots.commands._common import add_preset, check_output_path, positive_float
 from magbots.errors import InputError
 
