@@ -599,6 +599,21 @@ def lattice_links(spec: mujoco.MjSpec, rings: list[_Ring], lattice) -> list[tupl
                 b = rings[(r + 1) * lattice.cols + c]
                 pairs += [(a, tl, b, bl), (a, tr, b, br)]
     hinges = []
+    if lattice.spacing == "packed":  # one pin per shared point: where four rings meet, three
+        parent: dict[tuple[int, int], tuple[int, int]] = {}  # links (a cycle would be redundant)
+
+        def root(node: tuple[int, int]) -> tuple[int, int]:
+            while parent.get(node, node) != node:
+                node = parent[node]
+            return node
+
+        kept = []
+        for a, ja, b, jb in pairs:
+            ra, rb = root((a.index, ja)), root((b.index, jb))
+            if ra != rb:
+                parent[ra] = rb
+                kept.append((a, ja, b, jb))
+        pairs = kept
     for k, (a, ja, b, jb) in enumerate(pairs):
         sa, pa = a.corner_site(ja, f"link{k}")
         sb, pb = b.corner_site(jb, f"link{k}")
