@@ -114,7 +114,8 @@ def static(
     scene: SceneLike, field_mT: float, preset: Preset | str | None = None, method: str = "auto",
     **options: Any,
 ) -> StaticPoint:
-    """The quasi-static equilibrium at one vertical field (``magbots static``).
+    """The quasi-static equilibrium at one field (``magbots static``): vertical (z) for the
+    chains, along the scene's in-plane ``field.drive_axis`` for rings and lattices.
 
     ``preset``: "fast", "balanced" or "accurate" (default: the scene's own). ``method``:
     "auto", "newton" or "relaxation" (``--method``; docs/statics.md). ``options`` go to
@@ -127,12 +128,13 @@ def static(
     >>> p.shape_mm.shape[1]
     2
     """
-    from magbots.reports import static_point
+    from magbots.reports_2d import field_vector_T as scene_field_T
+    from magbots.reports_2d import point
 
     _check_field("field_mT", field_mT)
     built, solver = _solver(scene, preset, method)
-    result = solver.solve(field_vector_T(field_mT), **options)
-    return StaticPoint(static_point(built, solver, result))
+    result = solver.solve(scene_field_T(built.scene, field_mT), **options)
+    return StaticPoint(point(built, solver, result))
 
 
 def sweep(
@@ -143,12 +145,16 @@ def sweep(
     preset: Preset | str | None = None,
     progress: bool = False,
     method: str = "auto",
+    both_ways: bool = False,
     **options: Any,
 ) -> Sweep:
     """Equilibria at ``steps + 1`` fields from ``from_mT`` to ``to_mT`` (``magbots sweep``);
     each point starts from the previous one (its shape and its contact forces), so sweeping
-    up and down can differ (hysteresis). ``progress`` shows a tqdm bar on stderr;
-    ``method`` as for :func:`static`; ``options`` go to every solve.
+    up and down can differ (hysteresis). ``both_ways``: from ``from_mT`` to ``to_mT`` and
+    back (2 steps + 1 points). Each point says its ``direction`` ("start", "up", "down") and
+    whether the shape ``snapped`` there, with the ``energy_released_mJ`` (see
+    :mod:`magbots.commands.sweep`). ``progress`` shows a tqdm bar on stderr; ``method`` as
+    for :func:`static`; ``options`` go to every solve.
 
     >>> import magbots
     >>> s = magbots.sweep("cantilever", from_mT=0, to_mT=20, steps=2, preset="fast")
@@ -157,21 +163,49 @@ def sweep(
     >>> bool(s.amplitude_mm[2] > s.amplitude_mm[1] > s.amplitude_mm[0])
     True
     """
-    from magbots.reports import static_point
+    from magbots.reports_2d import energy_at, point, total_moment_Am2
+    from magbots.reports_2d import field_vector_T as scene_field_T
+    from magbots.statics_planar import SNAP_JUMP_RAD
 
     _check_field("from_mT", from_mT)
     _check_field("to_mT", to_mT)
     if isinstance(steps, bool) or not isinstance(steps, int | np.integer) or steps < 1:
         raise InputError("steps", steps, "an integer >= 1")
     built, solver = _solver(scene, preset, method)
-    fields = np.linspace(float(from_mT), float(to_mT), int(steps) + 1)
+    fields = sweep_fields_mT(float(from_mT), float(to_mT), int(steps), both_ways)
     iterator: Iterable[float] = fields
     if progress:
         from tqdm import tqdm
 
         iterator = tqdm(fields, desc=f"sweep {built.scene.name}", unit="pt", file=sys.stderr)
-    points = [static_point(built, solver, solver.solve(field_vector_T(b), **options)) for b in iterator]
+    points: list[dict] = []
+    hinge_qpos = solver.model.jnt_qposadr[solver.model.dof_jntid[built.hinge_dofs]]
+    previous_q = previous_m = None
+    for i, b in enumerate(iterator):
+        field_T = scene_field_T(built.scene, float(b))
+        result = solver.solve(field_T, **options)
+        p = point(built, solver, result)
+        q = solver.data.qpos[hinge_qpos].copy()
+        moment = total_moment_Am2(built, solver.data)
+        p["direction"] = "start" if i == 0 else ("up" if fields[i] > fields[i - 1] else "down")
+        p["snapped"], p["energy_released_mJ"] = False, 0.0
+        jump = 0.0 if previous_q is None else float(np.max(np.abs(q - previous_q), initial=0.0))
+        if previous_q is not None and p["strain_energy_mJ"]["total"] is not None:
+            # a jump of the shape where the previous equilibrium's branch ended (2D: Newton
+            # from it found no stable state; chains: any jump) is a snap-through
+            if jump > SNAP_JUMP_RAD and getattr(result, "branch_lost", True):
+                released = energy_at(points[-1], previous_m, field_T) - energy_at(p, moment, field_T)
+                p["snapped"], p["energy_released_mJ"] = True, released * 1e3
+        p["hinge_jump_rad"] = jump
+        points.append(p)
+        previous_q, previous_m = q, moment
     return Sweep({"points": points})
+
+
+def sweep_fields_mT(start_mT: float, stop_mT: float, steps: int, both_ways: bool = False) -> np.ndarray:
+    """The fields of a sweep: ``steps + 1`` from start to stop, and back with ``both_ways``."""
+    up = np.linspace(start_mT, stop_mT, steps + 1)
+    return np.concatenate([up, up[-2::-1]]) if both_ways else up
 
 
 def crawl(
@@ -225,10 +259,10 @@ def swim(scene: SceneLike, cycles: int = 7, preset: Preset | str | None = None, 
 
 def _solver(scene: SceneLike, preset: Preset | str | None, method: str = "auto"):
     from magbots.physics import build
-    from magbots.statics import StaticSolver
+    from magbots.reports_2d import make_solver
 
     built = build(load_scene(scene), preset)
-    return built, StaticSolver(built, method)
+    return built, make_solver(built, method)
 
 
 def _check_field(name: str, value: Any) -> None:

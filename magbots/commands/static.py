@@ -10,12 +10,16 @@ from magbots.commands._common import add_preset, emit, field_mT
 from magbots.statics import METHODS
 
 NAME = "static"
-HELP = "quasi-static equilibrium of a scene at a fixed field (vertical, mT)"
+HELP = (
+    "quasi-static equilibrium of a scene at a fixed field (mT; along z for chains, along the "
+    "scene's in-plane drive axis for rings)"
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", help="a scene name (magbots scenes) or a path to a .toml file")
-    parser.add_argument("--field-mt", type=field_mT, required=True, help="field along +z in mT")
+    parser.add_argument("--field-mt", type=field_mT, required=True,
+                        help="field in mT along +z (chains) or the scene's field.drive_axis (rings)")
     add_preset(parser)
     add_method(parser)
     parser.add_argument("--json", action="store_true", help="print the JSON result")
@@ -34,8 +38,9 @@ def add_method(parser: argparse.ArgumentParser) -> None:
 
 def human_summary(p: dict) -> str:
     e = p["strain_energy_mJ"]
+    area = "" if p.get("area_ratio") is None else f", area ratio {p['area_ratio']:.3f}"
     lines = [
-        f"{p['scene']} at {p['field_mT']:+.3g} mT: {p['mode']}, amplitude {p['amplitude_mm']:.3f} mm",
+        f"{p['scene']} at {p['field_mT']:+.3g} mT: {p['mode']}, amplitude {p['amplitude_mm']:.3f} mm{area}",
         f"  strain energy {e['total']:.4f} mJ (film {e['film']:.4f}, cells {e['cells']:.4f}), "
         f"magnetic {p['magnetic_energy_mJ']:.4f} mJ",
         f"  converged: {p['converged']} in {p['relaxation_steps']} "

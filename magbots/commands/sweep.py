@@ -1,5 +1,14 @@
-"""`magbots sweep SCENE --from-mt A --to-mt B --steps N`: equilibria along a field sweep,
-each warm-started from the previous one (so sweeping up and down can differ)."""
+"""`magbots sweep SCENE --from-mt A --to-mt B --steps N [--both-ways]`: equilibria along a
+field sweep, each warm-started from the previous one (so sweeping up and down can differ).
+
+Every point carries ``area_ratio`` (null for open chains), ``snapped`` and
+``energy_released_mJ``: a point snapped when the shape jumped there from the previous point
+(the largest hinge angle change exceeds magbots.statics_planar.SNAP_JUMP_RAD, and for a 2D
+structure the previous equilibrium's branch ended: Newton from it found no stable state),
+and the energy released is the previous shape's total energy (strain + interaction - m . B)
+at the new field minus the new equilibrium's (0 where it did not snap). ``--both-ways``
+sweeps A -> B and back to A (2N + 1 points); each point says its ``direction``
+("up"/"down": the field's sense of change, "start" for the first)."""
 
 from __future__ import annotations
 
@@ -25,6 +34,8 @@ CSV_COLUMNS = (
     "mode",
     "converged",
 )
+#: appended for 2D scenes
+PLANAR_CSV_COLUMNS = ("area_ratio", "direction", "snapped", "energy_released_mJ")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,7 +49,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_method(parser)
     parser.add_argument("--json", action="store_true", help='print {"points": [...]} as JSON')
     parser.add_argument("--csv", metavar="F", help="write a CSV table")
-    parser.add_argument("--plot", metavar="F.png", help="write a plot of amplitude and energies")
+    parser.add_argument("--plot", metavar="F.png", help="write a plot of amplitude and energies "
+                        "(2D scenes: area ratio and energies, with the shapes)")
+    parser.add_argument("--both-ways", action="store_true",
+                        help="sweep from A to B and back to A, flagging snap-through points")
 
 
 def sweep_points(
@@ -49,17 +63,20 @@ def sweep_points(
     preset: str | None,
     progress: bool = False,
     method: str = "auto",
+    both_ways: bool = False,
 ) -> list[dict]:
     return api.sweep(scene_arg, start_mT, stop_mT, steps, preset, progress=progress,
-                     method=method).to_dict()["points"]
+                     method=method, both_ways=both_ways).to_dict()["points"]
 
 
 def write_csv(path: str, points: list[dict]) -> None:
+    planar = bool(points) and points[0].get("area_ratio") is not None
     with atomic_path(path) as tmp, tmp.open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(CSV_COLUMNS)
+        w.writerow((*CSV_COLUMNS, *(PLANAR_CSV_COLUMNS if planar else ())))
         for p in points:
             e = p["strain_energy_mJ"]
+            extra = [p[k] for k in PLANAR_CSV_COLUMNS] if planar else []
             w.writerow(
                 [
                     p["field_mT"],
@@ -70,11 +87,17 @@ def write_csv(path: str, points: list[dict]) -> None:
                     p["magnetic_energy_mJ"],
                     p["mode"],
                     p["converged"],
+                    *extra,
                 ]
             )
 
 
 def write_plot(path: str, points: list[dict], title: str) -> None:
+    if points and points[0].get("area_ratio") is not None:
+        from magbots.plots_2d import write_sweep_plot
+
+        write_sweep_plot(path, points, title)
+        return
     import matplotlib
 
     matplotlib.use("Agg")
@@ -100,6 +123,7 @@ def run(args: argparse.Namespace) -> int:
     points = sweep_points(
         args.scene, args.from_mt, args.to_mt, args.steps, args.preset, progress=sys.stderr.isatty(),
         method=args.method,
+        both_ways=args.both_ways,
     )
     if args.csv:
         write_csv(args.csv, points)
@@ -108,7 +132,9 @@ def run(args: argparse.Namespace) -> int:
     human = "\n".join(
         f"{p['field_mT']:+9.3f} mT  amplitude {p['amplitude_mm']:8.3f} mm  "
         f"strain {p['strain_energy_mJ']['total']:8.4f} mJ  {p['mode']}"
-        f"{'' if p['converged'] else '  (not converged)'}"
+        + ("" if p.get("area_ratio") is None else f"  area ratio {p['area_ratio']:.3f}")
+        + (f"  SNAPPED, released {p['energy_released_mJ']:.4f} mJ" if p.get("snapped") else "")
+        + f"{'' if p['converged'] else '  (not converged)'}"
         for p in points
     )
     emit({"points": points}, args.json, human)
