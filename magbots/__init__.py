@@ -7,7 +7,7 @@ The Python API (:mod:`magbots.api`, results in :mod:`magbots.results`):
 >>> point.converged, point.mode
 (True, 'arch')
 >>> sorted(point.to_dict())[:4]          # to_dict() is `magbots static --json`
-['amplitude_mm', 'converged', 'field_mT', 'force_residual']
+['amplitude_mm', 'area_ratio', 'converged', 'field_mT']
 
 Names are loaded on first use, so ``import magbots`` stays cheap (the Gymnasium hook
 imports this package).
