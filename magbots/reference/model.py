@@ -1,0 +1,301 @@
+"""The FE reference of a scene at a field: layout, boundary conditions, solve, result.
+
+``ReferenceModel(structure, ...)`` meshes a magbots Structure (magbots.design) and solves its
+equilibrium at a field with :func:`magbots.reference.solver.load_path`; ``reference_point``
+turns the solution into the keys of ``magbots static --json`` (plus ``mesh``).
+
+Boundary conditions (docs/fidelity.md):
+* ``support = "clamped"``: every node of the left end face (x = 0) is fixed;
+* free with the substrate: the frictionless floor at the lowest reference point carries the
+  chain; one node's x is fixed (nothing else pushes horizontally, so its reaction is zero);
+* free without substrate: the left end's mid-plane node is fixed in x and z and the right
+  end's mid-plane node in z (rigid motions; the reaction is reported when not ~0).
+The penalty contact of the facing end faces of every joint's two cells is always on (it is
+what makes an A joint asymmetric), so are the film's bonds; film self-contact and film-cell
+contact away from the joint faces are not modelled.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from magbots.design import Structure
+from magbots.materials import get_material
+from magbots.reference.assembly import Assembly
+from magbots.reference.contact import PENALTY, face_contact, floor_penalty
+from magbots.reference.material import Plane
+from magbots.reference.mesh import FILM_BODY, CellBlock, FilmPatch, Layout, MeshParams, build_mesh
+from magbots.reference.solver import PathResult, load_path
+
+#: Largest field increment of one load step (T): larger fields take more steps.
+MAX_FIELD_STEP_T = 2.5e-3
+
+
+def default_gap_m() -> float:
+    """The S joint's gap of the joint model (assets/joints.toml), when a joint names none."""
+    from magbots.physics.joint_model import joint_defaults
+
+    return float(joint_defaults()["symmetric"]["gap_m"])
+
+
+def layout_of(structure: Structure, full_film: int = 0) -> Layout:
+    """Cells, film patches and joints of an open chain (see magbots.reference.mesh).
+    ``full_film`` (+1 / -1) covers every cell's top / bottom face with film instead (the
+    bilayer cantilever of Eq. 1)."""
+    if structure.closed:
+        raise ValueError("structure.closed = true: the FE reference meshes open chains only")
+    cells, x = [], 0.0
+    gaps = [(j.gap_m or default_gap_m()) if j.kind == "S" else 0.0 for j in structure.joints]
+    for i, c in enumerate(structure.cells):
+        mat = get_material(c.material)
+        m = c.magnetization or (0.0, 0.0)
+        mag = c.magnetization_A_per_m
+        cells.append(CellBlock(x, c.length_m, c.thickness_m, mat.shear_modulus_Pa, mat.density_kg_per_m3, (m[0] * mag, m[1] * mag)))
+        x += c.length_m + (gaps[i] if i < len(gaps) else 0.0)
+    fm = get_material(structure.film.material)
+    t_f = structure.film.thickness_m
+
+    def patch(x0: float, x1: float, side: int) -> FilmPatch:
+        return FilmPatch(x0, x1, side, t_f, fm.shear_modulus_Pa, fm.density_kg_per_m3)
+
+    if full_film:
+        films = [patch(cells[0].x0_m, cells[-1].x0_m + cells[-1].length_m, full_film)]
+    else:
+        films = [
+            patch(cells[j].x0_m + cells[j].length_m / 2, cells[j + 1].x0_m + cells[j + 1].length_m / 2, jt.side)
+            for j, jt in enumerate(structure.joints)
+        ]
+    return Layout(tuple(cells), tuple(films), tuple(range(len(structure.joints))))
+
+
+@dataclass
+class Solution:
+    U: np.ndarray
+    field_T: tuple[float, float]
+    path: PathResult
+
+
+class ReferenceModel:
+    """The FE problem of one structure (SI units; field as (Bx, Bz) in T)."""
+
+    def __init__(
+        self,
+        structure: Structure,
+        plane: Plane = "plane-stress",
+        mesh: MeshParams | None = None,
+        gravity: bool = True,
+        substrate: bool = True,
+        clamped: bool = False,
+        penalty: float = PENALTY,
+        full_film: int = 0,
+        bulk_ratio: float = 100.0,
+    ):
+        self.structure = structure
+        self.params = mesh or MeshParams()
+        self.layout = layout_of(structure, full_film)
+        self.mesh = build_mesh(self.layout, self.params)
+        self.width_m = min(c.width_m for c in structure.cells)
+        self.asm = Assembly(self.mesh, self.width_m, plane, bulk_ratio)
+        self.plane = plane
+        self.gravity, self.substrate, self.clamped = gravity, substrate, clamped
+        X = self.asm.X
+        self.X = X
+        self.z_floor = float(X[1].min())
+        e_c = 3.0 * float(self.mesh.shear_Pa[self.mesh.body != FILM_BODY].max())
+        self.k_node = penalty * e_c * self.width_m
+        self.t_c = self.layout.cells[0].thickness_m
+        self._cell_dofs = self._nodes_by_cell()
+        self.faces = [self._faces(j) for j in self.layout.joints]
+        self.fixed = self._fixed_dofs()
+        self.free = np.setdiff1d(np.arange(self.asm.n_dofs), self.fixed)
+
+    # ------------------------------------------------------------------ geometry helpers
+    def _nodes_by_cell(self) -> list[np.ndarray]:
+        out = []
+        for ci in range(len(self.layout.cells)):
+            out.append(np.unique(self.asm.edofs[:, self.mesh.body == ci]))
+        return out
+
+    def _end_boundary(self, ci: int, right_end: bool) -> np.ndarray:
+        """Boundary nodes of cell ci within one cell thickness of its right (or left) end
+        face: bottom face, end face, top face, in counter-clockwise order."""
+        c = self.layout.cells[ci]
+        nodes = self._cell_dofs[ci]
+        X, tol, reach = self.X, 1e-9, self.t_c
+        xe = c.x0_m + c.length_m if right_end else c.x0_m
+        near = np.abs(X[0, nodes] - xe) <= reach + tol
+        bottom = nodes[near & (np.abs(X[1, nodes]) < tol)]
+        top = nodes[near & (np.abs(X[1, nodes] - self.t_c) < tol)]
+        end = nodes[np.abs(X[0, nodes] - xe) < tol]
+        # counter-clockwise: +x along the bottom, -x along the top, up a right end, down a left end
+        bottom = bottom[np.argsort(X[0, bottom])]
+        top = top[np.argsort(-X[0, top])]
+        end = end[np.argsort((1.0 if right_end else -1.0) * X[1, end])]
+        seq = [bottom, end[1:-1], top] if right_end else [top, end[1:-1], bottom]
+        return np.concatenate(seq)
+
+    def _faces(self, j: int) -> tuple[np.ndarray, np.ndarray]:
+        return self._end_boundary(j, True), self._end_boundary(j + 1, False)
+
+    def _nearest(self, x: float, z: float, nodes: np.ndarray | None = None) -> int:
+        nodes = np.arange(self.asm.n_nodes) if nodes is None else nodes
+        d = (self.X[0, nodes] - x) ** 2 + (self.X[1, nodes] - z) ** 2
+        return int(nodes[np.argmin(d)])
+
+    def _fixed_dofs(self) -> np.ndarray:
+        X = self.X
+        if self.clamped:
+            left = np.flatnonzero(np.abs(X[0] - X[0].min()) < 1e-9)
+            return np.sort(np.concatenate([2 * left, 2 * left + 1]))
+        x_lo, x_hi = X[0].min(), X[0].max()
+        mid = self.t_c / 2
+        if self.substrate:
+            n = self._nearest(0.5 * (x_lo + x_hi), self.z_floor)
+            return np.array([2 * n])
+        a, b = self._nearest(x_lo, mid), self._nearest(x_hi, mid)
+        return np.array([2 * a, 2 * a + 1, 2 * b + 1])
+
+    def centerline(self, U: np.ndarray) -> np.ndarray:
+        """Deformed cell mid-planes as (N, 2) [x, z] (m), cell after cell."""
+        x = self.X + U.reshape(-1, 2).T
+        pts = []
+        for nodes in self._cell_dofs:
+            mid = nodes[np.abs(self.X[1, nodes] - self.t_c / 2) < 1e-9]
+            mid = mid[np.argsort(self.X[0, mid])]
+            pts.append(x[:, mid].T)
+        return np.concatenate(pts)
+
+    # ------------------------------------------------------------------ energy
+    def energy_fn(self, field_T: tuple[float, float]):
+        f = self.asm.field_load(np.asarray(field_T, dtype=float))
+        if self.gravity:
+            f = f + self.asm.f_gravity
+        depth = self.t_c / 2
+
+        def fn(U: np.ndarray, tangent: bool):
+            E, g, K = self.asm.elastic(U, tangent)
+            if not np.isfinite(E):
+                return np.inf, g, None
+            E -= float(f @ U)
+            g = g - f
+            Ux = U.reshape(-1, 2).T
+            extra = []
+            if self.substrate:
+                e, gr, h = floor_penalty(self.X, Ux, self.z_floor, self.k_node)
+                E, g = E + e, g + gr
+                extra.append(h)
+            if self.faces:
+                e, gr, h = face_contact(self.X, Ux, self.faces, self.k_node, depth)
+                E, g = E + e, g + gr
+                extra.append(h)
+            if tangent and extra:
+                import scipy.sparse as sp
+
+                r = np.concatenate([K.row] + [h[0] for h in extra])
+                c = np.concatenate([K.col] + [h[1] for h in extra])
+                v = np.concatenate([K.data] + [h[2] for h in extra])
+                K = sp.coo_matrix((v, (r, c)), shape=K.shape)
+            return E, g, K
+
+        return fn, float(np.linalg.norm(f[self.free]))
+
+    def solve(self, field_T: tuple[float, float], U0: np.ndarray | None = None, max_step_T: float = MAX_FIELD_STEP_T) -> Solution:
+        B = np.asarray(field_T, dtype=float)
+        Bn = float(np.linalg.norm(B))
+        frac = 1.0 if Bn == 0 else min(1.0, max_step_T / Bn)
+        U0 = np.zeros(self.asm.n_dofs) if U0 is None else U0
+        path = load_path(lambda s: self.energy_fn(tuple(s * B)), U0, self.free, first_fraction=frac, max_fraction_step=frac)
+        return Solution(path.U, (float(B[0]), float(B[1])), path)
+
+    # ------------------------------------------------------------------ measures
+    def energies_J(self, sol: Solution) -> dict[str, float]:
+        ee = self.asm.element_energy(sol.U)
+        film = float(ee[self.mesh.body == FILM_BODY].sum())
+        cells = float(ee[self.mesh.body != FILM_BODY].sum())
+        B = np.asarray(sol.field_T)
+        mag = float(self.asm.mag_const @ B - self.asm.field_load(B) @ sol.U)
+        return {"film": film, "cells": cells, "total": film + cells, "magnetic": mag}
+
+    def joint_turning(self, U: np.ndarray) -> list[tuple[float, float]]:
+        """Per joint: (turning of the mid-plane between the two cells' middles, turning
+        across the joint itself between the cells' end tangents), rad, CCW positive."""
+        x = self.X + U.reshape(-1, 2).T
+        ang_mid, ang_lo, ang_hi = [], [], []
+        for nodes in self._cell_dofs:
+            mid = nodes[np.abs(self.X[1, nodes] - self.t_c / 2) < 1e-9]
+            mid = mid[np.argsort(self.X[0, mid])]
+            p = x[:, mid]
+            k = len(mid) // 2
+            ang = lambda a, b: math.atan2(p[1, b] - p[1, a], p[0, b] - p[0, a])  # noqa: E731
+            ang_mid.append(ang(k - 1, k + 1))
+            ang_lo.append(ang(0, 2))
+            ang_hi.append(ang(-3, -1))
+        wrap = lambda a: (a + math.pi) % (2 * math.pi) - math.pi  # noqa: E731
+        return [
+            (wrap(ang_mid[j + 1] - ang_mid[j]), wrap(ang_lo[j + 1] - ang_hi[j])) for j in range(len(ang_mid) - 1)
+        ]
+
+    def joint_modes(self, U: np.ndarray) -> list[str]:
+        out = []
+        for turning, local in self.joint_turning(U):
+            if abs(turning) <= 1e-3:
+                out.append("flat")
+                continue
+            sign = "valley" if turning > 0 else "mountain"
+            out.append(f"{sign}-{'fold' if abs(local) > 0.5 * abs(turning) else 'bend'}")
+        return out
+
+
+def reference_point(model: ReferenceModel, sol: Solution, scene_name: str, t0: float | None = None) -> dict[str, Any]:
+    """The ``magbots reference --json`` object: the keys of ``magbots static --json`` plus
+    ``mesh``; a result that did not converge carries nulls, never numbers."""
+    from magbots.measure import amplitude_m, shape_name
+
+    ok = sol.path.converged
+    U = sol.U
+    finite = bool(np.all(np.isfinite(U)))
+    warnings = list(sol.path.warnings)
+    if not finite:
+        warnings.append("non-finite displacement")
+    good = ok and finite
+    shape = model.centerline(U) if finite else np.zeros((0, 2))
+    e = model.energies_J(sol) if good else None
+    modes = model.joint_modes(U) if good else []
+    reaction = None
+    if good and len(model.fixed) and not model.clamped:
+        _, g, _ = model.energy_fn(sol.field_T)[0](U, False)
+        reaction = float(np.abs(g[model.fixed]).max())
+    return {
+        "scene": scene_name,
+        "field_mT": float(sol.field_T[1] * 1e3),
+        "amplitude_mm": amplitude_m(shape) * 1e3 if good else None,
+        "shape_mm": (shape * 1e3).round(6).tolist() if good else [],
+        "strain_energy_mJ": (
+            {"film": e["film"] * 1e3, "cells": e["cells"] * 1e3, "total": e["total"] * 1e3}
+            if good
+            else {"film": None, "cells": None, "total": None}
+        ),
+        "magnetic_energy_mJ": e["magnetic"] * 1e3 if good else None,
+        "mode": shape_name(modes) if good else None,
+        "joint_modes": modes,
+        "joint_turning_deg": [[math.degrees(a), math.degrees(b)] for a, b in model.joint_turning(U)] if good else [],
+        "converged": bool(good),
+        "load_steps": sol.path.steps,
+        "newton_iterations": sol.path.newton_iterations,
+        "force_residual": float(sol.path.residual_N) if math.isfinite(sol.path.residual_N) else None,
+        "fixed_dof_reaction_N": reaction,
+        "warnings": warnings,
+        "wall_s": float(sol.path.wall_s if t0 is None else time.perf_counter() - t0),
+        "mesh": {
+            "elements": int(model.mesh.t.shape[1]),
+            "nodes": int(model.asm.n_nodes),
+            "dofs": int(model.asm.n_dofs),
+            "element": "9-node quadratic quadrilateral (scikit-fem ElementQuad2)",
+            "plane": model.plane,
+        },
+    }
