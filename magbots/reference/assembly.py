@@ -36,7 +36,7 @@ class Assembly:
         self.n_nodes = b.N
         self.n_dofs = 2 * b.N
         self.grad = np.array([b.basis[a][0].grad for a in range(len(b.basis))])  # (9, 2, E, Q)
-        self.val = np.array([b.basis[a][0].value for a in range(len(b.basis))])  # (9, E, Q)
+        self.val = np.array([np.asarray(b.basis[a][0]) for a in range(len(b.basis))])  # (9, E, Q)
         self.dx = b.dx * width_m  # (E, Q) volume weights (m^3)
         edofs = b.element_dofs  # (9, E)
         self.edofs = edofs

@@ -18,6 +18,7 @@ Layout (the reading of SPEC.md section 1 the reference uses, documented in docs/
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -119,7 +120,7 @@ def build_mesh(layout: Layout, params: MeshParams) -> ChainMesh:
         joint_x += [cells[j].x0_m + cells[j].length_m, cells[j + 1].x0_m]
     joint_x = np.array(joint_x)
     xs = [breaks[0]]
-    for a, b in zip(breaks[:-1], breaks[1:], strict=True):
+    for a, b in itertools.pairwise(breaks):
         xs.extend(_graded(a, b, joint_x, params)[1:])
     xs = np.array(xs)
     # z levels: bottom film, cell, top film
@@ -144,7 +145,9 @@ def build_mesh(layout: Layout, params: MeshParams) -> ChainMesh:
     elems, body, shear, dens, mag = [], [], [], [], []
 
     def add(bid: int, ix: int, iz: int, g: float, rho: float, m: tuple[float, float]) -> None:
-        elems.append((node(bid, ix, iz), node(bid, ix + 1, iz), node(bid, ix + 1, iz + 1), node(bid, ix, iz + 1)))
+        elems.append(
+            (node(bid, ix, iz), node(bid, ix + 1, iz), node(bid, ix + 1, iz + 1), node(bid, ix, iz + 1))
+        )
         body.append(bid)
         shear.append(g)
         dens.append(rho)

@@ -55,7 +55,16 @@ def layout_of(structure: Structure, full_film: int = 0) -> Layout:
         mat = get_material(c.material)
         m = c.magnetization or (0.0, 0.0)
         mag = c.magnetization_A_per_m
-        cells.append(CellBlock(x, c.length_m, c.thickness_m, mat.shear_modulus_Pa, mat.density_kg_per_m3, (m[0] * mag, m[1] * mag)))
+        cells.append(
+            CellBlock(
+                x,
+                c.length_m,
+                c.thickness_m,
+                mat.shear_modulus_Pa,
+                mat.density_kg_per_m3,
+                (m[0] * mag, m[1] * mag),
+            )
+        )
         x += c.length_m + (gaps[i] if i < len(gaps) else 0.0)
     fm = get_material(structure.film.material)
     t_f = structure.film.thickness_m
@@ -67,7 +76,9 @@ def layout_of(structure: Structure, full_film: int = 0) -> Layout:
         films = [patch(cells[0].x0_m, cells[-1].x0_m + cells[-1].length_m, full_film)]
     else:
         films = [
-            patch(cells[j].x0_m + cells[j].length_m / 2, cells[j + 1].x0_m + cells[j + 1].length_m / 2, jt.side)
+            patch(
+                cells[j].x0_m + cells[j].length_m / 2, cells[j + 1].x0_m + cells[j + 1].length_m / 2, jt.side
+            )
             for j, jt in enumerate(structure.joints)
         ]
     return Layout(tuple(cells), tuple(films), tuple(range(len(structure.joints))))
@@ -204,12 +215,16 @@ class ReferenceModel:
 
         return fn, float(np.linalg.norm(f[self.free]))
 
-    def solve(self, field_T: tuple[float, float], U0: np.ndarray | None = None, max_step_T: float = MAX_FIELD_STEP_T) -> Solution:
+    def solve(
+        self, field_T: tuple[float, float], U0: np.ndarray | None = None, max_step_T: float = MAX_FIELD_STEP_T
+    ) -> Solution:
         B = np.asarray(field_T, dtype=float)
         Bn = float(np.linalg.norm(B))
         frac = 1.0 if Bn == 0 else min(1.0, max_step_T / Bn)
         U0 = np.zeros(self.asm.n_dofs) if U0 is None else U0
-        path = load_path(lambda s: self.energy_fn(tuple(s * B)), U0, self.free, first_fraction=frac, max_fraction_step=frac)
+        path = load_path(
+            lambda s: self.energy_fn(tuple(s * B)), U0, self.free, first_fraction=frac, max_fraction_step=frac
+        )
         return Solution(path.U, (float(B[0]), float(B[1])), path)
 
     # ------------------------------------------------------------------ measures
@@ -231,13 +246,13 @@ class ReferenceModel:
             mid = mid[np.argsort(self.X[0, mid])]
             p = x[:, mid]
             k = len(mid) // 2
-            ang = lambda a, b: math.atan2(p[1, b] - p[1, a], p[0, b] - p[0, a])  # noqa: E731
-            ang_mid.append(ang(k - 1, k + 1))
-            ang_lo.append(ang(0, 2))
-            ang_hi.append(ang(-3, -1))
+            ang_mid.append(_chord_angle(p, k - 1, k + 1))
+            ang_lo.append(_chord_angle(p, 0, 2))
+            ang_hi.append(_chord_angle(p, -3, -1))
         wrap = lambda a: (a + math.pi) % (2 * math.pi) - math.pi  # noqa: E731
         return [
-            (wrap(ang_mid[j + 1] - ang_mid[j]), wrap(ang_lo[j + 1] - ang_hi[j])) for j in range(len(ang_mid) - 1)
+            (wrap(ang_mid[j + 1] - ang_mid[j]), wrap(ang_lo[j + 1] - ang_hi[j]))
+            for j in range(len(ang_mid) - 1)
         ]
 
     def joint_modes(self, U: np.ndarray) -> list[str]:
@@ -251,7 +266,14 @@ class ReferenceModel:
         return out
 
 
-def reference_point(model: ReferenceModel, sol: Solution, scene_name: str, t0: float | None = None) -> dict[str, Any]:
+def _chord_angle(p: np.ndarray, a: int, b: int) -> float:
+    """Angle (rad, CCW from +x) of the chord from point a to point b of p (2, n)."""
+    return math.atan2(p[1, b] - p[1, a], p[0, b] - p[0, a])
+
+
+def reference_point(
+    model: ReferenceModel, sol: Solution, scene_name: str, t0: float | None = None
+) -> dict[str, Any]:
     """The ``magbots reference --json`` object: the keys of ``magbots static --json`` plus
     ``mesh``; a result that did not converge carries nulls, never numbers."""
     from magbots.measure import amplitude_m, shape_name
@@ -283,7 +305,9 @@ def reference_point(model: ReferenceModel, sol: Solution, scene_name: str, t0: f
         "magnetic_energy_mJ": e["magnetic"] * 1e3 if good else None,
         "mode": shape_name(modes) if good else None,
         "joint_modes": modes,
-        "joint_turning_deg": [[math.degrees(a), math.degrees(b)] for a, b in model.joint_turning(U)] if good else [],
+        "joint_turning_deg": [[math.degrees(a), math.degrees(b)] for a, b in model.joint_turning(U)]
+        if good
+        else [],
         "converged": bool(good),
         "load_steps": sol.path.steps,
         "newton_iterations": sol.path.newton_iterations,

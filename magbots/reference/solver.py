@@ -61,7 +61,7 @@ def newton(
         Kf = K.tocsc()[free][:, free]
         diag_scale = float(np.mean(np.abs(Kf.diagonal())))
         du = None
-        for attempt in range(8):
+        for _attempt in range(8):
             try:
                 A = Kf if shift == 0.0 else Kf + shift * diag_scale * sp.identity(Kf.shape[0], format="csc")
                 cand = spla.spsolve(A, -r)
@@ -137,7 +137,16 @@ def load_path(
     res = newton(fn, U, free, norm)
     iters += res.iterations
     if not res.converged:
-        return PathResult(U, False, 0, iters, res.residual_N, 0.0, ["initial state: " + ";".join(res.warnings)], time.perf_counter() - t0)
+        return PathResult(
+            U,
+            False,
+            0,
+            iters,
+            res.residual_N,
+            0.0,
+            ["initial state: " + ";".join(res.warnings)],
+            time.perf_counter() - t0,
+        )
     U = res.U
     last = res
     while s < 1.0 - 1e-12:
@@ -154,7 +163,10 @@ def load_path(
             ds *= 0.5
             if ds < min_fraction_step:
                 warnings.append(
-                    f"load stepping stalled at {s:.4f} of the load ({';'.join(res.warnings)}); result not converged"
+                    f"load stepping stalled at {s:.4f} of the load ({';'.join(res.warnings)}); "
+                    "result not converged"
                 )
-                return PathResult(U, False, steps, iters, res.residual_N, s, warnings, time.perf_counter() - t0)
+                return PathResult(
+                    U, False, steps, iters, res.residual_N, s, warnings, time.perf_counter() - t0
+                )
     return PathResult(U, True, steps, iters, last.residual_N, 1.0, warnings, time.perf_counter() - t0)
