@@ -42,28 +42,45 @@ def _node_to_polyline(
     x: NDArray, slaves: NDArray, master: NDArray, k_node: float, depth: float
 ) -> tuple[float, list[tuple[NDArray, NDArray, NDArray]]]:
     """Slave nodes against the master polyline (a piece of a cell's boundary, node ids in
-    counter-clockwise order, so that (tz, -tx) points out of the cell). A slave is in
-    contact when its closest master point lies inside a segment (not at a vertex), behind
-    it (gap g < 0) and less than ``depth`` deep."""
+    counter-clockwise order, so that (tz, -tx) points out of the cell). The gap is the signed
+    distance to the polyline: the distance to the closest point, negative behind it (by the
+    segment's normal, or at a vertex by the mean normal of its two segments), which keeps the
+    penalty energy continuous when a node slides past a vertex. A slave is in contact when
+    -depth < gap < 0."""
     energy, entries = 0.0, []
     a, b = x[:, master[:-1]], x[:, master[1:]]
     t = b - a
     ell2 = np.sum(t * t, axis=0)
     ell = np.sqrt(ell2)
     n = (_ROT_CW @ t) / ell
+    nv = np.zeros((2, len(master)))  # vertex pseudo-normals
+    nv[:, :-1] += n
+    nv[:, 1:] += n
+    nv /= np.linalg.norm(nv, axis=0)
     for s in slaves:
         d = x[:, s : s + 1] - a
         xi = np.sum(d * t, axis=0) / ell2
         xc = np.clip(xi, 0.0, 1.0)
         dist = np.linalg.norm(d - xc * t, axis=0)
         k = int(np.argmin(dist))
-        gk = float(d[:, k] @ n[:, k])
-        if not (0.0 < xi[k] < 1.0 and -depth < gk < 0.0):
-            continue
-        nk, tk, dk = n[:, k], t[:, k], d[:, k]
-        dg_dt = _ROT_CW.T @ dk / ell[k] - gk * tk / ell2[k]
-        dg = np.concatenate([nk, -nk - dg_dt, dg_dt])  # by p, a, b
-        ids = np.array([s, master[k], master[k + 1]])
+        if 0.0 < xi[k] < 1.0:
+            gk = float(d[:, k] @ n[:, k])
+            if not -depth < gk < 0.0:
+                continue
+            nk, tk, dk = n[:, k], t[:, k], d[:, k]
+            dg_dt = _ROT_CW.T @ dk / ell[k] - gk * tk / ell2[k]
+            dg = np.concatenate([nk, -nk - dg_dt, dg_dt])  # by p, a, b
+            ids = np.array([s, master[k], master[k + 1]])
+        else:
+            v = k if xi[k] <= 0.0 else k + 1
+            dv = x[:, s] - x[:, master[v]]
+            r = float(np.linalg.norm(dv))
+            if r == 0.0 or dv @ nv[:, v] >= 0.0 or r >= depth:
+                continue
+            gk = -r
+            e = -dv / r  # dg/dp
+            dg = np.concatenate([e, -e])
+            ids = np.array([s, master[v]])
         dofs = np.stack([2 * ids, 2 * ids + 1], axis=1).ravel()
         energy += 0.5 * k_node * gk**2
         entries.append((dofs, k_node * gk * dg, k_node * np.outer(dg, dg)))
