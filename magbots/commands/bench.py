@@ -14,7 +14,7 @@ from magbots.errors import MagbotsError
 NAME = "bench"
 HELP = "benchmarks: accuracy against cost, speed, cost of each effect, PyElastica peer"
 
-KINDS = ("accuracy", "speed", "effects", "elastica")
+KINDS = ("accuracy", "speed", "effects", "elastica", "fidelity")
 #: The benchmarks that write a plot with --plot.
 PLOTTED = ("accuracy", "speed", "effects")
 
@@ -80,6 +80,10 @@ def run(args: argparse.Namespace) -> int:
 
         scene = load_scene(args.scene or "eight-cell")
         result = mod.run_effects(scene, quick=args.quick, progress=_progress)
+    elif args.kind == "fidelity":  # reduced model vs FE (.[fe]) vs paper, issue 9
+        from magbots.bench import fidelity as mod
+
+        result = mod.run_fidelity(quick=args.quick, progress=_progress)
     else:
         from magbots.bench import elastica_peer as mod
 

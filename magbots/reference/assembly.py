@@ -38,6 +38,7 @@ class Assembly:
         self.grad = np.array([b.basis[a][0].grad for a in range(len(b.basis))])  # (9, 2, E, Q)
         self.val = np.array([np.asarray(b.basis[a][0]) for a in range(len(b.basis))])  # (9, E, Q)
         self.dx = b.dx * width_m  # (E, Q) volume weights (m^3)
+        self._G = np.ascontiguousarray(self.grad.transpose(2, 3, 0, 1))  # (E, Q, 9, 2)
         edofs = b.element_dofs  # (9, E)
         self.edofs = edofs
         vd = np.stack([2 * edofs, 2 * edofs + 1], axis=1)  # (9, 2, E)
@@ -79,12 +80,18 @@ class Assembly:
         energy = float(np.sum(W * self.dx))
         if not np.isfinite(energy):
             return np.inf, np.full(self.n_dofs, np.nan), None
-        re = np.einsum("eqiJ,aJeq,eq->eai", P, self.grad, self.dx).reshape(len(self.dx), -1)
+        n_e, n_q, n_a = self._G.shape[0], self._G.shape[1], self._G.shape[2]
+        Pw = P * self.dx[..., None, None]  # (E, Q, 2, 2)
+        # r[e, a, i] = sum_q sum_J Pw[e, q, i, J] G[e, q, a, J]
+        re = np.matmul(self._G, np.swapaxes(Pw, -1, -2)).sum(axis=1).reshape(n_e, -1)
         r = np.zeros(self.n_dofs)
         np.add.at(r, self.vdofs, re)
         if not tangent:
             return energy, r, None
-        gA = np.einsum("aJeq,eqiJkL,eq->eqaikL", self.grad, A, self.dx)
-        ke = np.einsum("eqaikL,bLeq->eaibk", gA, self.grad)
+        # K[e, (a, i), (b, k)] = sum_q dx G[a, J] A[i, J, k, L] G[b, L], as batched matmuls
+        Aw = (A * self.dx[..., None, None, None, None]).transpose(0, 1, 3, 2, 4, 5).reshape(n_e, n_q, 2, 8)
+        t1 = np.matmul(self._G, Aw).reshape(n_e, n_q, n_a * 4, 2)  # [(a, i, k), L]
+        t2 = np.matmul(t1, np.swapaxes(self._G, -1, -2))  # [(a, i, k), b]
+        ke = t2.sum(axis=1).reshape(n_e, n_a, 2, 2, n_a).transpose(0, 1, 2, 4, 3)
         K = sp.coo_matrix((ke.ravel(), (self.rows, self.cols)), shape=(self.n_dofs, self.n_dofs))
         return energy, r, K

@@ -186,7 +186,7 @@ class ReferenceModel:
         f = self.asm.field_load(np.asarray(field_T, dtype=float))
         if self.gravity:
             f = f + self.asm.f_gravity
-        depth = self.t_c / 2
+        depth = self.t_c  # contact detection depth: 4 x the largest Newton step
 
         def fn(U: np.ndarray, tangent: bool):
             E, g, K = self.asm.elastic(U, tangent)
@@ -216,14 +216,24 @@ class ReferenceModel:
         return fn, float(np.linalg.norm(f[self.free]))
 
     def solve(
-        self, field_T: tuple[float, float], U0: np.ndarray | None = None, max_step_T: float = MAX_FIELD_STEP_T
+        self,
+        field_T: tuple[float, float],
+        start: Solution | None = None,
+        max_step_T: float = MAX_FIELD_STEP_T,
     ) -> Solution:
+        """Equilibrium at ``field_T`` (Bx, Bz in T), the field ramped in load steps of at most
+        ``max_step_T`` from zero, or from a converged ``start`` (continuation along a sweep)."""
         B = np.asarray(field_T, dtype=float)
-        Bn = float(np.linalg.norm(B))
-        frac = 1.0 if Bn == 0 else min(1.0, max_step_T / Bn)
-        U0 = np.zeros(self.asm.n_dofs) if U0 is None else U0
+        B0 = np.zeros(2) if start is None else np.asarray(start.field_T, dtype=float)
+        U0 = np.zeros(self.asm.n_dofs) if start is None else start.U
+        span = float(np.linalg.norm(B - B0))
+        frac = 1.0 if span == 0 else min(1.0, max_step_T / span)
         path = load_path(
-            lambda s: self.energy_fn(tuple(s * B)), U0, self.free, first_fraction=frac, max_fraction_step=frac
+            lambda s: self.energy_fn(tuple(B0 + s * (B - B0))),
+            U0,
+            self.free,
+            first_fraction=frac,
+            max_fraction_step=frac,
         )
         return Solution(path.U, (float(B[0]), float(B[1])), path)
 

@@ -3,7 +3,7 @@
 Convergence norm (stated in docs/fidelity.md): at every load step the free-dof residual
 ``||R||_2 <= rtol * ||f||_2 + atol`` with ``f`` the external load vector of that step
 (magnetic + weight), ``rtol = 1e-8``, ``atol = 1e-9 N`` (a cell weighs 5e-3 N). A Newton
-step moves no node by more than ``max_step_m`` (0.25 mm), so that the penalty contacts see
+step moves no node by more than ``max_step_m`` (0.5 mm), so that the penalty contacts see
 a penetration before it is deeper than their detection depth. A Newton direction that is not a
 descent direction (an indefinite tangent past a snap, or a singular one) is replaced by a
 Levenberg-shifted one; a step that fails (no convergence in ``max_iter`` iterations, an
@@ -44,7 +44,7 @@ def newton(
     rtol: float = 1e-8,
     atol: float = 1e-9,
     max_iter: int = 150,
-    max_step_m: float = 2.5e-4,
+    max_step_m: float = 5e-4,
 ) -> NewtonResult:
     """Minimize ``energy`` over the ``free`` dofs from ``U0`` (the others stay as they are)."""
     U = U0.copy()
@@ -64,7 +64,7 @@ def newton(
         for _attempt in range(8):
             try:
                 A = Kf if shift == 0.0 else Kf + shift * diag_scale * sp.identity(Kf.shape[0], format="csc")
-                cand = spla.spsolve(A, -r)
+                cand = spla.spsolve(A, -r, permc_spec="MMD_AT_PLUS_A")
                 if np.all(np.isfinite(cand)) and float(cand @ r) < 0.0:
                     du = cand
                     break
@@ -82,7 +82,7 @@ def newton(
         for _ in range(30):
             Ut = U.copy()
             Ut[free] += alpha * du
-            Et, gt, Kt = energy(Ut, True)
+            Et, gt, Kt = energy(Ut, False)
             if np.isfinite(Et):
                 drop_ok = Et <= E + 1e-4 * alpha * slope
                 # near the minimum the energy change is round-off: accept a smaller residual
@@ -99,6 +99,8 @@ def newton(
             accepted = bool(np.isfinite(Et)) and float(np.linalg.norm(gt[free])) < 0.5 * rn
         if not accepted:
             return NewtonResult(U, False, it, rn, load_norm_N, ["line search failed"])
+        if Kt is None:
+            Et, gt, Kt = energy(Ut, True)
         U, E, g, K = Ut, Et, gt, Kt
     rn = float(np.linalg.norm(g[free]))
     return NewtonResult(U, rn <= tol, max_iter, rn, load_norm_N, [] if rn <= tol else ["max iterations"])
