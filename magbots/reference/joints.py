@@ -3,8 +3,11 @@
 Set-up: two cells joined by one joint (A: touching; S: a gap), film on top (+z); the left
 cell non-magnetic and clamped at its left end, the right cell magnetized +x; a vertical
 field B loads the joint with the magnetic couple on the right cell, no gravity, no
-substrate. B > 0 turns the right cell counter-clockwise (a valley: the film inside the
-fold), B < 0 clockwise (a mountain: the film outside).
+substrate. The field has a fixed direction at ``field_angle_deg`` from +x and a growing
+magnitude: +170 deg turns the right cell counter-clockwise (a valley: the film inside the
+fold) towards 170 deg, -170 deg clockwise (a mountain: the film outside). A direction close
+to anti-parallel keeps a couple m B sin(angle - turning) on the cell up to large turnings,
+which a vertical field (whose couple vanishes at 90 deg) cannot.
 
 At each converged field the curve records:
 * ``moment_Nm``: the magnetic torque on the right cell, ``int (F M) x B dV`` (N m): what the
@@ -69,11 +72,13 @@ def right_cell_torque_Nm(model: ReferenceModel, U: np.ndarray, field_T: tuple[fl
 def joint_curve(
     kind: str,
     fields_mT: list[float],
+    field_angle_deg: float = 90.0,
     gap_m: float | None = None,
     mesh: MeshParams | None = None,
     penalty: float | None = None,
 ) -> JointCurve:
-    """Follow the fields in order (a continuation; start each sign from zero)."""
+    """Follow the field magnitudes in order (a continuation; a sign change restarts from
+    zero; a negative magnitude reverses the direction)."""
     st = joint_structure(kind, gap_m)
     kw = {} if penalty is None else {"penalty": penalty}
     model = ReferenceModel(st, mesh=mesh, gravity=False, substrate=False, clamped=True, **kw)
@@ -88,7 +93,8 @@ def joint_curve(
         sign = math.copysign(1.0, b)
         if sign != last_sign:
             start, last_sign = None, sign
-        sol = model.solve((0.0, b * 1e-3), start=start)
+        phi = math.radians(field_angle_deg)
+        sol = model.solve((b * 1e-3 * math.cos(phi), b * 1e-3 * math.sin(phi)), start=start)
         if not sol.path.converged:
             curve.failed_at_mT.append(b)
             start = None

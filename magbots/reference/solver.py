@@ -22,6 +22,9 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
+#: Newton iterations allowed to follow a snap-through to its distant equilibrium.
+SNAP_MAX_ITER = 2000
+
 #: (U, tangent) -> (energy J, gradient N, Hessian or None, external load N)
 EnergyFn = Callable[[NDArray, bool], tuple[float, NDArray, sp.spmatrix | None]]
 
@@ -61,7 +64,7 @@ def newton(
         Kf = K.tocsc()[free][:, free]
         diag_scale = float(np.mean(np.abs(Kf.diagonal())))
         du = None
-        for _attempt in range(8):
+        for _attempt in range(16):
             try:
                 A = Kf if shift == 0.0 else Kf + shift * diag_scale * sp.identity(Kf.shape[0], format="csc")
                 cand = spla.spsolve(A, -r, permc_spec="MMD_AT_PLUS_A")
@@ -156,6 +159,13 @@ def load_path(
         fn, norm = make_energy(target)
         res = newton(fn, U, free, norm)
         iters += res.iterations
+        if not res.converged and res.warnings == ["max iterations"]:
+            # still descending after max_iter steps of at most max_step_m: the equilibrium
+            # has snapped to a distant state; follow the descent there (and say so)
+            res = newton(fn, res.U, free, norm, max_iter=SNAP_MAX_ITER)
+            iters += res.iterations
+            if res.converged:
+                warnings.append(f"snap-through at {target:.4f} of the load (the path jumps)")
         if res.converged:
             U, s, last = res.U, target, res
             steps += 1
