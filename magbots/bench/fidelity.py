@@ -26,6 +26,7 @@ from magbots.scene import Scene, load_scene
 
 FOUR_CELL = ("four-cell-sss", "four-cell-sas", "four-cell-asa")
 FOUR_CELL_FIELDS_MT = (-30.0, -20.0, -10.0, -5.0, 5.0, 10.0, 20.0, 30.0)
+#: --quick: the four-cell chains at +/-10 mT and the eight-cell at -10 mT, as-is only.
 QUICK_FOUR_CELL_FIELDS_MT = (-10.0, 10.0)
 EIGHT_CELL_FIELDS_MT = (10.0, -10.0, -150.0)
 VARIANTS = ("as-is", "free", "turned-over")
@@ -123,7 +124,7 @@ def run_fidelity(quick: bool = False, progress: Callable[[str], None] | None = N
     """Every row (scene, variant, field): reduced, FE, paper, and the FE-reduced amplitude gap."""
     rows = []
     four = QUICK_FOUR_CELL_FIELDS_MT if quick else FOUR_CELL_FIELDS_MT
-    cases = [(n, four) for n in FOUR_CELL] + [("eight-cell", EIGHT_CELL_FIELDS_MT)]
+    cases = [(n, four) for n in FOUR_CELL] + [("eight-cell", (-10.0,) if quick else EIGHT_CELL_FIELDS_MT)]
     variants = ("as-is",) if quick else VARIANTS
     for name, fields in cases:
         for variant in variants:
