@@ -166,6 +166,15 @@ def _optional_cases(tmp: str, commands: set[str]) -> list[list[str]]:
             ["video", "crawler", "-o", f"{missing}/v.mp4"],
             ["video", "crawler", "-o", f"{tmp}/v.mp4", "--width", "641"],
         ]
+    if "reference" in commands:  # the FE reference (issue 9); bad input fails before any FE import
+        out += [
+            ["reference", "eight-cell"],
+            ["reference", "no-such-scene", "--field-mt", "1"],
+            ["reference", "eight-cell", "--field-mt", "nan"],
+            ["reference", "eight-cell", "--field-mt", "1", "--refine", "0"],
+            ["reference", "eight-cell", "--field-mt", "1", "--plane", "3d"],
+            ["reference", "eight-cell", "--field-mt", "1", "--out", f"{missing}/r.json"],
+        ]
     if "profiles" in commands:
         out += [
             ["profiles", "-o", f"{missing}/p.png"],
