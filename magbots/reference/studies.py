@@ -1,7 +1,7 @@
 """Convergence studies of the FE reference: ``python -m magbots.reference.studies [--quick]``.
 
 Prints, as JSON, for a few scenes and fields: the amplitude and strain energies
-* on meshes refined by r = 0.5, 1, 2 (element sizes / r; 1 is the default mesh);
+* on the default mesh and one refined by r = 2 (element sizes / 2, 2x the elements per direction);
 * with the largest field increment 2.5 mT (default) and 0.5 mT (load-step convergence);
 * with the contact penalty factor 100 (default) and 1000 (its effect on the answer).
 docs/fidelity.md quotes the output.
@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     cases = CASES[:2] if args.quick else CASES
     out = []
     for name, b in cases:
-        for kw in ({"refine": 0.5}, {}, {"refine": 2.0}, {"step_T": 0.5e-3}, {"penalty": 1000.0}):
+        for kw in ({}, {"refine": 2.0}, {"step_T": 0.5e-3}, {"penalty": 1000.0}):
             out.append(_point(name, b, **kw))
             print(json.dumps(out[-1]), file=sys.stderr, flush=True)
     json.dump(out, sys.stdout, indent=1)
