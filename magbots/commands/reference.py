@@ -38,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--penalty",
         type=positive_float,
         default=None,
-        help="contact penalty factor, k = p E_c W per node (default 100)",
+        help="contact penalty factor, k = p E_c W per node (default 1000)",
     )
     parser.add_argument("--json", action="store_true", help="print the JSON result")
     parser.add_argument(

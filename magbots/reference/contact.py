@@ -7,8 +7,8 @@ vector (2 dofs per node, x then z). The Hessian is the Gauss-Newton part
 the small curvature term of the gap, which the line search absorbs).
 
 Stiffness: every node on contact carries ``k_node = penalty * E_c * W`` (N/m): with the
-default ``penalty`` (100, see :data:`PENALTY`) a cell's weight sinks it by ~1e-9 m and the
--150 mT blocking moment pushes the corners ~1e-6 m into each other (0.05 % of T_c).
+default ``penalty`` (1000, see :data:`PENALTY`) a cell's weight sinks it by ~1e-10 m and the
+-150 mT blocking moment pushes the corners ~1e-7 m into each other (0.005 % of T_c).
 docs/fidelity.md shows the answers change little when the penalty is ten times larger.
 """
 
@@ -17,8 +17,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-#: Default penalty factor: k_node = PENALTY * E_cell * W (N/m).
-PENALTY = 100.0
+#: Default penalty factor: k_node = PENALTY * E_cell * W (N/m); 1000: the two-cell A joint blocked
+#: at +10 mT changes by 0.04 % from 1000 to 10000 (100 and 300 land on another contact state).
+PENALTY = 1000.0
 
 
 def floor_penalty(

@@ -14,6 +14,7 @@ import json
 import sys
 import time
 
+from magbots.reference.contact import PENALTY
 from magbots.reference.mesh import MeshParams
 from magbots.reference.model import ReferenceModel, reference_point
 from magbots.scene import load_scene
@@ -22,7 +23,7 @@ CASES = (("two-cell-a", 10.0), ("two-cell-a", -10.0), ("two-cell-s", -10.0), ("f
 
 
 def _point(
-    name: str, field_mT: float, refine: float = 1.0, step_T: float = 2.5e-3, penalty: float = 100.0
+    name: str, field_mT: float, refine: float = 1.0, step_T: float = 2.5e-3, penalty: float = PENALTY
 ) -> dict:
     scene = load_scene(name)
     model = ReferenceModel(
@@ -57,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     cases = CASES[:2] if args.quick else CASES
     out = []
     for name, b in cases:
-        for kw in ({}, {"refine": 2.0}, {"step_T": 0.5e-3}, {"penalty": 1000.0}):
+        for kw in ({}, {"refine": 2.0}, {"step_T": 0.5e-3}, {"penalty": 10 * PENALTY}):
             out.append(_point(name, b, **kw))
             print(json.dumps(out[-1]), file=sys.stderr, flush=True)
     json.dump(out, sys.stdout, indent=1)
