@@ -72,9 +72,14 @@ def test_pyproject_fallback(tmp_path):
 
 
 def test_exit_codes_are_documented_in_the_readme(capsys):
-    text = (ROOT / "README.md").read_text()
-    section = text[text.index("Exit codes") :]
+    """The README names every exit code in one line and links the table in docs/cli.md."""
+    readme = (ROOT / "README.md").read_text()
+    line = readme[readme.index("Exit codes:"):].split("(")[0]
     for code in ("0", "1", "2", "130", "141"):
-        assert re.search(rf"\|\s*`{code}`\s*\|", section), f"exit code {code} not in README"
+        assert re.search(rf"\b{code}\b", line), f"exit code {code} not in the README's line"
+    assert "docs/cli.md#exit-codes" in readme
+    section = (ROOT / "docs" / "cli.md").read_text().split("## Exit codes", 1)[1]
+    for code in ("0", "1", "2", "130", "141"):
+        assert re.search(rf"\|\s*`{code}`\s*\|", section), f"exit code {code} not in docs/cli.md"
     assert main(["static", "no-such-scene", "--field-mt", "1"]) == EXIT_BAD_INPUT
     assert "unknown scene" in capsys.readouterr().err
