@@ -57,8 +57,8 @@ def simulate_scene_frames(
     target: str, seconds: float | None = None, fps: float = 30.0, preset: str | None = None
 ) -> SceneFrames:
     """Run a scene (or env id) under its paper profile and keep frames at about ``fps``."""
-    from magbots.physics.builder import build
     from magbots.locomotion import Rollout
+    from magbots.physics.builder import build
     from magbots.scene import load_scene
 
     scene = load_scene(scene_of(target))

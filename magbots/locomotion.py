@@ -52,10 +52,10 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from magbots.physics.builder import build
-from magbots.physics.model import BuiltModel
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
 from magbots.errors import InputError
+from magbots.physics.builder import build
+from magbots.physics.model import BuiltModel
 from magbots.presets import Preset
 from magbots.profiles import CRAWLERS, CrawlerCycle, CrawlerDirection, FieldProfile
 from magbots.scene import Scene, load_scene

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from magbots import measure
-from magbots.physics import build
 from magbots.calibration import REFERENCE, eight_cell_metrics
 from magbots.io import atomic_path, atomic_write_json
+from magbots.physics import build
 from magbots.reports import static_point
 from magbots.scene import load_scene
 from magbots.statics import StaticSolver

@@ -85,10 +85,10 @@ import math
 import mujoco
 import numpy as np
 
-from magbots.physics.builder import build
-from magbots.physics.model import BuiltModel
 from magbots.errors import InputError
 from magbots.locomotion import DEFAULT_CONTROL_DT_S, DEFAULT_DAMPING_TIME_S, Rollout
+from magbots.physics.builder import build
+from magbots.physics.model import BuiltModel
 from magbots.presets import Preset
 from magbots.profiles import SWIMMER_PHASES, SwimmerCycle, register_paper_profile
 from magbots.scene import Scene, load_scene

@@ -21,9 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from magbots import theory
-from magbots.physics import build
 from magbots.design import Cell, Film, Joint, Structure
 from magbots.materials import get_material
+from magbots.physics import build
 from magbots.scene import Arena, FieldSpec, Scene
 from magbots.statics import StaticSolver
 

@@ -45,5 +45,6 @@ def test_chain_sticks_below_and_slides_above_the_friction_angle(floor_contact):
     # MuJoCo's soft contacts creep below the friction angle (measured 0.71 mm with the edge
     # points, 0.017 mm with the box geoms, in 0.3 s); a slide at mu x 0.6 would be 69 mm
     assert stuck < 2.0, stuck
-    expected = 0.5 * 9.81 * (math.sin(math.atan(1.25)) - CRAWLER_MU * math.cos(math.atan(1.25))) * 0.3**2 * 1e3
+    theta = math.atan(1.25)
+    expected = 0.5 * 9.81 * (math.sin(theta) - CRAWLER_MU * math.cos(theta)) * 0.3**2 * 1e3
     assert sliding == pytest.approx(expected, rel=0.05), (sliding, expected)

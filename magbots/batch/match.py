@@ -16,9 +16,9 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
+from magbots.batch.vector_env import WARP_FLOOR_CONTACT
 from magbots.errors import InputError
 from magbots.locomotion import DEFAULT_DAMPING_TIME_S, apply_joint_damping
-from magbots.batch.vector_env import WARP_FLOOR_CONTACT
 from magbots.physics import build
 from magbots.presets import get_preset
 from magbots.scene import load_scene

@@ -40,7 +40,6 @@ from magbots.batch.sim import BatchSim
 from magbots.errors import InputError
 from magbots.gym.base import MagbotsEnv
 
-
 #: The floor contact the batch builds (see _template_env): the segments' own geoms.
 WARP_FLOOR_CONTACT = "shape"
 

@@ -65,10 +65,10 @@ import numpy as np
 
 from magbots import theory
 from magbots.bench import best_wall_s, format_table
-from magbots.physics import BuiltModel, build
-from magbots.physics.builder import cell_bending_stiffness
 from magbots.diagnostics import state_is_finite
 from magbots.measure import amplitude_m, centerline, energies
+from magbots.physics import BuiltModel, build
+from magbots.physics.builder import cell_bending_stiffness
 from magbots.presets import PRESETS, Preset
 from magbots.scene import Scene, load_scene, scene_names
 from magbots.statics import StaticSolver

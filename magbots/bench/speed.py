@@ -24,8 +24,8 @@ import mujoco
 import numpy as np
 
 from magbots.bench import best_wall_s, format_table
-from magbots.physics import build
 from magbots.errors import MagbotsError
+from magbots.physics import build
 from magbots.scene import load_scene, scene_names
 from magbots.statics import StaticSolver
 

@@ -25,11 +25,11 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
-from magbots.physics.builder import build
-from magbots.physics.model import BuiltModel
 from magbots.diagnostics import collect_warnings, reset_warnings
 from magbots.errors import InputError
 from magbots.locomotion import DEFAULT_DAMPING_TIME_S, apply_joint_damping
+from magbots.physics.builder import build
+from magbots.physics.model import BuiltModel
 from magbots.presets import get_preset
 from magbots.scene import SEGMENT_SHAPES, Scene, load_scene
 
