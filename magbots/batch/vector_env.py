@@ -53,20 +53,11 @@ def _template_env(env_id: str, env_kwargs: dict[str, Any]) -> tuple[MagbotsEnv, 
     env = gym.make(env_id, **env_kwargs).unwrapped
     if not isinstance(env, MagbotsEnv):
         raise InputError("env_id", env_id, "a magbots env id (magbots.registration.ENV_IDS)")
-    cls = type(env)
-    # the crawlers' crawl-keeping option (magbots/gym/crawler.py) adds a reward term and a
-    # termination; off (its default) they are inert, and the batch does not compute them
-    flight_off = (getattr(env, "flight_penalty_weight", 0.0) == 0.0
-                  and getattr(env, "max_flight_height_mm", None) is None)
-    inert_override = flight_off and hasattr(env, "flight_height_mm")
-    if inert_override is False and cls._reward_terms is not MagbotsEnv._reward_terms:
+    unsupported = env.batch_unsupported()
+    if unsupported:
         raise NotImplementedError(
-            f"{env_id}: the crawl-keeping option (flight_penalty_weight, max_flight_height_mm) "
-            "is not computed by the batched env; train it with the CPU envs")
-    if env._extra_observation_names():
-        raise NotImplementedError(
-            f"{env_id}: {cls.__name__} overrides the reward or the observation; the batched "
-            "env computes only MagbotsEnv's own terms")
+            f"{env_id}: the batched env does not compute {', '.join(unsupported)}; "
+            "use the CPU envs for it")
     return env, spec.max_episode_steps
 
 

@@ -79,16 +79,16 @@ def _summary(p: dict) -> dict:
 
 
 def _reduced(scene: Scene, fields_mT: tuple[float, ...]) -> dict[float, dict]:
-    from magbots.commands.static import field_vector_T
     from magbots.physics import build
     from magbots.reports import static_point
+    from magbots.reports_2d import field_vector_T
     from magbots.statics import StaticSolver
 
     built = build(scene)
     out = {}
     for b in fields_mT:
         solver = StaticSolver(built)
-        out[b] = _summary(static_point(built, solver, solver.solve(field_vector_T(b))))
+        out[b] = _summary(static_point(built, solver, solver.solve(field_vector_T(built.scene, b))))
     return out
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 
 from magbots import api
-from magbots.api import field_vector_T  # noqa: F401  (re-exported: other commands import it here)
 from magbots.commands._common import add_preset, emit, field_mT
 from magbots.statics import METHODS
 

@@ -325,6 +325,16 @@ class MagbotsEnv(gym.Env, EzPickle):
     def _extra_observation_names(self) -> list[str]:
         return []
 
+    def batch_unsupported(self) -> list[str]:
+        """What this env computes that the batched env (:mod:`magbots.batch`) does not: an
+        overridden reward or extra observations (empty: the batch reproduces it)."""
+        out = []
+        if type(self)._reward_terms is not MagbotsEnv._reward_terms:
+            out.append(f"{type(self).__name__}'s own reward terms")
+        if self._extra_observation_names():
+            out.append(f"{type(self).__name__}'s extra observations")
+        return out
+
     def _extra_observation(self) -> np.ndarray:
         return np.zeros(0)
 

@@ -96,6 +96,16 @@ class _CrawlerBase(MagbotsEnv):
         terms["flight"] = -self.flight_penalty_weight * max(h, 0.0)
         return terms
 
+    def batch_unsupported(self) -> list[str]:
+        """The crawl-keeping options, where switched on: off (the default) their reward term
+        is 0 and they never terminate, so the batch's MagbotsEnv terms are the env's."""
+        out = [f"{type(self).__name__}'s extra observations"] if self._extra_observation_names() else []
+        if self.flight_penalty_weight != 0.0:
+            out.append("flight_penalty_weight")
+        if self.max_flight_height_mm is not None:
+            out.append("max_flight_height_mm")
+        return out
+
     def _task_terminated(self) -> bool:
         limit = self.max_flight_height_mm
         return limit is not None and self._current_flight_mm() > limit
