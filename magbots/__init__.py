@@ -29,6 +29,7 @@ _LAZY = {
     "crawl": "magbots.api",
     "swim": "magbots.api",
     "chain": "magbots.api",
+    "field_vector_T": "magbots.api",
     "StaticPoint": "magbots.results",
     "Sweep": "magbots.results",
     "CrawlResult": "magbots.results",

@@ -46,7 +46,7 @@ import numpy as np
 from magbots.errors import InputError
 from magbots.presets import Preset
 from magbots.results import CrawlResult, StaticPoint, Sweep, SwimResult
-from magbots.scene import KNOWN_EFFECTS, Scene, scene_from_dict
+from magbots.scene import KNOWN_EFFECTS, FieldSpec, Scene, scene_from_dict
 from magbots.scene import load_scene as _load_scene_file
 
 __all__ = [
@@ -105,9 +105,22 @@ def chain(
     return scene_from_dict({"structure": table}, file="magbots.chain()").structure
 
 
-def field_vector_T(field_mT: float) -> np.ndarray:
-    """The scenes' field convention: vertical (z), upward positive; mT in, tesla out."""
-    return np.array([0.0, 0.0, float(field_mT) * 1e-3])
+def field_vector_T(field_mT: float, scene: SceneLike | None = None) -> np.ndarray:
+    """The field vector in tesla of the CLI's one ``--field-mt`` value: along the scene's
+    ``field.drive_axis`` (the chains: z, vertical, upward positive; rings and lattices:
+    their in-plane axis). Without a scene, the default field's axis (z). One rule with
+    :func:`magbots.reports_2d.field_vector_T`, which the CLI uses.
+
+    >>> import magbots
+    >>> magbots.field_vector_T(10).tolist()
+    [0.0, 0.0, 0.01]
+    >>> magbots.field_vector_T(10, "ring-outside").tolist()
+    [0.0, 0.01, 0.0]
+    """
+    from magbots.reports_2d import field_along_T
+
+    axis = FieldSpec.drive_axis if scene is None else load_scene(scene).field.drive_axis
+    return field_along_T(axis, float(field_mT))
 
 
 def static(

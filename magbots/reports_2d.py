@@ -27,12 +27,17 @@ from magbots.scene import Scene
 AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
 
 
+def field_along_T(axis: str, field_mT_value: float) -> np.ndarray:
+    """A field of ``field_mT_value`` mT along ``axis`` ("x", "y" or "z"), in tesla."""
+    out = np.zeros(3)
+    out[AXIS_INDEX[axis]] = field_mT_value * 1e-3
+    return out
+
+
 def field_vector_T(scene: Scene, field_mT_value: float) -> np.ndarray:
     """The CLI's single field value, applied along the scene's drive axis (1D scenes: z,
     vertical, upward positive: unchanged)."""
-    out = np.zeros(3)
-    out[AXIS_INDEX[scene.field.drive_axis]] = field_mT_value * 1e-3
-    return out
+    return field_along_T(scene.field.drive_axis, field_mT_value)
 
 
 def make_solver(built: BuiltModel, method: str = "auto"):

@@ -7,22 +7,11 @@ import json
 
 import mujoco
 import numpy as np
+from contracts import STATIC_KEYS
 
 from magbots.cli import main
 from magbots.physics import build
 from magbots.scene import load_scene
-
-STATIC_KEYS = {
-    "scene",
-    "field_mT",
-    "amplitude_mm",
-    "shape_mm",
-    "strain_energy_mJ",
-    "magnetic_energy_mJ",
-    "converged",
-    "warnings",
-    "wall_s",
-}
 
 
 def run_json(capsys, argv):

@@ -9,6 +9,8 @@ import pytest
 
 pytest.importorskip("skfem")
 
+from contracts import STATIC_KEYS
+
 from magbots.cli import main
 
 
@@ -36,19 +38,7 @@ def test_a_joint_folds_towards_its_film_and_is_blocked_the_other_way(capsys):
 def test_reference_prints_the_static_keys_plus_mesh(capsys):
     rc, p = _reference(capsys, "cantilever", "--field-mt", "5")
     assert rc == 0
-    for key in (
-        "scene",
-        "field_mT",
-        "amplitude_mm",
-        "shape_mm",
-        "strain_energy_mJ",
-        "magnetic_energy_mJ",
-        "converged",
-        "warnings",
-        "wall_s",
-        "mesh",
-    ):
-        assert key in p
+    assert STATIC_KEYS | {"mesh"} <= set(p)
     assert set(p["strain_energy_mJ"]) == {"film", "cells", "total"}
     assert p["mesh"]["dofs"] == 2 * p["mesh"]["nodes"] > 0
     # work of the field = twice the stored energy in the linear regime (uniform couple)
