@@ -31,6 +31,7 @@ from magbots.training.evaluate import (
     baseline_metrics,
     make_env,
     paper_profile_of,
+    rollout_in_env,
     switching_choice,
 )
 from magbots.training.run import git_state
@@ -117,6 +118,29 @@ def test_gait_check_rejects_flight_and_admits_the_paper_crawl():
     assert baseline_opt.gait_violation(gait, 60.0, threshold) is None
     assert "flies" in baseline_opt.gait_violation(gait, None, gait["max_com_height_mm"] / 2)
     assert "pitch" in baseline_opt.gait_violation(gait, 1.0, None)
+
+
+def test_a_rollout_that_flies_says_it_ended_early():
+    # a strong constant field launches the crawler; the flight option at 0.01 mm ends it
+    kwargs = {**FAST, "coil_limit_mT": 28.0, "max_flight_height_mm": 0.01}
+    record, env = rollout_in_env("magbots/Crawler-v0", kwargs, lambda obs, t: [1.0], 1.0)
+    env.close()
+    assert record.ended == "flight" and record.completed
+    assert record.times_s[-1] < 1.0 - 1e-6
+    whole, env = rollout_in_env("magbots/Crawler-v0", {**FAST, "coil_limit_mT": 28.0},
+                                lambda obs, t: [0.0], 0.2)
+    env.close()
+    assert whole.ended == "window"
+
+
+def test_the_table_flags_a_policy_whose_episode_ended_early():
+    policy = {"speed_mm_s": 78.5, "duration_s": 3.1, "ended": "flight",
+              "pitch_range_deg": [-48.0, 62.0], "max_com_height_mm": 10.0}
+    assert "ended at 3.1 of 5.0 s (flight)" in rerun._gait(policy, window_s=5.0)
+    assert "ended" not in rerun._gait({**policy, "duration_s": 5.0}, window_s=5.0)
+    # files made before the key existed still get flagged, from the duration alone
+    old = {k: v for k, v in policy.items() if k != "ended"}
+    assert "ended at 3.1 of 5.0 s (terminated)" in rerun._gait(old, window_s=5.0)
 
 
 # -- DualCrawler-v0: the switching field ------------------------------------------------------

@@ -262,6 +262,9 @@ class EnvRecord:
         completed: no instability stopped it.
         warnings: what stopped it.
         pitch_deg: (n,) body pitch (empty if not recorded).
+        ended: why the rollout stopped: "window" (it ran the whole window), "flight"
+            (the crawler's flight termination), "pitch_guard", "terminated" (another
+            task termination) or "unstable".
     """
 
     times_s: np.ndarray
@@ -272,6 +275,7 @@ class EnvRecord:
     completed: bool
     warnings: list[str] = field(default_factory=list)
     pitch_deg: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ended: str = "window"
 
 
 def rollout_in_env(
@@ -298,14 +302,14 @@ def rollout_in_env(
 
     times, coms, centres = [0.0], [base._compute_com()], [centre()]
     fields, qpos, pitch = [0.0], [base.data.qpos.copy()], [pitch_deg(base)]
-    completed, warnings = True, []
+    completed, warnings, ended = True, [], "window"
     for _ in range(n_steps):
         action = np.asarray(act(obs, base.data.time), dtype=np.float32).reshape(
             env.action_space.shape
         )
         obs, _, terminated, truncated, info = env.step(np.clip(action, -1.0, 1.0))
         if info.get("sim_unstable"):
-            completed, warnings = False, list(info.get("sim_warnings", []))
+            completed, warnings, ended = False, list(info.get("sim_warnings", [])), "unstable"
             break
         times.append(float(base.data.time))
         coms.append(base._compute_com())
@@ -313,6 +317,9 @@ def rollout_in_env(
         fields.append(float(info["field_mT"][0]))
         qpos.append(base.data.qpos.copy())
         pitch.append(pitch_deg(base))
+        if terminated:
+            ended = ("flight" if info.get("flight_terminated")
+                     else "pitch_guard" if info.get("pitch_guard") else "terminated")
         if terminated or truncated:
             break
     record = EnvRecord(
@@ -324,6 +331,7 @@ def rollout_in_env(
         completed,
         warnings,
         np.array(pitch),
+        ended,
     )
     return record, env
 
@@ -352,7 +360,8 @@ def metrics_of_record(env: Any, record: EnvRecord) -> dict:
     for key, value in list(out.items()):
         if not math.isfinite(value):
             out[key] = None
-    out.update(duration_s=elapsed, completed=record.completed, warnings=list(record.warnings))
+    out.update(duration_s=elapsed, completed=record.completed, warnings=list(record.warnings),
+               ended=record.ended)
     # How it moved: a crawl stays within tens of degrees and a few mm off the substrate; a
     # body that flips or tumbles shows here (crawl() and swim() do not report these).
     if len(record.pitch_deg):

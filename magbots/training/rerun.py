@@ -362,10 +362,15 @@ def _fmt(value: Any, spec: str = ".2f") -> str:
     return format(value, spec)
 
 
-def _gait(metrics: dict | None, crawler: bool = True) -> str:
+def _gait(metrics: dict | None, crawler: bool = True, window_s: float | None = None) -> str:
     if not metrics:
         return "-"
     parts = []
+    duration = metrics.get("duration_s")
+    if window_s is not None and duration is not None and duration < window_s - 1e-6:
+        # the episode ended before the window: its speed is over the shorter time
+        why = metrics.get("ended") or "terminated"
+        parts.append(f"**ended at {duration:.1f} of {window_s:.1f} s ({why})**")
     if metrics.get("pitch_range_deg"):
         lo, hi = metrics["pitch_range_deg"]
         parts.append(f"{lo:.0f}..{hi:.0f} deg")
@@ -411,6 +416,7 @@ def table_rows(out_dir: Path, groups: tuple[str, ...] = GROUPS) -> list[dict[str
                 "optimizer_wall_s": (opt or {}).get("wall_s"),
                 "policy_mm_s": ((ev or {}).get("policy") or {}).get(key),
                 "policy_gait": (ev or {}).get("policy"),
+                "window_s": ((ev or {}).get("measurement") or {}).get("window_s"),
                 "policy_timesteps": (run or {}).get("trained_timesteps"),
                 "policy_train_wall_s": wall,
                 "git": sorted({(d or {}).get("git_revision") or "?"
@@ -435,7 +441,9 @@ def table_markdown(rows: list[dict[str, Any]], title: str = "Training re-run") -
         "upward), deterministic policy from rest over the paper's window; the paper profile "
         "and the optimized profile measured by crawl() / swim() on the same env. "
         "`crawl-keeping`: the ppo.yml variant `crawl` (the env's flight option; for the "
-        "optimized profile its max_com_height_mm check).",
+        "optimized profile its max_com_height_mm check). A policy whose episode ended "
+        "before the window (flight, pitch guard) says so in its gait; its speed is over "
+        "the time it ran.",
         "",
         "| env | crawl-keeping | paper profile | optimized profile | policy (PPO) | "
         "policy gait | optimizer: evals, wall | PPO: steps, train wall |",
@@ -447,7 +455,7 @@ def table_markdown(rows: list[dict[str, Any]], title: str = "Training re-run") -
         ppo_cost = (f"{r['policy_timesteps']}, {_fmt(r['policy_train_wall_s'], '.0f')} s"
                     if r["policy_timesteps"] is not None else "-")
         run = "" if r["run"].endswith(("-ppo", f"-ppo-{CRAWL_VARIANT}")) else f" ({r['run']})"
-        gait = _gait(r["policy_gait"], crawler=r["metric"] == "speed_mm_s")
+        gait = _gait(r["policy_gait"], crawler=r["metric"] == "speed_mm_s", window_s=r.get("window_s"))
         lines.append(
             f"| {r['env']}{run} | {'on' if r['crawl_keeping'] else 'off'} | "
             f"{_fmt(r['paper_mm_s'])} | {_fmt(r['optimized_mm_s'])} | "
