@@ -40,7 +40,7 @@ class LowestPoint:
 class _CrawlerBase(MagbotsEnv):
     """What both crawlers share: progress along the scene's forward x (see CRAWLERS), and
     the options that keep the task a crawl (``flight_penalty_weight``,
-    ``max_flight_height_mm``)."""
+    ``max_flight_height_mm``, ``healthy_reward``)."""
 
     default_cycle_period_s = 1.0  # the paper-profile reference, CrawlerCycle(frequency_hz=1)
 
@@ -49,6 +49,7 @@ class _CrawlerBase(MagbotsEnv):
         forward_direction: int = +1,
         flight_penalty_weight: float = 0.0,
         max_flight_height_mm: float | None = None,
+        healthy_reward: float = 0.0,
         **kwargs: Any,
     ):
         if forward_direction not in (1, -1) or isinstance(forward_direction, bool):
@@ -64,6 +65,7 @@ class _CrawlerBase(MagbotsEnv):
             if max_flight_height_mm is None
             else _check_number("max_flight_height_mm", max_flight_height_mm, 0.0, lo_open=True)
         )
+        self.healthy_reward = _check_number("healthy_reward", healthy_reward, 0.0)
         self._step_flight_mm: float | None = None  # this step's h, computed once (reward)
         super().__init__(**kwargs)
         bodies = {s.body_id for s in self.built.segments}
@@ -80,6 +82,7 @@ class _CrawlerBase(MagbotsEnv):
             forward_direction=forward_direction,
             flight_penalty_weight=flight_penalty_weight,
             max_flight_height_mm=max_flight_height_mm,
+            healthy_reward=healthy_reward,
             **self._ezpickle_kwargs,
         )
 
@@ -94,6 +97,7 @@ class _CrawlerBase(MagbotsEnv):
         terms = super()._reward_terms(com_before_m, com_after_m, field_mT)
         h = self._step_flight_mm = self.flight_height_mm()
         terms["flight"] = -self.flight_penalty_weight * max(h, 0.0)
+        terms["healthy"] = self.healthy_reward
         return terms
 
     def batch_unsupported(self) -> list[str]:
@@ -104,6 +108,8 @@ class _CrawlerBase(MagbotsEnv):
             out.append("flight_penalty_weight")
         if self.max_flight_height_mm is not None:
             out.append("max_flight_height_mm")
+        if self.healthy_reward != 0.0:
+            out.append("healthy_reward")
         return out
 
     def _task_terminated(self) -> bool:
@@ -161,6 +167,7 @@ class CrawlerEnv(_CrawlerBase):
     | reward_progress | progress_reward_weight * COM speed along forward / body length (1/s) |
     | reward_field_cost | -field_cost_weight * (B_z / coil_limit_mT)^2 |
     | reward_flight | -flight_penalty_weight * max(h, 0), h = ``info["flight_height_mm"]`` |
+    | reward_healthy | healthy_reward, every step the episode runs |
 
     The terms sum exactly to the reward. ``h`` is the height of the body's lowest point
     above the substrate (mm): 0 while any part touches it. A learned gait may bound (PPO's
@@ -168,13 +175,16 @@ class CrawlerEnv(_CrawlerBase):
     0: off) makes flying cost, and ``max_flight_height_mm`` (default None: off) ends the
     episode (terminated, ``info["flight_terminated"] = True``) once h exceeds it, so the task
     stays a crawl. A flat crawler stands at h ~ 0; a storage stroke lifts its middle, not
-    its lowest point.
+    its lowest point. A termination alone rewards ending the episode when the steps left
+    would earn less than one lunge: ``healthy_reward`` (per step, default 0: off; as
+    Gymnasium's Hopper) makes leaving the floor forfeit the bonus of every step not run.
 
     ## Arguments
 
     ``forward_direction`` (+1: reward the scene's forward, -x; -1: reward the other way),
     ``flight_penalty_weight`` (>= 0, reward per mm of flight height per step),
-    ``max_flight_height_mm`` (> 0 or None), then every argument of
+    ``max_flight_height_mm`` (> 0 or None), ``healthy_reward`` (>= 0, reward per step),
+    then every argument of
     :class:`magbots.gym.base.MagbotsEnv` (preset, frame_skip = 20 by default: dt = 10 ms
     with the balanced preset, coil_limit_mT = 50, damping_time_s, substrate_friction,
     reward weights, reset_noise_scale, render_mode, width, height).

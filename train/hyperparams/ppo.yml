@@ -21,7 +21,13 @@ _crawl_keeping: &crawl_keeping
   # ends once the body's lowest point is 2 mm above the floor. The paper profile's own gait
   # lifts its lowest point at most 0.011 mm (crawler, 28 mT) / 0.019 mm (dual, 30 mT) over 3 s
   # at balanced (measured with the env's info['flight_height_mm']); the former PPO gait bounded 19 mm.
-  env_kwargs: {max_flight_height_mm: 2.0}
+  # A termination alone pays a policy to end the episode: at 23470fc PPO learned to lunge and
+  # leave the floor (dual crawler: 131 mm/s for 0.1 s, then terminated; crawler: ended at
+  # 3.1 of 5 s). healthy_reward (per step, as Gymnasium's Hopper) makes leaving forfeit the
+  # steps not run: 0.5 = the progress reward of 0.5 body lengths/s, about the paper's best
+  # crawl (0.56 BL/s); over the discount horizon 1/(1 - gamma) = 100 steps that is 50,
+  # against ~17 for that lunge (sum of progress 1.7 BL/s over 10 steps).
+  env_kwargs: {max_flight_height_mm: 2.0, healthy_reward: 0.5}
   optimizer: {max_com_height_mm: 10.0}
 # =========================================================================================
 
