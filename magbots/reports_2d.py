@@ -36,16 +36,12 @@ def field_vector_T(scene: Scene, field_mT_value: float) -> np.ndarray:
 
 
 def make_solver(built: BuiltModel, method: str = "auto"):
-    """The static solver for this structure: planar (rings; its own Newton with the
-    relaxation as fallback, ``method`` must be "auto") or the chains' own."""
+    """The static solver for this structure (``method``: auto, newton or relaxation):
+    planar (rings and lattices, magbots.statics_planar) or the chains' own."""
     if built.scene.structure.closed:
-        from magbots.errors import InputError
         from magbots.statics_planar import PlanarStaticSolver
 
-        if method != "auto":
-            raise InputError("method", method, "auto for a ring or lattice (its planar Newton "
-                             "falls back to the relaxation by itself)")
-        return PlanarStaticSolver(built)
+        return PlanarStaticSolver(built, method)
     from magbots.statics import StaticSolver
 
     return StaticSolver(built, method)
@@ -101,6 +97,7 @@ def planar_point(built: BuiltModel, solver, result) -> dict[str, Any]:
         "converged": bool(result.converged),
         "relaxation_steps": int(result.steps),
         "static_method": result.method,
+        "static_fallback": getattr(result, "fallback", None),
         "force_residual": float(result.residual) if np.isfinite(result.residual) else None,
         "warnings": list(result.warnings),
         "wall_s": float(result.wall_s),

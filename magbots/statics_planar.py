@@ -37,10 +37,13 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from magbots import measure
+from magbots import measure, statics_contact
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
+from magbots.errors import InputError
+from magbots.physics import cell_contact
 from magbots.physics.model import BuiltModel
-from magbots.statics import StaticResult, StaticSolver
+from magbots.statics import CONTACT_PENALTY_FACTOR, METHODS, StaticResult, StaticSolver
+from magbots.statics_problem import BoxOutlines, CellContact, ChainProblem, NotPlanar, PointCoordinates
 
 NEWTON_MAX_ITERATIONS = 40
 NEWTON_FD_STEP_RAD = 1e-7
@@ -64,6 +67,190 @@ SNAP_JUMP_RAD = 0.25
 #: strain energy (J) below which a state counts as the unloaded rest state (the interaction
 #: prestresses ring-inside at zero field by 7e-8 J; the rings store 0.07 mJ at 5 mT)
 AT_REST_J = 1e-6
+#: the energy solve (_EnergyNewton): largest closure gap, penetration and gap of a contact
+#: carrying force (m); cell-contact candidates are the corners within CONTACT_REACH_FACTOR
+#: cell thicknesses of a face; candidate sets tried per solve
+GAP_TOLERANCE_M = 1e-9
+CONTACT_REACH_FACTOR = 0.5
+CONTACT_ROUNDS = 4
+
+
+class _EnergyNewton:
+    """The exact-Hessian energy solve of a 2D structure: magbots.statics_problem.ChainProblem
+    in the x-y plane with the loop closures and lattice pins as PointCoincidence equalities,
+    held platen corners as PointCoordinates, cell contact as CellContact inequalities and
+    each only where the scene names it (a scene with the magnetic interaction is refused:
+    NotPlanar, see below), solved by magbots.statics_contact (augmented Lagrangian, Newton
+    inner solves, only stable equilibria accepted). Ring 0's root slides are fixed. Its turn
+    is held first (a symmetric structure's balance does not turn it, and a free turn lets a
+    reversed field flip a folded shape round by half a turn instead of unfolding it), then
+    released and the solve resumed wherever the field still exerts a net torque on it
+    (above the force tolerance); at zero field it stays held (the energy does not depend on
+    it)."""
+
+    def __init__(self, built: BuiltModel, model: mujoco.MjModel, fixed_slides: list[int]):
+        self.built, self.model = built, model
+        m = model
+        ref = mujoco.MjData(m)
+        mujoco.mj_kinematics(m, ref)
+        pairs = []
+        for e in range(m.neq):
+            if m.eq_type[e] != mujoco.mjtEq.mjEQ_CONNECT or m.eq_objtype[e] != mujoco.mjtObj.mjOBJ_SITE:
+                raise NotPlanar(f"equality {m.equality(e).name!r} is not a site connect")
+            a, b = int(m.eq_obj1id[e]), int(m.eq_obj2id[e])
+            pairs.append(((int(m.site_bodyid[a]), ref.site_xpos[a].copy()),
+                          (int(m.site_bodyid[b]), ref.site_xpos[b].copy())))
+        moments = [(s.body_id, s.moment_body_Am2) for s in built.segments if np.any(s.moment_body_Am2)]
+        self.problem = ChainProblem.of_model(m, moments, plane="xy", closures=pairs)
+        self.kinematics = self.problem.kinematics
+        self.n_closure_rows = 2 * len(pairs)
+        self.outlines, self.box_pairs = None, []
+        if built.scene.has("cell-contact"):
+            self._contact_geometry()
+        if built.interaction is not None:
+            # measured on ring-inside at -30 mT: the generalized force (surface-charge
+            # quadrature) differs from the gradient of energy_J (volume quadrature) by 12 %,
+            # so a line search on the energy stalls; the finite-difference Newton on the
+            # force balance (the fallback path) handles it
+            raise NotPlanar("the magnetic interaction's force is not the gradient of its "
+                            "energy (their quadratures differ)")
+        self.fixed_slides = list(fixed_slides)
+        self.turn_dof = int(built.root_dofs[2])
+        slide = m.jnt_type[m.dof_jntid] == mujoco.mjtJoint.mjJNT_SLIDE
+        self.scale = np.where(slide, built.scene.structure.cells[0].length_m, 1.0)
+        stiffest = max(float(np.max(self.problem.stiffness, initial=0.0)),
+                       float(np.max(self.problem.tendon_stiffness, initial=0.0)))
+        self.shortest_m = min(g.length_m for g in built.segments)
+        self._stiffest = stiffest
+        self._max_moment = max((float(np.linalg.norm(s.moment_body_Am2)) for s in built.segments),
+                               default=0.0)
+        self._lam: dict[tuple[int, int], float] = {}
+        self._mu: np.ndarray | None = None
+        self.holds: PointCoordinates | None = None
+        self.last: statics_contact.Solution | None = None
+
+    def forget(self) -> None:
+        """Drop the warm-start multipliers."""
+        self._lam, self._mu = {}, None
+
+    def _contact_geometry(self) -> None:
+        """The colliding segment boxes and the pairs MuJoCo lets collide (contype and
+        conaffinity, no parent-child pair, no excluded body pair)."""
+        m = self.model
+        bodies = {s.body_id for s in self.built.segments}
+        geoms = [g for g in range(m.ngeom) if int(m.geom_bodyid[g]) in bodies
+                 and m.geom_contype[g] & cell_contact.CELL_BIT]
+        self.outlines = BoxOutlines.of(self.kinematics, geoms)
+        excluded = {int(s) for s in m.exclude_signature}
+        filter_parent = not (m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_FILTERPARENT)
+        pairs = []
+        for i, gi in enumerate(geoms):
+            for j in range(i + 1, len(geoms)):
+                gj = geoms[j]
+                bi, bj = int(m.geom_bodyid[gi]), int(m.geom_bodyid[gj])
+                if bi == bj or ((bi << 16) + bj) in excluded or ((bj << 16) + bi) in excluded:
+                    continue
+                if filter_parent and (m.body_parentid[bi] == bj or m.body_parentid[bj] == bi):
+                    continue
+                if not ((m.geom_contype[gi] & m.geom_conaffinity[gj])
+                        or (m.geom_contype[gj] & m.geom_conaffinity[gi])):
+                    continue
+                pairs.append((i, j))
+        self.box_pairs = pairs
+        self.reach_m = CONTACT_REACH_FACTOR * max(c.thickness_m for c in self.built.scene.structure.cells)
+
+    def hold(self, bodies, reference_world, axis: int, targets) -> None:
+        """Hold points along world axis ``axis`` (0: x, 1: y) at ``targets`` (m)."""
+        direction = np.zeros(3)
+        direction[axis] = 1.0
+        self.holds = PointCoordinates.of(self.kinematics, bodies, reference_world, direction, targets)
+        self.problem.holds = self.holds
+        self._mu = None
+
+    def release_holds(self) -> None:
+        self.holds = self.problem.holds = None
+        self._mu = None
+
+    def settings(self, field_T: np.ndarray, tol: float, released: list[int],
+                 turn: bool = False) -> statics_contact.Settings:
+        magnitude = float(np.linalg.norm(field_T))
+        load = max(magnitude, 1e-3) * max(self._max_moment, 1e-12)
+        free = np.ones(self.model.nv, dtype=bool)
+        free[[d for d in self.fixed_slides if d not in released]] = False
+        free[self.turn_dof] = turn and magnitude > 0.0
+        stiffest = max(self._stiffest, magnitude * self._max_moment)
+        return statics_contact.Settings(
+            force_tol_Nm=tol * load, gap_tol_m=GAP_TOLERANCE_M,
+            penalty_N_per_m=CONTACT_PENALTY_FACTOR * stiffest / self.shortest_m**2,
+            scale=self.scale, free=free)
+
+    def solve(self, q0: np.ndarray, field_T: np.ndarray, tol: float, released: list[int],
+              max_iterations: int | None = None) -> statics_contact.Solution:
+        """From q0 at ``field_T``; cell contact's candidate pairs are chosen at q0 and again
+        at each solution until the solution penetrates none of the new candidates."""
+        problem = self.problem
+        problem.field_T = np.asarray(field_T, dtype=float)
+        settings = self.settings(problem.field_T, tol, released)
+        if max_iterations is not None:
+            settings.max_iterations = int(max_iterations)
+        sol = self._solve_rounds(np.array(q0, dtype=float), settings)
+        if sol.converged and float(np.linalg.norm(field_T)) > 0.0:
+            torque = abs(self._turn_torque(sol))
+            if torque > settings.force_tol_Nm:
+                more = self._solve_rounds(sol.q, self.settings(problem.field_T, tol, released, True))
+                more.iterations += sol.iterations
+                sol = more
+        if sol.converged:
+            # no floor on a 2D structure: every inequality is a cell-contact candidate
+            self._lam = {k: float(v) for k, v in zip(self._keys, sol.lam, strict=True) if v > 0.0}
+            self._mu = sol.mu.copy()
+        self.last = sol
+        return sol
+
+    def _turn_torque(self, sol: statics_contact.Solution) -> float:
+        """The Lagrangian's generalized force on the held turn (N m)."""
+        problem, q = self.problem, sol.q
+        _, grad, _ = problem.energy_derivatives(q)
+        active = np.flatnonzero(sol.lam > 0.0)
+        force = grad - problem.inequality_jacobian(q, active).T @ sol.lam[active]
+        if len(sol.mu):
+            force = force + problem.equality_jacobian(q).T @ sol.mu
+        return float(force[self.turn_dof])
+
+    def _solve_rounds(self, q: np.ndarray, settings: statics_contact.Settings) -> statics_contact.Solution:
+        problem, sol, iterations = self.problem, None, 0
+        for _ in range(CONTACT_ROUNDS):
+            keys = self._candidates(q)
+            lam0 = np.array([self._lam.get(k, 0.0) for k in keys]) if keys else None
+            sol = statics_contact.solve(problem, q, settings, lam0, self._mu)
+            iterations += sol.iterations
+            if not sol.converged or self.outlines is None:
+                break
+            if self._settled(sol.q, keys):
+                break
+            q = sol.q
+        sol.iterations = iterations
+        return sol
+
+    def _candidates(self, q: np.ndarray) -> list[tuple[int, int]]:
+        if self.outlines is None:
+            self._keys = []
+            return []
+        corner, face = self.outlines.candidates(q, self.box_pairs, self.reach_m)
+        self.problem.cells = CellContact(self.outlines, corner, face) if len(corner) else None
+        self._keys = list(zip(corner.tolist(), face.tolist(), strict=True))
+        return self._keys
+
+    def _settled(self, q: np.ndarray, keys: list[tuple[int, int]]) -> bool:
+        """No candidate pair at q outside ``keys`` penetrates."""
+        corner, face = self.outlines.candidates(q, self.box_pairs, self.reach_m)
+        known = set(keys)
+        new = [i for i, k in enumerate(zip(corner.tolist(), face.tolist(), strict=True))
+               if k not in known]
+        if not new:
+            return True
+        gaps = CellContact(self.outlines, corner[new], face[new]).values(q)
+        return bool(np.min(gaps) >= -GAP_TOLERANCE_M)
 
 
 @dataclass
@@ -74,9 +261,17 @@ class PlanarResult(StaticResult):
 
 
 class PlanarStaticSolver:
-    """Statics of one built 2D structure; keeps its MjData so sweeps warm-start."""
+    """Statics of one built 2D structure; keeps its MjData so sweeps warm-start.
 
-    def __init__(self, built: BuiltModel):
+    ``method``: "newton" (the exact-Hessian energy solve, _EnergyNewton; a failure is
+    reported), "relaxation" (MuJoCo's dynamic relaxation, the reference), "auto" (newton,
+    falling back to the finite-difference Newton and relaxation path, _fallback_solve, with
+    ``StaticResult.fallback`` saying why)."""
+
+    def __init__(self, built: BuiltModel, method: str = "auto"):
+        if method not in METHODS:
+            raise InputError("method", method, ", ".join(METHODS))
+        self.method = method
         self.built = built
         self.relaxer = StaticSolver(built)
         self.model, self.data = self.relaxer.model, self.relaxer.data
@@ -112,6 +307,17 @@ class PlanarStaticSolver:
         # the equality constraints couples them (no contact, no interaction)
         self._colors = self._coloring()
         self._last_field = np.zeros(3)
+        self._released: list[int] = []
+        self.energy_newton: _EnergyNewton | None = None
+        self.energy_reason = ""
+        if method != "relaxation":
+            try:
+                self.energy_newton = _EnergyNewton(built, m, self._fixed_slides)
+            except NotPlanar as e:
+                self.energy_reason = str(e)
+                if method == "newton":
+                    raise InputError("method", "newton", f"auto or relaxation for scene "
+                                     f"{built.scene.name!r} ({e})") from e
 
     # --- forces and constraints -------------------------------------------------------------
     def _positions(self) -> None:
@@ -140,6 +346,41 @@ class PlanarStaticSolver:
         fixed = [d for d in self._fixed_slides if d not in dofs]
         self.free = np.array([d for d in range(m.nv) if d not in fixed], dtype=int)
         self._colors = self._coloring()
+        self._released = [int(d) for d in dofs]
+
+    def hold_points(self, points: list[tuple[int, np.ndarray]], axis: int, targets: np.ndarray) -> None:
+        """Hold material points (body, body-frame point) along world axis ``axis`` at
+        ``targets`` (m; a compression test's platens) in every following Newton solve, until
+        :meth:`release_points`. Change the targets with :meth:`set_hold_targets`."""
+        self._holds = (list(points), int(axis))
+        self._hold_targets = np.array(targets, dtype=float)
+        jac = np.zeros((3, self.model.nv))
+
+        def constraints(model, data):
+            values, rows = [], []
+            for (body, local), target in zip(self._holds[0], self._hold_targets, strict=True):
+                point = data.xpos[body] + data.xmat[body].reshape(3, 3) @ local
+                mujoco.mj_jac(model, data, jac, None, point, body)
+                values.append(point[axis] - target)
+                rows.append(jac[axis].copy())
+            return np.array(values), np.array(rows)
+
+        self.extra_constraints = constraints
+        if self.energy_newton is not None:
+            ref = mujoco.MjData(self.model)
+            mujoco.mj_kinematics(self.model, ref)
+            world = [ref.xpos[b] + ref.xmat[b].reshape(3, 3) @ local for b, local in points]
+            self.energy_newton.hold([b for b, _ in points], world, axis, self._hold_targets)
+
+    def set_hold_targets(self, targets: np.ndarray) -> None:
+        self._hold_targets[:] = targets
+        if self.energy_newton is not None and self.energy_newton.holds is not None:
+            self.energy_newton.holds.targets[:] = targets
+
+    def release_points(self) -> None:
+        self.extra_constraints = None
+        if self.energy_newton is not None:
+            self.energy_newton.release_holds()
 
     def _contact_force(self) -> np.ndarray:
         """The penalty contact's generalized force at the computed pose."""
@@ -362,9 +603,9 @@ class PlanarStaticSolver:
         return "stable"
 
     # --- relaxation -----------------------------------------------------------------------------
-    def _relax(self, field_T: np.ndarray, max_steps: int) -> StaticResult:
+    def _relax(self, field_T: np.ndarray, max_steps: int, tolerance: float | None = None) -> StaticResult:
         if self.interaction is None:
-            return self.relaxer.solve(field_T, max_steps=max_steps)
+            return self.relaxer.solve(field_T, tolerance=tolerance, max_steps=max_steps)
         m, d = self.model, self.data
         steps, previous, result = 0, None, None
         for _ in range(INTERACTION_MAX_ROUNDS):
@@ -374,7 +615,7 @@ class PlanarStaticSolver:
             budget = min(INTERACTION_REFRESH_STEPS, max_steps - steps)
             if budget <= 0:
                 break
-            result = self.relaxer.solve(field_T, max_steps=budget)
+            result = self.relaxer.solve(field_T, tolerance=tolerance, max_steps=budget)
             steps += result.steps
             if not state_is_finite(d):
                 break
@@ -395,10 +636,117 @@ class PlanarStaticSolver:
     def reset(self) -> None:
         self.relaxer.reset()
         self._last_field = np.zeros(3)
+        if self.energy_newton is not None:
+            self.energy_newton.forget()
 
     def solve(
         self, field_T: np.ndarray, tolerance: float | None = None, max_steps: int | None = None
     ) -> PlanarResult:
+        """The stable equilibrium at ``field_T`` (world, tesla) from the current state, by
+        ``self.method`` (class docstring)."""
+        if self.method == "relaxation":
+            return self._relaxation_solve(field_T, tolerance, max_steps)
+        if self.energy_newton is None:
+            result = self._fallback_solve(field_T, tolerance, max_steps)
+            result.fallback = f"no energy solver for this scene ({self.energy_reason})"
+            return result
+        t0 = time.perf_counter()
+        result = self._energy_solve(field_T, tolerance, max_steps)
+        if result.converged or self.method == "newton":
+            return result
+        fallback = f"the energy Newton solve failed ({'; '.join(result.warnings)})"
+        out = self._fallback_solve(field_T, tolerance, max_steps)
+        out.fallback = fallback
+        out.warnings.insert(0, f"fell back to the finite-difference Newton and relaxation: {fallback}")
+        out.wall_s = time.perf_counter() - t0
+        return out
+
+    def _prepare(self, field_T: np.ndarray) -> np.ndarray:
+        field_T = np.asarray(field_T, dtype=float)
+        self.built.set_field(self.data, field_T)
+        self.data.qvel[:] = 0.0
+        self.data.xfrc_applied[:] = 0.0
+        reset_warnings(self.data)
+        return field_T
+
+    def _load_scale(self, field_T: np.ndarray) -> float:
+        return max(float(np.linalg.norm(field_T)), 1e-3) * max(self._max_moment, 1e-12)
+
+    def _energy_solve(self, field_T: np.ndarray, tolerance: float | None,
+                      max_steps: int | None) -> PlanarResult:
+        """The exact-Hessian energy solve (_EnergyNewton) from the current state; on failure
+        the state is left where it started."""
+        t0 = time.perf_counter()
+        m, d = self.model, self.data
+        field_T = self._prepare(field_T)
+        tol = self.built.preset.static_tolerance if tolerance is None else tolerance
+        start = d.qpos.copy()
+        mujoco.mj_fwdPosition(m, d)
+        start_strain_J = measure.energies(self.built, d).strain_J
+        sol = self.energy_newton.solve(start, field_T, tol, self._released, max_steps)
+        iterations = sol.iterations
+        if not sol.converged:  # follow the branch from the last field in smaller steps
+            origin = self._last_field.copy()
+            for n in CONTINUATION_STEPS:
+                q = start
+                for k in range(1, n + 1):
+                    sol = self.energy_newton.solve(q, origin + (field_T - origin) * k / n, tol,
+                                                   self._released, max_steps)
+                    iterations += sol.iterations
+                    if not sol.converged:
+                        break
+                    q = sol.q
+                if sol.converged:
+                    break
+        sol.iterations = iterations
+        warnings: list[str] = []
+        converged = bool(sol.converged and np.all(np.isfinite(sol.q)))
+        if converged:
+            d.qpos[:] = sol.q
+        else:
+            d.qpos[:] = start
+            warnings.append(sol.reason or "the energy Newton solve did not converge")
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(m, d)
+        self._last_field = field_T.copy()
+        # the finite-difference path's convention: force + J^T multipliers = 0
+        self.multipliers = -sol.mu.copy() if converged else self.multipliers
+        self._newton_residual = sol.stationarity_Nm / self._load_scale(field_T)
+        if self.interaction is not None:
+            self.interaction.apply(m, d)
+        warnings = collect_warnings(d) + warnings
+        if not state_is_finite(d):
+            converged = False
+            warnings.append("non-finite state after the energy Newton solve")
+        branch_lost = converged and sol.escapes > 0 and start_strain_J >= AT_REST_J
+        return PlanarResult(field_T.copy(), converged, int(sol.iterations),
+                            self._newton_residual if converged else math.inf, warnings,
+                            time.perf_counter() - t0, "newton", branch_lost=branch_lost)
+
+    def _relaxation_solve(self, field_T: np.ndarray, tolerance: float | None,
+                          max_steps: int | None) -> PlanarResult:
+        """MuJoCo's dynamic relaxation from the current state (the reference), with the
+        magnetic interaction's wrenches refreshed as it goes."""
+        t0 = time.perf_counter()
+        field_T = self._prepare(field_T)
+        max_steps = self.built.preset.static_max_steps if max_steps is None else max_steps
+        relaxed = self._relax(field_T, max_steps, tolerance)
+        self._last_field = field_T.copy()
+        m, d = self.model, self.data
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(m, d)
+        if self.interaction is not None:
+            self.interaction.apply(m, d)
+        finite = state_is_finite(d)
+        residual = self._residual(self._load_scale(field_T)) if finite else math.inf
+        return PlanarResult(field_T.copy(), bool(relaxed.converged and finite), int(relaxed.steps),
+                            residual, list(relaxed.warnings), time.perf_counter() - t0,
+                            "relaxation")
+
+    def _fallback_solve(
+        self, field_T: np.ndarray, tolerance: float | None = None, max_steps: int | None = None
+    ) -> PlanarResult:
+        """The finite-difference Newton, continuation and relaxation path (module docstring)."""
         t0 = time.perf_counter()
         m, d = self.model, self.data
         preset = self.built.preset
@@ -479,7 +827,7 @@ class PlanarStaticSolver:
             warnings,
             time.perf_counter() - t0,
             method,
-            branch_lost,
+            branch_lost=branch_lost,
         )
 
     def _residual(self, scale: float) -> float:

@@ -23,8 +23,14 @@ Energy (J):
 Inequalities g(q) >= 0 (m): the floor gap of each contact point, z(p) - r - z_floor
 (box: its four corners in the plane, r = 0; capsule: its two end-sphere centres, r = its
 radius; sphere: its centre, r = its radius).
-Equalities c(q) = 0: point coincidences (PointCoincidence: a ring's loop closure); none on
-the open chains built today.
+Equalities c(q) = 0: point coincidences (PointCoincidence: a ring's loop closure, a
+lattice's corner pins) and held point coordinates (PointCoordinates: a compression test's
+platens); none on the open chains built today.
+Cell contact (CellContact, 2D structures): g(q) = n_B(q) . (p(q) - a_B(q)) >= 0 for a box
+corner p against a face of another box B (outward normal n_B turning with B, a_B the face's
+midpoint), one inequality per candidate (corner, face) pair.
+An extra energy term (``extra_energy``: E, dE/dq, d2E/dq2; e.g. the magnetic interaction of
+magbots.statics_planar) is added where a scene names one.
 """
 
 from __future__ import annotations
@@ -416,6 +422,189 @@ class PointCoincidence:
 
 
 @dataclass
+class PointCoordinates:
+    """Equality constraints c_i(q) = d_i . p_i(q) - t_i = 0 (m): material points held on
+    lines of fixed in-plane direction d_i (unit, (k, 2)) at offsets t_i, e.g. the corners
+    a compression test's rigid, frictionless platens touch. ``targets`` may be changed
+    between solves (the platens' travel)."""
+
+    points: PointSet
+    directions: np.ndarray  # (k, 2)
+    targets: np.ndarray  # (k,)
+
+    @classmethod
+    def of(cls, kinematics: PlanarKinematics, bodies, reference_world, direction_world,
+           targets) -> PointCoordinates:
+        """Points of ``bodies`` at ``reference_world`` (m, in the pose q = 0), held along
+        the world direction ``direction_world`` (3-vector, in the plane) at ``targets``."""
+        d = kinematics.to_plane(np.asarray(direction_world, dtype=float))
+        d = d / np.linalg.norm(d)
+        pts = kinematics.points(np.asarray(bodies, dtype=int), np.asarray(reference_world))
+        k = len(pts.last)
+        return cls(pts, np.tile(d, (k, 1)), np.array(targets, dtype=float).reshape(k))
+
+    def values(self, q: np.ndarray) -> np.ndarray:
+        return np.sum(self.directions * self.points.positions(q), axis=1) - self.targets
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        return np.einsum("kc,kcn->kn", self.directions, self.points.jacobian(q))
+
+    def curvature(self, q: np.ndarray, mu: np.ndarray) -> np.ndarray:
+        return self.points.weighted_hessian(q, mu[:, None] * self.directions)
+
+
+def _perp(v: np.ndarray) -> np.ndarray:
+    """v turned by +90 degrees in the plane ((..., 2))."""
+    return np.stack([-v[..., 1], v[..., 0]], axis=-1)
+
+
+def _turn(v: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], axis=-1)
+
+
+@dataclass
+class BoxOutlines:
+    """The in-plane rectangles of a model's colliding box geoms (their two in-plane axes):
+    per box its 4 corners and its 4 faces (midpoint, outward normal, half extent along the
+    face), as material points of a PlanarKinematics."""
+
+    kinematics: PlanarKinematics
+    geoms: np.ndarray  # (nb,) geom ids
+    corners: PointSet  # 4 per box, box k's at 4k .. 4k + 3
+    faces: PointSet  # 4 per box
+    normals0: np.ndarray  # (4 nb, 2) outward face normals at q = 0
+    half_extent: np.ndarray  # (4 nb,) half length of each face, m
+    angle_rows: np.ndarray  # (4 nb, nv): the pitch of the face's body
+
+    @classmethod
+    def of(cls, kinematics: PlanarKinematics, geoms) -> BoxOutlines:
+        m, ref = kinematics.model, kinematics._reference
+        geoms = np.asarray(geoms, dtype=int)
+        bodies, corners, faces, normals, extent = [], [], [], [], []
+        for g in geoms:
+            if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX:
+                raise NotPlanar(f"geom {m.geom(g).name!r} in cell contact is not a box")
+            rot, centre, size = ref.geom_xmat[g].reshape(3, 3), ref.geom_xpos[g], m.geom_size[g]
+            axes = [k for k in range(3) if abs(float(rot[:, k] @ kinematics.normal)) < 1e-9]
+            if len(axes) != 2:
+                raise NotPlanar(f"box {m.geom(g).name!r} is not aligned with the plane")
+            (i, j), c = axes, kinematics.to_plane(centre)
+            ai, aj = kinematics.to_plane(rot[:, i]), kinematics.to_plane(rot[:, j])
+            si, sj = float(size[i]), float(size[j])
+            corners += [c + a * si * ai + b * sj * aj for a in (-1, 1) for b in (-1, 1)]
+            for axis, s, other in ((ai, si, sj), (aj, sj, si)):
+                for sign in (-1.0, 1.0):
+                    faces.append(c + sign * s * axis)
+                    normals.append(sign * axis)
+                    extent.append(other)
+            bodies.append(int(m.geom_bodyid[g]))
+        body4 = np.repeat(np.array(bodies, dtype=int), 4)
+        plane = np.vstack([kinematics.e1, kinematics.e2])
+
+        def world(points):
+            return np.asarray(points).reshape(-1, 2) @ plane
+
+        # the points' out-of-plane coordinate does not enter their in-plane motion
+        corner_set = kinematics.points(body4, world(corners))
+        face_set = kinematics.points(body4, world(faces))
+        return cls(kinematics, geoms, corner_set, face_set, np.array(normals).reshape(-1, 2),
+                   np.array(extent), kinematics.body_angle_rows[body4])
+
+    def face_frames(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(face midpoints (4nb, 2), outward normals (4nb, 2), face angles (4nb,)) at q."""
+        angle = self.angle_rows @ q
+        return self.faces.positions(q), _turn(self.normals0, angle), angle
+
+    def candidates(self, q: np.ndarray, pairs, reach_m: float) -> tuple[np.ndarray, np.ndarray]:
+        """(corner, face) index pairs for boxes that may touch: ``pairs`` are (box a, box b)
+        indices into ``geoms`` (both ways are tried). A corner outside the other box counts
+        against each face it lies in front of (0 <= gap <= reach_m, within the face's
+        extent); a corner inside it (a penetration) against the face it is least deep
+        behind."""
+        p = self.corners.positions(q)
+        mid, n, _ = self.face_frames(q)
+        pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)
+        box = np.concatenate([pairs[:, 0], pairs[:, 1]])
+        other = np.concatenate([pairs[:, 1], pairs[:, 0]])
+        ci = 4 * box[:, None] + np.arange(4)  # (P, 4)
+        fi = 4 * other[:, None] + np.arange(4)
+        rel = p[ci][:, :, None, :] - mid[fi][:, None, :, :]  # (P, 4 corners, 4 faces, 2)
+        nf = n[fi][:, None]
+        gap = np.sum(rel * nf, axis=3)
+        along = np.abs(np.sum(rel * _perp(nf), axis=3))
+        inside = np.all(gap < 0.0, axis=2)  # (P, 4)
+        front = ((gap >= 0.0) & (gap <= reach_m) & (along <= self.half_extent[fi][:, None, :])
+                 & ~inside[:, :, None])
+        pk, ck, fk = np.nonzero(front)
+        corner, face = [ci[pk, ck]], [fi[pk, fk]]
+        pi, cj = np.nonzero(inside)
+        if len(pi):
+            corner.append(ci[pi, cj])
+            face.append(fi[pi, np.argmax(gap[pi, cj], axis=1)])
+        return np.concatenate(corner), np.concatenate(face)
+
+
+@dataclass
+class CellContact:
+    """Inequalities g_i(q) = n_f(q) . (p_c(q) - a_f(q)) >= 0 (m) of candidate (corner c,
+    face f) pairs of a BoxOutlines (the signed distance of the corner from the face's line;
+    valid where the corner faces the face, which BoxOutlines.candidates chooses), with their
+    exact first and second derivatives."""
+
+    outlines: BoxOutlines
+    corner: np.ndarray  # (k,) corner indices
+    face: np.ndarray  # (k,) face indices
+
+    def _parts(self, q: np.ndarray):
+        o = self.outlines
+        p = o.corners.positions(q)[self.corner]
+        mid, n, _ = o.face_frames(q)
+        return p - mid[self.face], n[self.face]
+
+    def values(self, q: np.ndarray) -> np.ndarray:
+        rel, n = self._parts(q)
+        return np.sum(rel * n, axis=1)
+
+    def _rel_jacobian(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        o = self.outlines
+        return (o.corners.jacobian(q, self.corner[rows]) - o.faces.jacobian(q, self.face[rows]))
+
+    def jacobian(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        rows = np.asarray(rows, dtype=int)
+        rel, n = self._parts(q)
+        rel, n = rel[rows], n[rows]
+        jrel = self._rel_jacobian(q, rows)  # (k, 2, nv)
+        out = np.einsum("kc,kcn->kn", n, jrel)
+        return out + np.sum(_perp(n) * rel, axis=1)[:, None] * self.outlines.angle_rows[self.face[rows]]
+
+    def directional(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        return self.jacobian(q, np.arange(len(self.corner))) @ dq
+
+    def curvature(self, q: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """sum_i lam_i d2 g_i / dq2 (nv, nv): n . d2(p - a) + the turning normal's cross
+        terms (perp(n) . d(p - a)) x d theta + sym, and -(n . (p - a)) d theta x d theta."""
+        o = self.outlines
+        rows = np.flatnonzero(lam)
+        out = np.zeros((o.kinematics.nv, o.kinematics.nv))
+        if not len(rows):
+            return out
+        rel, n = self._parts(q)
+        rel, n, w = rel[rows], n[rows], lam[rows]
+        wc = np.zeros((len(o.corners.last), 2))
+        wf = np.zeros((len(o.faces.last), 2))
+        np.add.at(wc, self.corner[rows], w[:, None] * n)
+        np.add.at(wf, self.face[rows], -w[:, None] * n)
+        out += o.corners.weighted_hessian(q, wc) + o.faces.weighted_hessian(q, wf)
+        theta = o.angle_rows[self.face[rows]]  # (k, nv)
+        cross = np.einsum("kc,kcn->kn", _perp(n), self._rel_jacobian(q, rows)) * w[:, None]
+        sym = theta.T @ cross
+        out += sym + sym.T
+        out -= (theta.T * (w * np.sum(rel * n, axis=1))) @ theta
+        return out
+
+
+@dataclass
 class ChainProblem:
     """E(q), its gradient and Hessian, and the floor gaps g(q) >= 0 with their Jacobian and
     curvature, for a planar hinge structure built by magbots (or any model meeting
@@ -438,6 +627,11 @@ class ChainProblem:
     floor_height_m: float = 0.0
     field_T: np.ndarray = field(default_factory=lambda: np.zeros(3))
     closure: PointCoincidence | None = None
+    #: held point coordinates (equalities after the closures), cell contact (inequalities
+    #: after the floor's), an extra energy term (energy(q), derivatives(q) -> (E, grad, hess))
+    holds: PointCoordinates | None = None
+    cells: CellContact | None = None
+    extra_energy: object | None = None
 
     def __post_init__(self) -> None:
         self._lo = self.tendon_band[:, 0].copy()  # the band holds lo <= hi
@@ -498,6 +692,10 @@ class ChainProblem:
 
     @property
     def n_inequalities(self) -> int:
+        return self._n_floor + (0 if self.cells is None else len(self.cells.corner))
+
+    @property
+    def _n_floor(self) -> int:
         return 0 if self.contact is None else len(self.contact_radius)
 
     def _field_plane(self) -> tuple[float, float]:
@@ -526,6 +724,8 @@ class ChainProblem:
             c, s = np.cos(theta), np.sin(theta)
             mu, mv = self.moment_plane[:, 0], self.moment_plane[:, 1]
             e -= float(np.sum(bu * (c * mu - s * mv) + bv * (s * mu + c * mv)))
+        if self.extra_energy is not None:
+            e += self.extra_energy.energy(q)
         return e
 
     def energy_derivatives(self, q: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
@@ -556,41 +756,66 @@ class ChainProblem:
             e -= float(np.sum(bu * wu + bv * wv))
             grad += rows.T @ (bu * wv - bv * wu)
             hess += (rows.T * (bu * wu + bv * wv)) @ rows
+        if self.extra_energy is not None:
+            e2, g2, h2 = self.extra_energy.derivatives(q)
+            e, grad, hess = e + e2, grad + g2, hess + h2
         return e, grad, hess
 
     def inequalities(self, q: np.ndarray) -> np.ndarray:
-        """Floor gaps g (m,) >= 0, m."""
-        if self.contact is None:
-            return np.zeros(0)
-        return self.contact.height(q) - self.contact_radius - self.floor_height_m
+        """Floor gaps, then cell-contact gaps: g (m,) >= 0, m."""
+        floor = (np.zeros(0) if self.contact is None
+                 else self.contact.height(q) - self.contact_radius - self.floor_height_m)
+        return floor if self.cells is None else np.concatenate([floor, self.cells.values(q)])
 
     def inequality_jacobian(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """d g / d q of the gaps ``rows`` (len(rows), nv)."""
-        if self.contact is None:
-            return np.zeros((0, self.n))
-        return self.contact.height_jacobian(q, rows)
+        """d g / d q of the gaps ``rows`` (len(rows), nv), in the order of ``rows``."""
+        rows = np.asarray(rows, dtype=int)
+        nf = self._n_floor
+        out = np.zeros((len(rows), self.n))
+        floor = rows < nf
+        if np.any(floor):
+            out[floor] = self.contact.height_jacobian(q, rows[floor])
+        if self.cells is not None and not np.all(floor):
+            out[~floor] = self.cells.jacobian(q, rows[~floor] - nf)
+        return out
 
     def inequality_directional(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """d g / d q . dq of every gap (m,)."""
-        if self.contact is None:
-            return np.zeros(0)
-        return self.contact.height_directional(q, dq)
+        floor = np.zeros(0) if self.contact is None else self.contact.height_directional(q, dq)
+        return floor if self.cells is None else np.concatenate([floor, self.cells.directional(q, dq)])
 
     def inequality_curvature(self, q: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """sum_i lam_i d2 g_i / dq2 (nv, nv)."""
-        if self.contact is None or not np.any(lam):
-            return np.zeros((self.n, self.n))
-        return self.contact.weighted_hessian(q, lam)
+        out = np.zeros((self.n, self.n))
+        if not np.any(lam):
+            return out
+        nf = self._n_floor
+        if self.contact is not None and np.any(lam[:nf]):
+            out += self.contact.weighted_hessian(q, lam[:nf])
+        if self.cells is not None and np.any(lam[nf:]):
+            out += self.cells.curvature(q, lam[nf:])
+        return out
+
+    def _equality_blocks(self) -> list:
+        return [b for b in (self.closure, self.holds) if b is not None]
 
     def equalities(self, q: np.ndarray) -> np.ndarray:
-        """c (k,) = 0, m: the closures' point gaps (none on an open chain)."""
-        return np.zeros(0) if self.closure is None else self.closure.values(q)
+        """c (k,) = 0, m: the closures' point gaps, then the held coordinates' offsets."""
+        blocks = self._equality_blocks()
+        return np.concatenate([b.values(q) for b in blocks]) if blocks else np.zeros(0)
 
     def equality_jacobian(self, q: np.ndarray) -> np.ndarray:
-        return np.zeros((0, self.n)) if self.closure is None else self.closure.jacobian(q)
+        blocks = self._equality_blocks()
+        return np.vstack([b.jacobian(q) for b in blocks]) if blocks else np.zeros((0, self.n))
 
     def equality_curvature(self, q: np.ndarray, mu: np.ndarray) -> np.ndarray:
         """sum_j mu_j d2 c_j / dq2 (nv, nv)."""
-        if self.closure is None or not np.any(mu):
-            return np.zeros((self.n, self.n))
-        return self.closure.curvature(q, mu)
+        out = np.zeros((self.n, self.n))
+        start = 0
+        for block in self._equality_blocks():
+            k = len(block.targets) if isinstance(block, PointCoordinates) else len(block.points.last)
+            part = mu[start:start + k]
+            if np.any(part):
+                out += block.curvature(q, part)
+            start += k
+        return out

@@ -127,27 +127,16 @@ def compress(
     # one touching corner per segment (two corners of one rigid segment would be redundant)
     left = _touching(platens, x, x < lo + TOUCH_TOLERANCE_M, lowest=True, data=solver.data)
     right = _touching(platens, x, x > hi - TOUCH_TOLERANCE_M, lowest=False, data=solver.data)
-    targets = {"lo": lo, "hi": hi}
-    jac = np.zeros((3, built.model.nv))
-
-    def constraints(model, data):
-        values, rows = [], []
-        for side, points in (("lo", left), ("hi", right)):
-            for body, local in points:
-                point = data.xpos[body] + data.xmat[body].reshape(3, 3) @ local
-                mujoco.mj_jac(model, data, jac, None, point, body)
-                values.append(point[ax] - targets[side])
-                rows.append(jac[ax].copy())
-        return np.array(values), np.array(rows)
-
-    solver.extra_constraints = constraints
+    points = left + right
+    solver.hold_points(points, ax, np.array([lo] * len(left) + [hi] * len(right)))
     converged = base.converged
     work, previous_force, previous_delta = 0.0, 0.0, 0.0
     n_closure = 2 * len(solver.closures)
     try:
         for k in range(1, RAMP_STEPS + 1):
             delta = strain * extent * k / RAMP_STEPS
-            targets["lo"], targets["hi"] = lo + delta / 2.0, hi - delta / 2.0
+            solver.set_hold_targets(np.array([lo + delta / 2.0] * len(left)
+                                             + [hi - delta / 2.0] * len(right)))
             r = solver.solve(field_T)
             converged = converged and r.converged and r.method.startswith("newton")
             warnings += r.warnings
@@ -158,7 +147,7 @@ def compress(
             previous_force, previous_delta = force, delta
         energy1 = _total_energy(built, solver)
     finally:
-        solver.extra_constraints = None
+        solver.release_points()
         solver.release_dofs([])
     if not converged:
         warnings.append("a compression step did not reach a stable Newton balance")
