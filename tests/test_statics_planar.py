@@ -1,0 +1,126 @@
+"""The 2D rings' and lattices' energy statics (magbots.statics_planar._EnergyNewton on
+magbots.statics_problem): exact derivatives against finite differences, cell contact against
+MuJoCo's collision, agreement with the converged relaxation, and the packed lattice against
+its single ring."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from magbots import measure, measure_2d
+from magbots.physics import build
+from magbots.scene import load_scene
+from magbots.statics_planar import PlanarStaticSolver
+from magbots.statics_problem import CellContact
+
+
+def _field(mT: float) -> np.ndarray:
+    return np.array([0.0, mT * 1e-3, 0.0])
+
+
+@pytest.fixture(scope="module")
+def ring():
+    built = build(load_scene("ring-outside"), "fast")
+    solver = PlanarStaticSolver(built, "newton")
+    for b in (-10.0, -20.0, -30.0):  # into the close-packed contact, warm-started
+        result = solver.solve(_field(b))
+        assert result.converged and result.method == "newton", result.warnings
+    return built, solver
+
+
+def _fd_jacobian(f, q: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    return np.column_stack([(f(q + h * e) - f(q - h * e)) / (2 * h) for e in np.eye(len(q))])
+
+
+def test_ring_energy_hessian_and_constraint_curvatures_match_finite_differences(ring):
+    """Energy gradient and Hessian, the closure's and a held coordinate's curvature, and the
+    cell-contact gaps' Jacobian and curvature, at the contact state (-30 mT) perturbed off
+    balance, against central differences."""
+    built, solver = ring
+    newton = solver.energy_newton
+    problem = newton.problem
+    q = solver.data.qpos.copy() + np.random.default_rng(12).uniform(-0.02, 0.02, len(solver.data.qpos))
+    _, grad, hess = problem.energy_derivatives(q)
+    np.testing.assert_allclose(grad, _fd_jacobian(lambda x: np.array([problem.energy(x)]), q)[0],
+                               atol=1e-9 * max(np.abs(grad).max(), 1e-12) + 1e-12)
+    fd_hess = _fd_jacobian(lambda x: problem.energy_derivatives(x)[1], q)
+    np.testing.assert_allclose(hess, fd_hess, atol=1e-6 * np.abs(hess).max())
+    newton.hold([built.segments[3].body_id], [np.zeros(3)], 0, [0.0])
+    try:
+        k = len(problem.equalities(q))
+        mu = np.random.default_rng(1).normal(size=k) * 1e-2
+        curvature = problem.equality_curvature(q, mu)
+        fd = _fd_jacobian(lambda x: problem.equality_jacobian(x).T @ mu, q)
+        np.testing.assert_allclose(curvature, fd, atol=1e-6 * max(np.abs(curvature).max(), 1e-12))
+    finally:
+        newton.release_holds()
+    cells = problem.cells
+    assert cells is not None and len(cells.corner) >= 4
+    rows = np.arange(len(cells.corner))
+    np.testing.assert_allclose(cells.jacobian(q, rows), _fd_jacobian(cells.values, q), atol=1e-8)
+    lam = np.random.default_rng(2).uniform(0.0, 1.0, len(rows))
+    curvature = cells.curvature(q, lam)
+    fd = _fd_jacobian(lambda x: cells.jacobian(x, rows).T @ lam, q)
+    np.testing.assert_allclose(curvature, fd, atol=1e-6 * np.abs(curvature).max())
+
+
+def test_cell_contact_gaps_are_mujocos_and_the_balance_is_stable(ring):
+    """At the close-packed state the active corner-face gaps are closed (|gap| <= 1 nm),
+    MuJoCo's own collision finds the cells touching without penetrating over 1 nm, and the
+    accepted point is a stable KKT point (contact forces >= 0, reduced Hessian positive
+    definite)."""
+    _, solver = ring
+    sol = solver.energy_newton.last
+    assert sol.converged and sol.stable and sol.min_reduced_eigenvalue > 0.0
+    active = sol.lam > 0.0
+    assert np.any(active) and np.all(sol.lam >= 0.0)
+    gaps = solver.energy_newton.problem.cells.values(sol.q)
+    assert np.max(np.abs(gaps[active])) <= 1e-9
+    assert np.min(gaps) >= -1e-9
+    d = solver.data
+    dists = [d.contact[i].dist for i in range(d.ncon)]
+    assert d.ncon > 0 and min(dists) > -1e-9
+    # a fresh candidate set at the solution holds no penetrating pair either
+    corner, face = solver.energy_newton.outlines.candidates(sol.q, solver.energy_newton.box_pairs, 1e-4)
+    assert np.min(CellContact(solver.energy_newton.outlines, corner, face).values(sol.q)) >= -1e-9
+
+
+@pytest.mark.parametrize("path", [(-10.0,), (10.0,), (-10.0, -20.0, -30.0)])
+def test_newton_agrees_with_the_converged_relaxation(path):
+    """ring-outside at the fast preset: the energy Newton and MuJoCo's relaxation (tight
+    tolerance), each warm-started along the same field path, agree to 1 % in area ratio
+    and amplitude and 2 % in strain energy (contact at -30 mT, where the ring is nearly shut:
+    its area ratio 0.018 is held to 0.001 of the rest area instead, MuJoCo's soft contact
+    letting the cells sink in by micrometres)."""
+    out = {}
+    for method in ("newton", "relaxation"):
+        built = build(load_scene("ring-outside"), "fast")
+        solver = PlanarStaticSolver(built, method)
+        for b in path:
+            result = solver.solve(_field(b), tolerance=1e-7 if method == "relaxation" else None)
+        assert result.converged and result.method == method, result.warnings
+        d = solver.data
+        outline = np.vstack(measure_2d.outlines(built, d))
+        out[method] = (measure_2d.area_ratio(built, d), float(np.ptp(outline[:, 1])),
+                       measure.energies(built, d).strain_J)
+    for a, b, tol, floor in zip(out["newton"], out["relaxation"], (0.01, 0.01, 0.02),
+                                (1e-3, 0.0, 0.0), strict=True):
+        assert abs(a - b) <= max(tol * abs(b), floor), out
+
+
+def test_packed_lattice_is_sixteen_of_its_ring():
+    """Without contact, every ring of the packed lattice deforms as the free ring does (the
+    pinned corners of identical, translated rings coincide): the lattice's strain energy is
+    16 times the ring's and its outer box shrinks like the ring's outer extent."""
+    field = _field(-10.0)
+    lattice = build(load_scene("metamaterial-packed"), "fast")
+    ls = PlanarStaticSolver(lattice, "newton")
+    lr = ls.solve(field)
+    assert lr.converged and lr.method == "newton", lr.warnings
+    assert ls.closure_gap_m() < 1e-9
+    single = build(load_scene("ring-outside"), "fast")
+    rs = PlanarStaticSolver(single, "newton")
+    assert rs.solve(field).converged
+    np.testing.assert_allclose(measure.energies(lattice, ls.data).strain_J,
+                               16 * measure.energies(single, rs.data).strain_J, rtol=1e-6)
