@@ -43,7 +43,14 @@ from magbots.errors import InputError
 from magbots.physics import cell_contact
 from magbots.physics.model import BuiltModel
 from magbots.statics import CONTACT_PENALTY_FACTOR, METHODS, StaticResult, StaticSolver
-from magbots.statics_problem import BoxOutlines, CellContact, ChainProblem, NotPlanar, PointCoordinates
+from magbots.statics_problem import (
+    BoxOutlines,
+    CellContact,
+    ChainProblem,
+    LinearEquality,
+    NotPlanar,
+    PointCoordinates,
+)
 
 NEWTON_MAX_ITERATIONS = 40
 NEWTON_FD_STEP_RAD = 1e-7
@@ -81,12 +88,13 @@ class _EnergyNewton:
     held platen corners as PointCoordinates, cell contact as CellContact inequalities and
     each only where the scene names it (a scene with the magnetic interaction is refused:
     NotPlanar, see below), solved by magbots.statics_contact (augmented Lagrangian, Newton
-    inner solves, only stable equilibria accepted). Ring 0's root slides are fixed. Its turn
-    is held first (a symmetric structure's balance does not turn it, and a free turn lets a
-    reversed field flip a folded shape round by half a turn instead of unfolding it), then
-    released and the solve resumed wherever the field still exerts a net torque on it
-    (above the force tolerance); at zero field it stays held (the energy does not depend on
-    it)."""
+    inner solves, only stable equilibria accepted). Ring 0's root slides are fixed. The
+    structure's rigid turn is held first, by holding its mean segment angle at its start
+    (a LinearEquality: a symmetric structure's balance does not turn it, and a free turn
+    lets a reversed field flip a folded shape round by half a turn instead of unfolding
+    it); it is released and the solve resumed where the field still exerts a net torque on
+    it (the hold's multiplier above the force tolerance); at zero field it stays held (the
+    energy does not depend on it)."""
 
     def __init__(self, built: BuiltModel, model: mujoco.MjModel, fixed_slides: list[int]):
         self.built, self.model = built, model
@@ -115,7 +123,9 @@ class _EnergyNewton:
             raise NotPlanar("the magnetic interaction's force is not the gradient of its "
                             "energy (their quadratures differ)")
         self.fixed_slides = list(fixed_slides)
-        self.turn_dof = int(built.root_dofs[2])
+        #: the mean in-plane angle of the segments (rad per unit q)
+        self._mean_angle_row = self.kinematics.body_angle_rows[
+            [s.body_id for s in built.segments]].mean(axis=0)
         slide = m.jnt_type[m.dof_jntid] == mujoco.mjtJoint.mjJNT_SLIDE
         self.scale = np.where(slide, built.scene.structure.cells[0].length_m, 1.0)
         stiffest = max(float(np.max(self.problem.stiffness, initial=0.0)),
@@ -171,13 +181,11 @@ class _EnergyNewton:
         self.holds = self.problem.holds = None
         self._mu = None
 
-    def settings(self, field_T: np.ndarray, tol: float, released: list[int],
-                 turn: bool = False) -> statics_contact.Settings:
+    def settings(self, field_T: np.ndarray, tol: float, released: list[int]) -> statics_contact.Settings:
         magnitude = float(np.linalg.norm(field_T))
         load = max(magnitude, 1e-3) * max(self._max_moment, 1e-12)
         free = np.ones(self.model.nv, dtype=bool)
         free[[d for d in self.fixed_slides if d not in released]] = False
-        free[self.turn_dof] = turn and magnitude > 0.0
         stiffest = max(self._stiffest, magnitude * self._max_moment)
         return statics_contact.Settings(
             force_tol_Nm=tol * load, gap_tol_m=GAP_TOLERANCE_M,
@@ -193,13 +201,20 @@ class _EnergyNewton:
         settings = self.settings(problem.field_T, tol, released)
         if max_iterations is not None:
             settings.max_iterations = int(max_iterations)
-        sol = self._solve_rounds(np.array(q0, dtype=float), settings)
-        if sol.converged and float(np.linalg.norm(field_T)) > 0.0:
-            torque = abs(self._turn_torque(sol))
-            if torque > settings.force_tol_Nm:
-                more = self._solve_rounds(sol.q, self.settings(problem.field_T, tol, released, True))
-                more.iterations += sol.iterations
-                sol = more
+        q0 = np.array(q0, dtype=float)
+        mean = self._mean_angle_row
+        problem.linear = LinearEquality(mean[None, :], np.array([float(mean @ q0)]))
+        mu0 = None if self._mu is None else np.concatenate([self._mu, [0.0]])
+        sol = self._solve_rounds(q0, settings, mu0)
+        if sol.converged and float(np.linalg.norm(field_T)) > 0.0 and \
+                abs(float(sol.mu[-1])) > settings.force_tol_Nm:  # a net torque: let it turn
+            problem.linear = None
+            more = self._solve_rounds(sol.q, settings, sol.mu[:-1])
+            more.iterations += sol.iterations
+            sol = more
+        if problem.linear is not None:
+            sol.mu = sol.mu[:-1]  # the multipliers of the closures and holds only
+        problem.linear = None
         if sol.converged:
             # no floor on a 2D structure: every inequality is a cell-contact candidate
             self._lam = {k: float(v) for k, v in zip(self._keys, sol.lam, strict=True) if v > 0.0}
@@ -207,22 +222,13 @@ class _EnergyNewton:
         self.last = sol
         return sol
 
-    def _turn_torque(self, sol: statics_contact.Solution) -> float:
-        """The Lagrangian's generalized force on the held turn (N m)."""
-        problem, q = self.problem, sol.q
-        _, grad, _ = problem.energy_derivatives(q)
-        active = np.flatnonzero(sol.lam > 0.0)
-        force = grad - problem.inequality_jacobian(q, active).T @ sol.lam[active]
-        if len(sol.mu):
-            force = force + problem.equality_jacobian(q).T @ sol.mu
-        return float(force[self.turn_dof])
-
-    def _solve_rounds(self, q: np.ndarray, settings: statics_contact.Settings) -> statics_contact.Solution:
+    def _solve_rounds(self, q: np.ndarray, settings: statics_contact.Settings,
+                      mu0: np.ndarray | None) -> statics_contact.Solution:
         problem, sol, iterations = self.problem, None, 0
         for _ in range(CONTACT_ROUNDS):
             keys = self._candidates(q)
             lam0 = np.array([self._lam.get(k, 0.0) for k in keys]) if keys else None
-            sol = statics_contact.solve(problem, q, settings, lam0, self._mu)
+            sol = statics_contact.solve(problem, q, settings, lam0, mu0)
             iterations += sol.iterations
             if not sol.converged or self.outlines is None:
                 break

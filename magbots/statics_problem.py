@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
+import scipy.sparse
 
 from magbots.errors import MagbotsError
 
@@ -48,6 +49,11 @@ PLANES = {
     "xz": (np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]), np.array([0.0, -1.0, 0.0])),
     "xy": (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])),
 }
+
+
+#: entries of the moments' pitch-row matrix above which a sparse product is used (a ring or
+#: lattice; the 1D chains stay dense)
+SPARSE_ROWS_MIN = 20_000
 
 
 class NotPlanar(MagbotsError):
@@ -453,6 +459,24 @@ class PointCoordinates:
         return self.points.weighted_hessian(q, mu[:, None] * self.directions)
 
 
+@dataclass
+class LinearEquality:
+    """Equality constraints c = rows . q - targets = 0 (linear: no curvature), e.g. a 2D
+    structure's mean segment angle held against a rigid turn."""
+
+    rows: np.ndarray  # (k, nv)
+    targets: np.ndarray  # (k,)
+
+    def values(self, q: np.ndarray) -> np.ndarray:
+        return self.rows @ q - self.targets
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        return self.rows
+
+    def curvature(self, q: np.ndarray, mu: np.ndarray) -> np.ndarray:
+        return np.zeros((self.rows.shape[1], self.rows.shape[1]))
+
+
 def _perp(v: np.ndarray) -> np.ndarray:
     """v turned by +90 degrees in the plane ((..., 2))."""
     return np.stack([-v[..., 1], v[..., 0]], axis=-1)
@@ -630,6 +654,7 @@ class ChainProblem:
     #: held point coordinates (equalities after the closures), cell contact (inequalities
     #: after the floor's), an extra energy term (energy(q), derivatives(q) -> (E, grad, hess))
     holds: PointCoordinates | None = None
+    linear: LinearEquality | None = None
     cells: CellContact | None = None
     extra_energy: object | None = None
 
@@ -637,6 +662,12 @@ class ChainProblem:
         self._lo = self.tendon_band[:, 0].copy()  # the band holds lo <= hi
         self._hi = self.tendon_band[:, 1].copy()
         self._stiffness_matrix = np.diag(self.stiffness)
+        # the moments' pitch rows: each has only the hinges on its body's path (a lattice's
+        # rings are independent trees): their Gauss-Newton-like product is formed sparse
+        rows = self.moment_angle_rows
+        self._sparse_rows = (scipy.sparse.csr_matrix(rows)
+                             if rows.size > SPARSE_ROWS_MIN and np.count_nonzero(rows) < 0.2 * rows.size
+                             else None)
 
     @classmethod
     def of_model(cls, model: mujoco.MjModel, moments: list[tuple[int, np.ndarray]],
@@ -755,7 +786,11 @@ class ChainProblem:
             wu, wv = c * mu - s * mv, s * mu + c * mv  # the moments in the plane now
             e -= float(np.sum(bu * wu + bv * wv))
             grad += rows.T @ (bu * wv - bv * wu)
-            hess += (rows.T * (bu * wu + bv * wv)) @ rows
+            if self._sparse_rows is not None:
+                r = self._sparse_rows
+                hess += (r.T @ scipy.sparse.diags(bu * wu + bv * wv) @ r).toarray()
+            else:
+                hess += (rows.T * (bu * wu + bv * wv)) @ rows
         if self.extra_energy is not None:
             e2, g2, h2 = self.extra_energy.derivatives(q)
             e, grad, hess = e + e2, grad + g2, hess + h2
@@ -797,10 +832,11 @@ class ChainProblem:
         return out
 
     def _equality_blocks(self) -> list:
-        return [b for b in (self.closure, self.holds) if b is not None]
+        return [b for b in (self.closure, self.holds, self.linear) if b is not None]
 
     def equalities(self, q: np.ndarray) -> np.ndarray:
-        """c (k,) = 0, m: the closures' point gaps, then the held coordinates' offsets."""
+        """c (k,) = 0, m: the closures' point gaps, the held coordinates' offsets, then the
+        linear equalities."""
         blocks = self._equality_blocks()
         return np.concatenate([b.values(q) for b in blocks]) if blocks else np.zeros(0)
 
@@ -813,7 +849,7 @@ class ChainProblem:
         out = np.zeros((self.n, self.n))
         start = 0
         for block in self._equality_blocks():
-            k = len(block.targets) if isinstance(block, PointCoordinates) else len(block.points.last)
+            k = len(block.targets) if hasattr(block, "targets") else len(block.points.last)
             part = mu[start:start + k]
             if np.any(part):
                 out += block.curvature(q, part)

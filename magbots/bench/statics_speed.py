@@ -40,7 +40,18 @@ DEFAULT_CASES: tuple[tuple, ...] = (  # (scene, field mT[, segment shape])
     ("dual-crawler", 30.0),
     ("four-cell-sas", -10.0, "capsule"),
     ("eight-cell", 10.0, "capsule"),
+    # 2D (magbots.statics_planar): the rings' star and flower, the lattices' contraction;
+    # ring-inside names the magnetic interaction, which the energy Newton refuses (a note)
+    ("ring-outside", -10.0),
+    ("ring-outside", 10.0),
+    ("ring-inside", -10.0),
+    ("metamaterial-packed", -10.0),
+    ("metamaterial-spaced", -10.0),
 )
+#: the 2D scenes whose relaxation runs at the fast preset with this step cap in the bench
+#: (their relaxation at balanced takes minutes); the newton row runs at the same preset
+LATTICE_RELAXATION_PRESET = "fast"
+LATTICE_RELAXATION_MAX_STEPS = 40_000
 #: the issue's goal: newton at least this many times faster, amplitudes within 1 %, total
 #: strain energies within 2 % of the converged relaxation
 TARGET_SPEEDUP = 20.0
@@ -48,12 +59,28 @@ TARGET_AMPLITUDE_PCT = 1.0
 TARGET_ENERGY_PCT = 2.0
 
 
-def _timed_solve(built: BuiltModel, method: str, field_T: np.ndarray
+def _timed_solve(built: BuiltModel, method: str, field_T: np.ndarray, max_steps: int | None = None
                  ) -> tuple[float, StaticResult, StaticSolver]:
-    solver = StaticSolver(built, method)
+    from magbots.reports_2d import make_solver
+
+    solver = make_solver(built, method)
     t0 = time.perf_counter()
-    result = solver.solve(field_T)
+    result = solver.solve(field_T) if max_steps is None else solver.solve(field_T, max_steps=max_steps)
     return time.perf_counter() - t0, result, solver
+
+
+def _measure(built: BuiltModel, solver, result) -> tuple[float, float, object, float | None]:
+    """(amplitude m, strain energy J, modes, area ratio or None): a chain's amplitude, or a
+    2D structure's in-plane extent along its drive axis (magbots.reports_2d)."""
+    if built.scene.structure.closed:
+        from magbots.reports_2d import point
+
+        p = point(built, solver, result)
+        return (p["amplitude_mm"] * 1e-3, p["strain_energy_mJ"]["total"] * 1e-3,
+                p["joint_modes"], p["area_ratio"])
+    return (measure.amplitude_m(measure.centerline(built, solver.data)),
+            measure.energies(built, solver.data).strain_J, measure.joint_modes(built, solver.data),
+            None)
 
 
 def compare(scene_name: str, field_mT: float, preset: str | None = None, repeats: int = 2,
@@ -65,21 +92,29 @@ def compare(scene_name: str, field_mT: float, preset: str | None = None, repeats
     scene = load_scene(scene_name)
     if segment_shape is not None:
         scene = dataclasses.replace(scene, segment_shape=segment_shape)
-    built = build(scene, preset)
-    field_T = np.array([0.0, 0.0, field_mT * 1e-3])
+    from magbots.reports_2d import field_vector_T
+
+    lattice = scene.structure.lattice is not None
+    max_steps = LATTICE_RELAXATION_MAX_STEPS if lattice else None
+    built = build(scene, LATTICE_RELAXATION_PRESET if lattice and preset is None else preset)
+    field_T = field_vector_T(scene, field_mT)
     best = {"newton": np.inf, "relaxation": np.inf}
     last: dict[str, tuple[StaticResult, StaticSolver]] = {}
     for _ in range(max(1, repeats)):
         for method in ("newton", "relaxation"):
-            wall, result, solver = _timed_solve(built, method, field_T)
+            if lattice and method == "relaxation" and method in last:
+                continue  # one capped relaxation of a lattice is enough
+            wall, result, solver = _timed_solve(built, method, field_T,
+                                                max_steps if method == "relaxation" else None)
             best[method] = min(best[method], wall)
             last[method] = (result, solver)
-    shape, energy, modes = {}, {}, {}
-    for method, (_, solver) in last.items():
-        shape[method] = measure.amplitude_m(measure.centerline(built, solver.data))
-        energy[method] = measure.energies(built, solver.data).strain_J
-        modes[method] = measure.joint_modes(built, solver.data)
+    shape, energy, modes, area = {}, {}, {}, {}
+    for method, (result, solver) in last.items():
+        shape[method], energy[method], modes[method], area[method] = _measure(built, solver, result)
     newton, relax = last["newton"][0], last["relaxation"][0]
+    planar = area["newton"] is not None
+    extra = {"area_ratio": area, "area_diff_pct": 100.0 * (area["newton"] / area["relaxation"] - 1.0),
+             "relaxation_max_steps": max_steps} if planar else {}
     return {
         "scene": scene_name,
         "field_mT": field_mT,
@@ -97,8 +132,16 @@ def compare(scene_name: str, field_mT: float, preset: str | None = None, repeats
         "amplitude_diff_pct": 100.0 * (shape["newton"] / shape["relaxation"] - 1.0),
         "energy_diff_pct": 100.0 * (energy["newton"] / energy["relaxation"] - 1.0),
         "same_modes": modes["newton"] == modes["relaxation"],
-        "mode": measure.shape_name(modes["newton"]),
+        "mode": (measure_2d_mode(built, last["newton"][1]) if planar
+                 else measure.shape_name(modes["newton"])),
+        **extra,
     }
+
+
+def measure_2d_mode(built: BuiltModel, solver) -> str:
+    from magbots import measure_2d
+
+    return measure_2d.shape_name(built, solver.data, solver.data.ncon > 0)
 
 
 #: the sweeps compared (scene, last field mT, steps from 0): the issue's M/W checks
@@ -236,7 +279,8 @@ def run(cases=DEFAULT_CASES, preset: str | None = None, repeats: int = 2,
 #: when built), and the crawlers on the same substrate; the other rows (a clamped
 #: cantilever, two-cell chains whose relaxation is itself short) carry no verdict
 GOAL_SCENES = ("four-cell-sss", "four-cell-sas", "four-cell-asa", "eight-cell", "crawler",
-               "dual-crawler")
+               "dual-crawler", "ring-outside", "ring-inside", "metamaterial-packed",
+               "metamaterial-spaced")
 
 
 def within_targets(row: dict) -> bool | None:
@@ -246,6 +290,7 @@ def within_targets(row: dict) -> bool | None:
     return (row["newton_converged"] and row["relaxation_converged"] and row["same_modes"]
             and row["speedup"] >= TARGET_SPEEDUP
             and abs(row["amplitude_diff_pct"]) <= TARGET_AMPLITUDE_PCT
+            and abs(row.get("area_diff_pct", 0.0)) <= TARGET_AMPLITUDE_PCT
             and abs(row["energy_diff_pct"]) <= TARGET_ENERGY_PCT)
 
 
@@ -255,6 +300,7 @@ def table(rows: list[dict]) -> str:
     for r in rows:
         verdict = within_targets(r)
         r["_target"] = "-" if verdict is None else "yes" if verdict else "NO"
+        r["_area"] = f"{r['area_diff_pct']:+.3f}" if "area_diff_pct" in r else "-"
     out = format_table(
         rows,
         [
@@ -267,6 +313,7 @@ def table(rows: list[dict]) -> str:
             ("speedup", "ratio", ".0f"),
             ("amplitude_diff_pct", "amplitude %", "+.3f"),
             ("energy_diff_pct", "energy %", "+.3f"),
+            ("_area", "area %", "s"),
             ("mode", "mode", "s"),
             ("same_modes", "same modes", ""),
             ("_target", f"goal: >= {TARGET_SPEEDUP:g}x, 1 %, 2 %", "s"),
@@ -274,6 +321,7 @@ def table(rows: list[dict]) -> str:
     )
     for r in rows:
         r.pop("_target")
+        r.pop("_area")
     return out
 
 
