@@ -549,6 +549,12 @@ class BoxOutlines:
         p = self.corners.positions(q)
         mid, n, _ = self.face_frames(q)
         pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)
+        # only boxes whose circumscribed circles come within reach of each other
+        centre = p.reshape(-1, 4, 2).mean(axis=1)
+        radius = np.linalg.norm(p.reshape(-1, 4, 2)[:, 0] - centre, axis=1)
+        near = (np.linalg.norm(centre[pairs[:, 0]] - centre[pairs[:, 1]], axis=1)
+                <= radius[pairs[:, 0]] + radius[pairs[:, 1]] + reach_m)
+        pairs = pairs[near]
         box = np.concatenate([pairs[:, 0], pairs[:, 1]])
         other = np.concatenate([pairs[:, 1], pairs[:, 0]])
         ci = 4 * box[:, None] + np.arange(4)  # (P, 4)
@@ -561,7 +567,7 @@ class BoxOutlines:
         front = ((gap >= 0.0) & (gap <= reach_m) & (along <= self.half_extent[fi][:, None, :])
                  & ~inside[:, :, None])
         pk, ck, fk = np.nonzero(front)
-        corner, face = [ci[pk, ck]], [fi[pk, fk]]
+        corner, face = [ci[pk, ck].ravel()], [fi[pk, fk].ravel()]
         pi, cj = np.nonzero(inside)
         if len(pi):
             corner.append(ci[pi, cj])

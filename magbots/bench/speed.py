@@ -4,10 +4,12 @@ every scene, and the Gymnasium envs' overhead over bare physics.
 - physics: ``mujoco.mj_step(model, data, nstep)`` under a 10 mT field (on the scene's
   first field axis) at the scene's own preset, after a short settling run; the real-time
   factor is simulated seconds per wall second on one core (single-threaded MuJoCo).
-- statics: one ``StaticSolver.solve`` (method auto) at +10 mT from flat, at the scene's
-  own preset (a scene with no static equilibrium, e.g. a free swimmer under gravity, says
-  so instead); and, in ``statics``, newton against relaxation solve for solve on the 1D
-  chains and the crawler (magbots.bench.statics_speed).
+- statics: one static solve (method auto; magbots.reports_2d.make_solver) at +10 mT from
+  flat (2D scenes: along their drive axis), at the scene's own preset (a scene with no
+  static equilibrium, e.g. a free swimmer under gravity, says so instead); and, in
+  ``statics``, newton against relaxation solve for solve on the 1D chains, the crawler,
+  the rings and the lattices (magbots.bench.statics_speed; a lattice's relaxation runs at
+  the fast preset with a step cap, see there).
 - envs (``magbots.gym``, ids magbots/*): ``env.step`` with a fixed in-range action
   against ``frame_skip`` x ``mj_step`` on the same model and data, each run from the same
   saved state (so both follow one trajectory), measured alternately in one run; the ratio
@@ -26,13 +28,18 @@ import numpy as np
 from magbots.bench import best_wall_s, format_table
 from magbots.errors import MagbotsError
 from magbots.physics import build
+from magbots.reports_2d import make_solver
 from magbots.scene import load_scene, scene_names
-from magbots.statics import StaticSolver
 
 FIELD_T = 0.01
 
 
 def _field(scene) -> np.ndarray:
+    """10 mT on the scene's last field axis (1D: z), or along a 2D scene's drive axis."""
+    if scene.structure.closed:
+        from magbots.reports_2d import field_vector_T
+
+        return field_vector_T(scene, FIELD_T * 1e3)
     f = np.zeros(3)
     f[{"x": 0, "z": 2}[scene.field.axes[-1]]] = FIELD_T
     return f
@@ -58,7 +65,7 @@ def scene_speed(name: str, steps: int, with_statics: bool = True) -> dict:
     }
     if with_statics:
         try:
-            solver = StaticSolver(built)
+            solver = make_solver(built)
         except MagbotsError as e:  # e.g. a free swimmer under gravity has no equilibrium
             row["static_note"] = str(e)
             return row
@@ -136,9 +143,6 @@ def run_speed(quick: bool = False, progress: Callable[[str], None] = lambda _m: 
     scenes = []
     for name in scene_names():
         progress(f"scene {name}")
-        if load_scene(name).structure.closed:  # 2D: magbots.statics_planar, see docs/metamaterials.md
-            notes.append(f"scene {name}: a 2D structure, timed in docs/metamaterials.md (not here)")
-            continue
         try:
             scenes.append(scene_speed(name, steps, with_statics=not quick))
         except Exception as e:
