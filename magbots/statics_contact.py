@@ -59,6 +59,10 @@ SADDLE_STEP = 0.05
 MAX_MODEL_PASSES = 8
 PENALTY_GROWTH = 10.0
 PENALTY_RATE = 0.1
+#: coordinates above which the dense eigen- and singular-value decompositions give way to
+#: cheaper ones (null_space: pivoted QR; a saddle step: the lowest eigenpair only); the 1D
+#: chains (at most ~130 coordinates) stay below it
+QR_NULL_SPACE_MIN = 300
 
 
 class StaticProblem(Protocol):
@@ -318,6 +322,8 @@ def _direction(hs: np.ndarray, gs: np.ndarray) -> tuple[np.ndarray, bool, float]
         step = scipy.linalg.cho_solve(factor, -gs, check_finite=False)
         if float(np.max(np.abs(step), initial=0.0)) >= SADDLE_STEP:
             return step, False, 0.0
+        if len(gs) > QR_NULL_SPACE_MIN:
+            return _large_saddle_step(hs, gs, step)
         break
     w, v = scipy.linalg.eigh(hs, check_finite=False)
     top = float(np.max(np.abs(w), initial=0.0))
@@ -331,6 +337,24 @@ def _direction(hs: np.ndarray, gs: np.ndarray) -> tuple[np.ndarray, bool, float]
         size = float(np.max(np.abs(step), initial=0.0))
         if size < SADDLE_STEP:  # near a saddle the gradient step is small: leave along the curvature
             step = step + SADDLE_STEP * direction / float(np.max(np.abs(direction)))
+    return step, False, float(w[0])
+
+
+def _large_saddle_step(hs: np.ndarray, gs: np.ndarray, step: np.ndarray
+                       ) -> tuple[np.ndarray, bool, float]:
+    """_direction's saddle treatment for a large problem (more than QR_NULL_SPACE_MIN
+    coordinates, a lattice): the shifted Newton step stands for the absolute-eigenvalue one
+    and only the lowest eigenpair is computed (a full eigendecomposition of a 1000-square
+    matrix cost seconds per iteration); the most negative curvature direction is added as
+    in _direction."""
+    w, v = scipy.linalg.eigh(hs, check_finite=False, subset_by_index=[0, 0])
+    top = float(np.max(np.abs(np.diag(hs)), initial=0.0))
+    floor = max(EIG_FLOOR * top, 1e-300)
+    if w[0] < -floor:
+        direction = v[:, 0]
+        if float(direction @ gs) > 0.0:
+            direction = -direction
+        step = step + SADDLE_STEP * direction / float(np.max(np.abs(direction)))
     return step, False, float(w[0])
 
 
@@ -372,9 +396,16 @@ def reduced_stability(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu
 
 
 def null_space(rows: np.ndarray, n: int) -> np.ndarray:
-    """Orthonormal basis (n, k) of the null space of ``rows`` (r, n) by SVD."""
+    """Orthonormal basis (n, k) of the null space of ``rows`` (r, n): by SVD, or for more than
+    QR_NULL_SPACE_MIN coordinates by a column-pivoted QR of rows^T (rank from |R_ii| >
+    1e-10 |R_00|)."""
     if rows.shape[0] == 0:
         return np.eye(n)
+    if n > QR_NULL_SPACE_MIN:
+        q, r, _ = scipy.linalg.qr(rows.T, pivoting=True, check_finite=False)
+        d = np.abs(np.diag(r))
+        rank = int(np.sum(d > 1e-10 * max(float(d[0]), 1e-300))) if len(d) else 0
+        return q[:, rank:]
     _, s, vt = np.linalg.svd(rows)
     rank = int(np.sum(s > 1e-10 * max(float(s[0]), 1e-300)))
     return vt[rank:].T

@@ -145,6 +145,13 @@ class PlanarKinematics:
         self._ancestor_t = self.ancestor.T.astype(float)
         self._sign_outer = np.outer(self.sign, self.sign)
         self._hinge_block = np.ix_(self.hinge_dofs, self.hinge_dofs)
+        # independent trees (a lattice's rings): hinges with different first ancestors never
+        # share a path, so the moments' Hessian is block-diagonal over them
+        first_ancestor = np.array([np.flatnonzero(self.ancestor[:, h])[0] for h in range(nh)], dtype=int)
+        groups = [np.flatnonzero(first_ancestor == r) for r in np.unique(first_ancestor)]
+        self._tree_blocks = None if len(groups) <= 1 else [
+            (g, np.ix_(self.hinge_dofs[g], self.hinge_dofs[g]), self._ancestor_f[np.ix_(g, g)],
+             self._sign_outer[np.ix_(g, g)]) for g in groups]
         first = int(self.hinge_dofs[0]) if nh else 0
         contiguous = nh and np.array_equal(self.hinge_dofs, np.arange(first, first + nh))
         self._hinge_slice = slice(first, first + nh) if contiguous else None
@@ -191,9 +198,16 @@ class PlanarKinematics:
     def hessian_of_moments(self, moment: np.ndarray) -> np.ndarray:
         """(nv, nv) from per-hinge moments M_k = sum_i w_i . (p_i - A_k) over the points
         beyond hinge k: the entry of hinges j, k (k the distal one) is -s_j s_k M_k."""
+        out = np.zeros((self.nv, self.nv))
+        if self._tree_blocks is not None:
+            for g, where, anc, sign in self._tree_blocks:
+                mg = moment[g]
+                block = anc * mg[None, :] + anc.T * mg[:, None]
+                block.flat[:: len(g) + 1] -= mg
+                out[where] = -sign * block
+            return out
         m = self._ancestor_f * moment[None, :] + self._ancestor_t * moment[:, None]
         m.flat[:: len(moment) + 1] -= moment
-        out = np.zeros((self.nv, self.nv))
         if self._hinge_slice is not None:
             out[self._hinge_slice, self._hinge_slice] = -self._sign_outer * m
         else:
