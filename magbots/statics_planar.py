@@ -175,15 +175,26 @@ class _EnergyNewton:
         direction[axis] = 1.0
         self.holds = PointCoordinates.of(self.kinematics, bodies, reference_world, direction, targets)
         self.problem.holds = self.holds
+        self._hold_load = 0.0
         self._mu = None
 
     def release_holds(self) -> None:
         self.holds = self.problem.holds = None
         self._mu = None
 
-    def settings(self, field_T: np.ndarray, tol: float, released: list[int]) -> statics_contact.Settings:
+    def settings(self, field_T: np.ndarray, tol: float, released: list[int],
+                 q0: np.ndarray | None = None) -> statics_contact.Settings:
+        """The solve's tolerances. The force tolerance is ``tol`` times the load scale: the
+        field's couple on one segment (floored at 1 mT's) or, with held points (platens), the
+        load they exert if larger: the largest generalized force the holds carried in the
+        last solve, or the stiffest spring turned by the holds' pending travel over the
+        shortest segment. (At 0 mT, compressed, the field's floor alone asks for 1e-13 N m
+        at the accurate preset, below what the balance of 1e-3 N m reactions resolves.)"""
         magnitude = float(np.linalg.norm(field_T))
         load = max(magnitude, 1e-3) * max(self._max_moment, 1e-12)
+        if self.holds is not None:
+            travel = 0.0 if q0 is None else float(np.max(np.abs(self.holds.values(q0)), initial=0.0))
+            load = max(load, self._hold_load, self._stiffest * travel / self.shortest_m)
         free = np.ones(self.model.nv, dtype=bool)
         free[[d for d in self.fixed_slides if d not in released]] = False
         stiffest = max(self._stiffest, magnitude * self._max_moment)
@@ -198,7 +209,7 @@ class _EnergyNewton:
         at each solution until the solution penetrates none of the new candidates."""
         problem = self.problem
         problem.field_T = np.asarray(field_T, dtype=float)
-        settings = self.settings(problem.field_T, tol, released)
+        settings = self.settings(problem.field_T, tol, released, np.asarray(q0, dtype=float))
         if max_iterations is not None:
             settings.max_iterations = int(max_iterations)
         q0 = np.array(q0, dtype=float)
@@ -215,6 +226,11 @@ class _EnergyNewton:
         if problem.linear is not None:
             sol.mu = sol.mu[:-1]  # the multipliers of the closures and holds only
         problem.linear = None
+        if sol.converged and self.holds is not None:
+            k = len(self.holds.targets)
+            start = self.n_closure_rows
+            rows = problem.equality_jacobian(sol.q)[start:start + k]
+            self._hold_load = float(np.max(np.abs(rows.T @ sol.mu[start:start + k]), initial=0.0))
         if sol.converged:
             # no floor on a 2D structure: every inequality is a cell-contact candidate
             self._lam = {k: float(v) for k, v in zip(self._keys, sol.lam, strict=True) if v > 0.0}
