@@ -125,3 +125,17 @@ def test_packed_lattice_is_sixteen_of_its_ring():
     assert rs.solve(field).converged
     np.testing.assert_allclose(measure.energies(lattice, ls.data).strain_J,
                                16 * measure.energies(single, rs.data).strain_J, rtol=1e-6)
+
+
+def test_bench_reports_2d_rows():
+    """`magbots bench speed` times a ring like a chain (physics row under the drive-axis
+    field, a static solve by make_solver), and statics_speed compares both methods on it
+    with the area ratio beside amplitude and energy."""
+    from magbots.bench import speed, statics_speed
+
+    row = speed.scene_speed("ring-outside", 50, with_statics=True)
+    assert row["finite"] and row["static_converged"] and row["static_method"] == "newton"
+    cmp = statics_speed.compare("ring-outside", -10.0, preset="fast", repeats=1)
+    assert cmp["newton_converged"] and cmp["relaxation_converged"] and cmp["same_modes"]
+    assert abs(cmp["area_diff_pct"]) < 1.0 and abs(cmp["energy_diff_pct"]) < 2.0
+    assert statics_speed.within_targets(cmp) in (True, False)  # a goal scene: a verdict

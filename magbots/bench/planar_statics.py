@@ -1,0 +1,108 @@
+"""Measurements behind docs/metamaterials.md's statics tables (2D rings and lattices), each
+method in the same process so that ratios are measured in one run.
+
+    python -m magbots.bench.planar_statics path [--scene S] [--preset P] [--fields F,F,...]
+        one warm-started field path by the energy Newton, the finite-difference Newton
+        (the auto fallback, with its contact penalty) and the relaxation: per field the area
+        ratio, strain energy, extent along the drive axis and MuJoCo's deepest contact
+        overlap; CPU seconds of each method's whole path
+    python -m magbots.bench.planar_statics stiffness [--scene S] [--presets P,P]
+            [--fields F,...] [--strains E,...]
+        magbots.stiffness.compress per (preset, field, strain): kPa, converged, work and
+        stored-energy change, CPU seconds
+
+Both print JSON lines (one per row).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+from magbots import measure, measure_2d
+from magbots.physics import build
+from magbots.reports_2d import AXIS_INDEX, field_vector_T
+from magbots.scene import load_scene
+from magbots.statics_planar import PlanarStaticSolver
+
+PATH_METHODS = ("newton", "fd-newton", "relaxation")
+
+
+def _state(built, solver) -> dict:
+    d = solver.data
+    drive = AXIS_INDEX[built.scene.field.drive_axis]
+    outline = np.vstack(measure_2d.outlines(built, d))
+    return {
+        "area_ratio": measure_2d.area_ratio(built, d),
+        "strain_energy_mJ": measure.energies(built, d).strain_J * 1e3,
+        "extent_mm": float(np.ptp(outline[:, drive])) * 1e3,
+        "deepest_overlap_mm": -min([c.dist for c in d.contact[: d.ncon]] + [0.0]) * 1e3,
+    }
+
+
+def path(scene: str, preset: str, fields: list[float]) -> list[dict]:
+    """The three methods along one warm-started path (module docstring)."""
+    built = build(load_scene(scene), preset)
+    rows = []
+    for label in PATH_METHODS:
+        solver = PlanarStaticSolver(built, "relaxation" if label == "relaxation" else "newton")
+        t0 = time.process_time()
+        for b in fields:
+            field_T = field_vector_T(built.scene, b)
+            r = solver._fallback_solve(field_T) if label == "fd-newton" else solver.solve(field_T)
+            rows.append({"method": label, "field_mT": b, "solved_by": r.method,
+                         "converged": bool(r.converged), **_state(built, solver)})
+        rows.append({"method": label, "path_cpu_s": time.process_time() - t0})
+    return rows
+
+
+def stiffness(scene: str, presets: list[str], fields: list[float], strains: list[float]) -> list[dict]:
+    from magbots.stiffness import compress
+
+    rows = []
+    for preset in presets:
+        built = build(load_scene(scene), preset)
+        for b in fields:
+            for e in strains:
+                t0 = time.process_time()
+                c = compress(built, b, "x", e)
+                rows.append({"scene": scene, "preset": preset, "field_mT": b, "strain": e,
+                             "effective_stiffness_kPa": c.stiffness_kPa,
+                             "converged": bool(c.converged), "work_mJ": c.work_J * 1e3,
+                             "energy_change_mJ": c.energy_change_J * 1e3,
+                             "cpu_s": time.process_time() - t0, "warnings": c.warnings})
+    return rows
+
+
+def _floats(text: str) -> list[float]:
+    return [float(x) for x in text.split(",")]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m magbots.bench.planar_statics")
+    sub = parser.add_subparsers(dest="what", required=True)
+    p = sub.add_parser("path")
+    p.add_argument("--scene", default="ring-outside")
+    p.add_argument("--preset", default="balanced")
+    p.add_argument("--fields", type=_floats, default=_floats("-5,-10,-15,-20,-25,-30,-35,-40"))
+    s = sub.add_parser("stiffness")
+    s.add_argument("--scene", default="ring-outside")
+    s.add_argument("--presets", default="fast,balanced,accurate")
+    s.add_argument("--fields", type=_floats, default=_floats("-10,0,10,-30"))
+    s.add_argument("--strains", type=_floats, default=_floats("0.01,0.005,0.0025,0.00125,0.000625"))
+    args = parser.parse_args(argv)
+    if args.what == "path":
+        rows = path(args.scene, args.preset, args.fields)
+    else:
+        rows = stiffness(args.scene, args.presets.split(","), args.fields, args.strains)
+    for row in rows:
+        sys.stdout.write(json.dumps(row) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
