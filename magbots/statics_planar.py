@@ -80,14 +80,29 @@ AT_REST_J = 1e-6
 GAP_TOLERANCE_M = 1e-9
 CONTACT_REACH_FACTOR = 0.5
 CONTACT_ROUNDS = 4
+#: fixed-point rounds of the magnetic interaction's load per energy solve
+INTERACTION_ROUNDS = 30
+
+
+@dataclass
+class _FixedLoad:
+    """A generalized force held fixed: energy -force . q, its gradient -force, no Hessian."""
+
+    force: np.ndarray
+
+    def energy(self, q: np.ndarray) -> float:
+        return -float(self.force @ q)
+
+    def derivatives(self, q: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        return -float(self.force @ q), -self.force, np.zeros((len(q), len(q)))
 
 
 class _EnergyNewton:
     """The exact-Hessian energy solve of a 2D structure: magbots.statics_problem.ChainProblem
     in the x-y plane with the loop closures and lattice pins as PointCoincidence equalities,
     held platen corners as PointCoordinates, cell contact as CellContact inequalities and
-    each only where the scene names it (a scene with the magnetic interaction is refused:
-    NotPlanar, see below), solved by magbots.statics_contact (augmented Lagrangian, Newton
+    each only where the scene names it (the magnetic interaction as a load refreshed to a
+    fixed point, see solve), solved by magbots.statics_contact (augmented Lagrangian, Newton
     inner solves, only stable equilibria accepted). Ring 0's root slides are fixed. The
     structure's rigid turn is held first, by holding its mean segment angle at its start
     (a LinearEquality: a symmetric structure's balance does not turn it, and a free turn
@@ -115,13 +130,15 @@ class _EnergyNewton:
         self.outlines, self.box_pairs = None, []
         if built.scene.has("cell-contact"):
             self._contact_geometry()
-        if built.interaction is not None:
-            # measured on ring-inside at -30 mT: the generalized force (surface-charge
-            # quadrature) differs from the gradient of energy_J (volume quadrature) by 12 %,
-            # so a line search on the energy stalls; the finite-difference Newton on the
-            # force balance (the fallback path) handles it
-            raise NotPlanar("the magnetic interaction's force is not the gradient of its "
-                            "energy (their quadratures differ)")
+        # the magnetic interaction: its generalized force (surface-charge quadrature) is not
+        # the gradient of its energy_J (volume quadrature; 12 % apart on ring-inside at
+        # -30 mT), so it enters as a load held fixed during each energy solve and refreshed
+        # from the solution until it settles (a fixed-point iteration, see solve)
+        self.interaction = built.interaction
+        self._load = _FixedLoad(np.zeros(m.nv))
+        if self.interaction is not None:
+            self._idata = mujoco.MjData(m)
+            self.problem.extra_energy = self._load
         self.fixed_slides = list(fixed_slides)
         #: the mean in-plane angle of the segments (rad per unit q)
         self._mean_angle_row = self.kinematics.body_angle_rows[
@@ -203,13 +220,53 @@ class _EnergyNewton:
             penalty_N_per_m=CONTACT_PENALTY_FACTOR * stiffest / self.shortest_m**2,
             scale=self.scale, free=free)
 
+    def interaction_force(self, q: np.ndarray) -> np.ndarray:
+        """The magnetic interaction's generalized force (nv,) at q."""
+        d = self._idata
+        d.qpos[:] = q
+        mujoco.mj_kinematics(self.model, d)
+        mujoco.mj_comPos(self.model, d)
+        return self.interaction.generalized_force(self.model, d)
+
     def solve(self, q0: np.ndarray, field_T: np.ndarray, tol: float, released: list[int],
               max_iterations: int | None = None) -> statics_contact.Solution:
-        """From q0 at ``field_T``; cell contact's candidate pairs are chosen at q0 and again
-        at each solution until the solution penetrates none of the new candidates."""
+        """From q0 at ``field_T``. With the magnetic interaction: energy solves under the
+        interaction's generalized force held fixed (a load f: energy -f . q), f refreshed at
+        each solution until it changes by less than the force tolerance
+        (INTERACTION_ROUNDS at most; the stability test then sees the structure's stiffness
+        without the interaction's, a small part of it: docs/metamaterials.md)."""
+        if self.interaction is None:
+            return self._solve_once(q0, field_T, tol, released, max_iterations)
+        q, iterations = np.array(q0, dtype=float), 0
+        force = self.interaction_force(q)
+        for _ in range(INTERACTION_ROUNDS):
+            self._load.force = force
+            sol = self._solve_once(q, field_T, tol, released, max_iterations)
+            iterations += sol.iterations
+            if not sol.converged:
+                break
+            q = sol.q
+            new = self.interaction_force(q)
+            change = float(np.max(np.abs(new - force)))
+            force = new
+            if change <= self._force_tol:
+                break
+        else:
+            sol.converged = False
+            sol.reason = (f"the magnetic interaction's load did not settle in {INTERACTION_ROUNDS} "
+                          f"rounds (last change {change:.2e} N m)")
+        sol.iterations = iterations
+        return sol
+
+    def _solve_once(self, q0: np.ndarray, field_T: np.ndarray, tol: float, released: list[int],
+                    max_iterations: int | None = None) -> statics_contact.Solution:
+        """One energy solve from q0 at ``field_T``; cell contact's candidate pairs are chosen
+        at q0 and again at each solution until the solution penetrates none of the new
+        candidates."""
         problem = self.problem
         problem.field_T = np.asarray(field_T, dtype=float)
         settings = self.settings(problem.field_T, tol, released, np.asarray(q0, dtype=float))
+        self._force_tol = settings.force_tol_Nm
         if max_iterations is not None:
             settings.max_iterations = int(max_iterations)
         q0 = np.array(q0, dtype=float)

@@ -139,3 +139,28 @@ def test_bench_reports_2d_rows():
     assert cmp["newton_converged"] and cmp["relaxation_converged"] and cmp["same_modes"]
     assert abs(cmp["area_diff_pct"]) < 1.0 and abs(cmp["energy_diff_pct"]) < 2.0
     assert statics_speed.within_targets(cmp) in (True, False)  # a goal scene: a verdict
+
+
+def test_magnetic_interaction_enters_as_a_settled_load():
+    """ring-inside (magnetic interaction between cells not joined): the energy Newton holds
+    the interaction's generalized force as a load refreshed to a fixed point: at the
+    solution the load held is the interaction's force there (within 10 force tolerances),
+    and the state agrees with the finite-difference Newton on the full force balance to
+    1 % in area and 2 % in strain energy."""
+    field = _field(-10.0)
+    built = build(load_scene("ring-inside"), "fast")
+    newton = PlanarStaticSolver(built, "newton")
+    result = newton.solve(field)
+    assert result.converged and result.method == "newton", result.warnings
+    sol = newton.energy_newton.last
+    q = sol.q
+    force = newton.energy_newton.interaction_force(q)
+    np.testing.assert_allclose(newton.energy_newton._load.force, force,
+                               atol=10 * newton.energy_newton._force_tol)
+    reference = PlanarStaticSolver(built, "auto")
+    r2 = reference._fallback_solve(field)
+    assert r2.converged
+    a, b = measure_2d.area_ratio(built, newton.data), measure_2d.area_ratio(built, reference.data)
+    ea = measure.energies(built, newton.data).strain_J
+    eb = measure.energies(built, reference.data).strain_J
+    assert abs(a / b - 1.0) < 0.01 and abs(ea / eb - 1.0) < 0.02, (a, b, ea, eb)
