@@ -40,11 +40,12 @@ DEFAULT_CASES: tuple[tuple, ...] = (  # (scene, field mT[, segment shape])
     ("dual-crawler", 30.0),
     ("four-cell-sas", -10.0, "capsule"),
     ("eight-cell", 10.0, "capsule"),
-    # 2D (magbots.statics_planar): the rings' star and flower, the lattices' contraction;
-    # ring-inside names the magnetic interaction, which the energy Newton refuses (a note)
+    # 2D (magbots.statics_planar): the rings' star, flower and octagon (ring-inside with the
+    # magnetic interaction), the lattices' contraction
     ("ring-outside", -10.0),
     ("ring-outside", 10.0),
     ("ring-inside", -10.0),
+    ("ring-inside", 10.0),
     ("metamaterial-packed", -10.0),
     ("metamaterial-spaced", -10.0),
 )
