@@ -1,7 +1,14 @@
-"""Static equilibria of 2D structures (closed rings, lattices): Newton on the closed loop,
-dynamic relaxation where contact or an instability needs it, and snap-through detection.
+"""Static equilibria of 2D structures (closed rings, lattices), and snap-through detection.
 
-Method, per field:
+The default (``method`` "auto" or "newton") is the exact-Hessian, contact-aware energy
+solve, _EnergyNewton: magbots.statics_problem.ChainProblem in the x-y plane with the
+model's connect equalities as PointCoincidence constraints, cell contact as CellContact
+inequalities and the magnetic interaction as a load refreshed to a fixed point, solved by
+magbots.statics_contact (docs/metamaterials.md, "Statics of closed loops"). "relaxation"
+is MuJoCo's dynamic relaxation, the reference. Where the energy solve fails, "auto" falls
+back to the previous path (_fallback_solve), described here:
+
+Fallback method, per field:
 1. Newton on the hinge angles with the loop closures as exact constraints (a KKT system;
    the root's two slides are fixed, its turn is free): the static force f(q) is MuJoCo's
    own (field couples, joint and tendon springs, the stops) plus the magnetic interaction's
