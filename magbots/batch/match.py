@@ -16,6 +16,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
+from magbots.batch.newton import check_float32_solvable
 from magbots.batch.vector_env import WARP_FLOOR_CONTACT
 from magbots.errors import InputError
 from magbots.locomotion import DEFAULT_DAMPING_TIME_S, apply_joint_damping
@@ -43,32 +44,47 @@ def unit_profile(scene_name: str) -> tuple[Callable[[float], float], float, str]
 
 def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = None,
                   device: str | None = "cpu", units=None, solver: str | None = None,
-                  iterations: int | None = None) -> dict:
+                  iterations: int | None = None, hessian: str = "rebuilt",
+                  start_step: int = 0) -> dict:
     """Errors of the batch against MuJoCo C over ``n_steps`` physics steps (default: one
-    profile period) of every world. Returns a JSON-ready dict (see docs/gpu.md)."""
+    profile period) of every world. Returns a JSON-ready dict (see docs/gpu.md).
+
+    ``start_step`` > 0 compares a window of the cycle: MuJoCo C runs alone up to that step,
+    each world starts from its C state (rounded to float32), and both go on for ``n_steps``
+    (a short test of a late, contact-rich moment without the slow steps before it)."""
     import torch
 
     from magbots.batch.sim import BatchSim
 
     scene = load_scene(scene_name)
     built = build(scene, dataclasses.replace(get_preset(scene.preset), floor_contact=WARP_FLOOR_CONTACT))
+    check_float32_solvable(built)  # before the MuJoCo C reference, not after it
     apply_joint_damping(built, DEFAULT_DAMPING_TIME_S)
     m = built.model
     dt = float(m.opt.timestep)
     shape, period, profile_name = unit_profile(scene_name)
+    if isinstance(start_step, bool) or not isinstance(start_step, int) or start_step < 0:
+        raise InputError("start_step", start_step, "an integer >= 0")
     if n_steps is None:
-        n_steps = round(period / dt)
+        n_steps = round(period / dt) - start_step
+    if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
+        raise InputError("n_steps", n_steps, "an integer >= 1")
     axis = {"x": 0, "z": 2}[built.scene.field.axes[-1]]
     hinge_q = m.jnt_qposadr[m.dof_jntid[built.hinge_dofs]]
-    ref_q, ref_com = [], []
+    ref_q, ref_com, start_q, start_v = [], [], [], []
     for peak in peaks_mT:
         d = mujoco.MjData(m)
         qs, coms = [], []
-        for k in range(n_steps):
+        for k in range(start_step + n_steps):
+            if k == start_step:
+                start_q.append(d.qpos.copy())
+                start_v.append(d.qvel.copy())
             field = np.zeros(3)
             field[axis] = peak * 1e-3 * shape(k * dt)
             built.set_field(d, field)
             mujoco.mj_step(m, d)
+            if k < start_step:
+                continue
             qs.append(d.qpos[hinge_q].copy())
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
@@ -77,8 +93,12 @@ def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = 
         ref_com.append(coms)
     ref_q_a, ref_com_a = np.array(ref_q), np.array(ref_com)  # (nw, steps, .)
     start = time.perf_counter()
-    sim = BatchSim(built, len(peaks_mT), device=device, units=units, solver=solver, iterations=iterations)
+    sim = BatchSim(built, len(peaks_mT), device=device, units=units, solver=solver, iterations=iterations,
+                   hessian=hessian)
     setup_s = time.perf_counter() - start
+    if start_step:
+        sim.set_state_si(torch.as_tensor(np.array(start_q), dtype=torch.float32, device=sim.torch_device),
+                         torch.as_tensor(np.array(start_v), dtype=torch.float32, device=sim.torch_device))
     n_axes = len(built.scene.field.axes)
     col = built.scene.field.axes.index(built.scene.field.axes[-1])
     peaks = torch.tensor(peaks_mT, dtype=torch.float64, device=sim.torch_device) * 1e-3
@@ -87,7 +107,8 @@ def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = 
     first_bad = [None] * len(peaks_mT)
     hinge_t = torch.as_tensor(hinge_q.astype(np.int64), device=sim.torch_device)
     start = time.perf_counter()
-    for k in range(n_steps):
+    for i in range(n_steps):
+        k = start_step + i
         field = torch.zeros((len(peaks_mT), n_axes), dtype=torch.float64, device=sim.torch_device)
         field[:, col] = peaks * shape(k * dt)
         sim.set_field_T(field)
@@ -97,19 +118,20 @@ def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = 
         q = sim.qpos_si()[:, hinge_t].double().cpu().numpy()
         com = sim.com_m().double().cpu().numpy()
         with np.errstate(invalid="ignore"):
-            eq = np.abs(q - ref_q_a[:, k]).max(axis=1)
-            ec = np.abs(com - ref_com_a[:, k]).max(axis=1) * 1e3
-        for i in range(len(peaks_mT)):
-            if (bad[i] or not np.isfinite(eq[i])) and first_bad[i] is None:
-                first_bad[i] = k
-            if first_bad[i] is None:
-                err_q[i], err_com[i] = max(err_q[i], eq[i]), max(err_com[i], ec[i])
+            eq = np.abs(q - ref_q_a[:, i]).max(axis=1)
+            ec = np.abs(com - ref_com_a[:, i]).max(axis=1) * 1e3
+        for w in range(len(peaks_mT)):
+            if (bad[w] or not np.isfinite(eq[w])) and first_bad[w] is None:
+                first_bad[w] = k
+            if first_bad[w] is None:
+                err_q[w], err_com[w] = max(err_q[w], eq[w]), max(err_com[w], ec[w])
     step_s = time.perf_counter() - start
     return {
         "scene": scene_name,
         "preset": built.preset.name,
         "profile": profile_name,
         "period_s": period,
+        "start_step": start_step,
         "n_steps": n_steps,
         "simulated_s": n_steps * dt,
         "peaks_mT": list(peaks_mT),
@@ -121,6 +143,7 @@ def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = 
         "buffers": sim.buffers.as_dict(),
         "solver": {2: "Newton", 1: "CG"}.get(int(sim.model.opt.solver), str(sim.model.opt.solver)),
         "iterations": int(sim.model.opt.iterations),
+        "hessian": sim.hessian,
         "units": {"length": sim.units.length, "mass": sim.units.mass, "time": sim.units.time},
         "setup_s": setup_s,
         "batch_wall_s": step_s,

@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 
 from magbots.batch.buffers import Buffers, contact_buffers
+from magbots.batch.newton import HESSIAN_MODES, check_available, check_float32_solvable, rebuilt_hessian
 from magbots.batch.units import UnitScale, scale_model
 from magbots.errors import InputError
 from magbots.physics.model import BuiltModel
@@ -60,11 +61,19 @@ class BatchSim:
             it is not changed).
         nworld: number of worlds (>= 1).
         device: a Warp device name ("cpu", "cuda:0") or None for Warp's default.
-        units: the batch's units (default mm, g, ms; ``UnitScale(1, 1, 1)`` keeps SI).
+        units: the batch's units (default mm, g, s; ``UnitScale(1, 1, 1)`` keeps SI).
         buffers: contact / row buffers per world (default: derived from the scene).
         solver: "Newton" or "CG" for the batch (default: the preset's, Newton), and
             ``iterations`` its limit (default: the preset's). CG needs no factorization of
             the constraint Hessian, which float32 Newton can fail on (docs/gpu.md).
+        hessian: Newton's Hessian, "rebuilt" every iteration (default: float32-safe, the
+            same method as MuJoCo C's) or Warp's "incremental" update (faster; its float32
+            cancellation residues make the contact-rich chains go NaN:
+            :mod:`magbots.batch.newton`).
+
+    Raises NotImplementedError for a scene the float32 batch was measured not to follow
+    (:func:`magbots.batch.newton.check_float32_solvable`: the eight-cell chain) or one with
+    elements :func:`magbots.batch.units.scale_model` does not know.
 
     Attributes: ``device`` (str), ``on_cpu``, ``buffers``, ``model`` (the scaled MjModel),
     ``warp_model``, ``warp_data``, ``torch_device``.
@@ -79,10 +88,17 @@ class BatchSim:
         buffers: Buffers | None = None,
         solver: str | None = None,
         iterations: int | None = None,
+        hessian: str = "rebuilt",
     ):
         if isinstance(nworld, bool) or not isinstance(nworld, int) or nworld < 1:
             raise InputError("nworld", nworld, "an integer >= 1")
+        if hessian not in HESSIAN_MODES:
+            raise InputError("hessian", hessian, " or ".join(HESSIAN_MODES))
+        check_float32_solvable(built)
         wp, mjw, torch = _import_warp()
+        self.hessian = hessian
+        if hessian == "rebuilt":
+            check_available()
         self._wp, self._mjw, self._torch = wp, mjw, torch
         self.built = built
         self.nworld = nworld
@@ -179,7 +195,7 @@ class BatchSim:
 
     def step(self, nstep: int = 1) -> None:
         """``nstep`` physics steps of every world."""
-        with self._wp.ScopedDevice(self._dev):
+        with self._wp.ScopedDevice(self._dev), rebuilt_hessian(self.hessian == "rebuilt"):
             for _ in range(nstep):
                 self._mjw.step(self.warp_model, self.warp_data)
         self._contacts_current = nstep > 0 or self._contacts_current

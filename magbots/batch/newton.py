@@ -1,0 +1,103 @@
+"""Warp's Newton solver with its constraint Hessian rebuilt every iteration (float32-safe).
+
+Why. Newton's Hessian is H = M + sum_i D_i J_i' J_i over the constraint rows in their
+quadratic state. MuJoCo Warp 4.0.x, with the pyramidal cone, keeps H between iterations and
+only adds or subtracts D_i J_i' J_i for the rows whose state flipped
+(``mujoco_warp._src.solver._update_gradient_h_incremental``). In float32 each subtraction
+leaves a cancellation residue of about eps32 * D_i |J_i|^2 in H. On a magbots chain on a
+floor a stiff contact row carries D |J|^2 up to 2.4e4 g mm^2 (mm-g-s), the chain's softest
+mode (the half-length end segment about its hinge) only lambda_min(M) = 0.011 g mm^2: one
+flip leaves a residue of 0.06-0.2 lambda_min (docs/gpu.md, table "conditioning"), and the
+hundreds of flips of a contact-rich solve (the dual crawler at 150 corners touching down)
+push H indefinite: its Cholesky factor turns NaN. MuJoCo C does the same updates in
+float64, where the residue is 1e-9 of lambda_min. Rebuilding H from the rows every
+iteration (what Warp itself does for the elliptic cone) has no residue: the dual crawler's
+cycle then follows MuJoCo C to 6e-6 rad (it went NaN at step 1508 before).
+
+This changes no physics and no answer in exact arithmetic: it is the same Newton method,
+with H formed afresh instead of updated. It costs the J'DJ product of every iteration
+(docs/gpu.md, "Speed").
+
+How. Warp exposes no option for it; it decides with the module function
+``_use_incremental(m)``, called from Python each time a step sets up its solve.
+:func:`rebuilt_hessian` swaps that function for one answering False for the duration of a
+``with`` block (our ``mjw.step`` calls), and puts it back after, so other users of
+mujoco_warp in the process keep Warp's default. A Warp without that function (a version
+other than the 4.0.x the ``.[gpu]`` extra pins) is refused with a clear error rather than
+run with the float32-unsafe update.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+
+#: Newton Hessian modes the batch offers: "rebuilt" (default, float32-safe) or Warp's own
+#: "incremental" (faster, goes NaN on contact-rich chains: the dual crawler, the eight-cell).
+HESSIAN_MODES = ("rebuilt", "incremental")
+
+
+def _solver_module():
+    from mujoco_warp._src import solver
+
+    if not callable(getattr(solver, "_use_incremental", None)):
+        import mujoco_warp
+
+        raise RuntimeError(
+            f"magbots.batch: mujoco_warp {getattr(mujoco_warp, '__version__', '?')} has no "
+            "solver._use_incremental, so its Newton Hessian cannot be rebuilt every iteration "
+            "(float32-safe, docs/gpu.md); install the pinned extra: pip install 'magbots[gpu]'")
+    return solver
+
+
+def check_available() -> None:
+    """Raise RuntimeError now if this mujoco_warp cannot rebuild its Hessian."""
+    _solver_module()
+
+
+@contextlib.contextmanager
+def rebuilt_hessian(enabled: bool = True) -> Iterator[None]:
+    """Within the block, Warp's Newton rebuilds H every iteration (see the module doc)."""
+    if not enabled:
+        yield
+        return
+    solver = _solver_module()
+    original = solver._use_incremental
+    solver._use_incremental = _never_incremental
+    try:
+        yield
+    finally:
+        solver._use_incremental = original
+
+
+def _never_incremental(m) -> bool:  # the signature of mujoco_warp's _use_incremental
+    return False
+
+
+#: The longest chain on a floor whose float32 batch was measured to follow MuJoCo C over a
+#: whole field cycle up to the coil limit: the dual crawler (40 segments). The eight-cell
+#: chain (64 segments) was not: in its contact-rich moments Newton's Hessian reaches
+#: cond 2.8e9 (5e9 after Jacobi scaling), and already rounding H to float32 makes it
+#: indefinite, so Warp's Cholesky fails at the first iteration of a freshly built H (NaN
+#: at steps 1437-1784 of the ramp cycle at 10-200 mT) and the hinges drift 0.06 rad from
+#: MuJoCo C before it. Neither the units, the Hessian rebuild, the elliptic cone nor CG fix
+#: it, and the contact softening that does (impedance 0.9) moves the answer itself by
+#: 0.04-2 rad (docs/gpu.md, "The eight-cell chain").
+MAX_FLOAT32_FLOOR_SEGMENTS = 40
+
+
+def check_float32_solvable(built) -> None:
+    """Refuse a scene the float32 batch is known (by measurement) not to follow.
+
+    A chain on a floor ("substrate") longer than :data:`MAX_FLOAT32_FLOOR_SEGMENTS`
+    raises NotImplementedError naming the scene, its length and why, instead of running
+    and returning drifting or NaN worlds. Scenes without floor contact pass."""
+    scene = built.scene
+    n_seg = len(built.segments)
+    if scene.has("substrate") and n_seg > MAX_FLOAT32_FLOOR_SEGMENTS:
+        raise NotImplementedError(
+            f"magbots.batch: scene {scene.name!r} is a chain of {n_seg} segments on a floor; the "
+            f"float32 batch follows MuJoCo C only up to {MAX_FLOAT32_FLOOR_SEGMENTS} (measured: the "
+            "dual crawler). Longer chains make Newton's constraint Hessian too ill-conditioned "
+            "for float32 in contact-rich moments (eight-cell: cond 2.8e9, NaN and 0.06 rad "
+            "drift within one field cycle; docs/gpu.md). Use the CPU path (MuJoCo C, float64)")

@@ -1,0 +1,82 @@
+"""magbots.batch in float32, scene by scene (issue 13 item 2): Newton's Hessian rebuilt every
+iteration keeps the contact-rich chains finite and on MuJoCo C; the chain the float32 batch
+cannot follow is refused. The crawler's and the swimmer's matches are in tests/test_batch.py.
+
+The Warp tests start from MuJoCo C's state a few steps before a contact-rich moment of the
+field cycle (``match_rollout(start_step=...)``): the Warp CPU device is too slow for whole
+cycles in CI (docs/gpu.md has them). Budget: about 25 s with Warp's kernel cache warm, plus
+about 25 s of LLVM compile for the dual crawler's kernels on a cold cache."""
+
+from __future__ import annotations
+
+import pytest
+
+from magbots.batch.newton import MAX_FLOAT32_FLOOR_SEGMENTS, check_float32_solvable
+from magbots.physics import build
+from magbots.scene import load_scene
+
+
+def test_the_long_floor_chain_is_refused_with_its_reason():
+    """The eight-cell chain (64 segments on a floor) is refused before any work, naming the
+    scene, its length, the measured limit and the way out; the chains measured to match pass."""
+    eight = build(load_scene("eight-cell"))
+    with pytest.raises(NotImplementedError, match=r"'eight-cell'.*64 segments.*up to 40.*CPU path"):
+        check_float32_solvable(eight)
+    dual = build(load_scene("dual-crawler"))
+    check_float32_solvable(dual)  # the longest floor chain measured to match
+    assert len(dual.segments) == MAX_FLOAT32_FLOOR_SEGMENTS
+    check_float32_solvable(build(load_scene("frog-swimmer")))  # 64 segments, no floor
+    # the batch itself refuses it before loading Warp (so also without the .[gpu] extra)
+    from magbots.batch.match import match_rollout
+    from magbots.batch.sim import BatchSim
+
+    with pytest.raises(NotImplementedError, match="eight-cell"):
+        BatchSim(eight, 2, device="cpu")
+    with pytest.raises(NotImplementedError, match="eight-cell"):
+        match_rollout("eight-cell", [20.0], n_steps=5)
+
+
+# -- MuJoCo Warp (CPU device without a GPU) ---------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def warp_mods():
+    pytest.importorskip("mujoco_warp")
+    return pytest.importorskip("torch")
+
+
+@pytest.mark.warp
+def test_rebuilt_hessian_is_scoped_and_checked(warp_mods):
+    """Warp's own incremental rule is back after the block; a bad mode names the choices."""
+    from mujoco_warp._src import solver
+
+    from magbots.batch.newton import rebuilt_hessian
+    from magbots.batch.sim import BatchSim
+    from magbots.errors import InputError
+
+    original = solver._use_incremental
+    with rebuilt_hessian():
+        assert solver._use_incremental is not original
+        assert solver._use_incremental(None) is False
+    assert solver._use_incremental is original
+    with pytest.raises(RuntimeError), rebuilt_hessian():
+        raise RuntimeError("inside")
+    assert solver._use_incremental is original  # restored after an error too
+    with pytest.raises(InputError, match="rebuilt or incremental"):
+        BatchSim(build(load_scene("crawler")), 1, device="cpu", hessian="lu")
+
+
+@pytest.mark.warp
+def test_dual_crawler_touchdown_stays_finite_and_on_mujoco_c(warp_mods):
+    """Steps 1480-1560 of the dual crawler's paper cycle: the chain lands on 110-150 box
+    corners (400-600 constraint rows). With Warp's incremental Hessian the 30 mT world went
+    NaN at step 1509 (float32 cancellation residues, magbots.batch.newton); rebuilt, every
+    field up to the coil limit stays finite and within 1.2e-5 rad of MuJoCo C (measured:
+    3.8e-7, 6.1e-6, 1.2e-5 rad; COM 1.7e-5, 2.0e-5, 1.3e-5 mm)."""
+    from magbots.batch.match import match_rollout
+
+    r = match_rollout("dual-crawler", [30.0, 100.0, 200.0], n_steps=80, start_step=1480)
+    assert r["hessian"] == "rebuilt" and r["solver"] == "Newton"
+    assert r["first_unstable_step"] == [None, None, None]
+    assert max(r["max_hinge_error_rad"]) < 2e-4
+    assert max(r["max_com_error_mm"]) < 5e-4
