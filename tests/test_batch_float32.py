@@ -9,11 +9,41 @@ about 25 s of LLVM compile for the dual crawler's kernels on a cold cache."""
 
 from __future__ import annotations
 
+import mujoco
+import numpy as np
 import pytest
 
 from magbots.batch.newton import MAX_FLOAT32_FLOOR_SEGMENTS, check_float32_solvable
 from magbots.physics import build
 from magbots.scene import load_scene
+
+
+def test_effective_metric_is_the_discrete_integrators_and_mm_g_s_conditions_it():
+    """M_eff (what Newton's Hessian is built on) solves the smooth dynamics exactly:
+    M_eff qacc_smooth = qfrc_smooth + efm_c + efm_ca (a term left out or mis-scaled shows at
+    1e-2; plain M misses by 1e6-1e7 times more); in mm-g-s its condition number drops by 1e2-1e3."""
+    from magbots.batch.conditioning import effective_metric, newton_hessian
+    from magbots.batch.units import UnitScale, scale_model
+    from magbots.locomotion import DEFAULT_DAMPING_TIME_S, apply_joint_damping
+
+    built = build(load_scene("crawler"))
+    apply_joint_damping(built, DEFAULT_DAMPING_TIME_S)
+    conds = []
+    for m in (built.model, scale_model(built.model, UnitScale())):
+        d = mujoco.MjData(m)
+        for k in range(200):  # bend it under 30 mT so the tendon springs engage
+            built.set_field(d, np.array([0.0, 0.0, 0.03 * min(1.0, k / 100)]))
+            mujoco.mj_step(m, d)
+        mujoco.mj_forward(m, d)
+        M, E = effective_metric(m, d)
+        rhs = d.qfrc_smooth + d.efm_c + d.efm_ca
+        miss_eff = np.abs(E @ d.qacc_smooth - rhs).max()
+        miss_plain = np.abs(M @ d.qacc_smooth - d.qfrc_smooth).max()
+        assert d.nefmT > 0 and miss_eff < 1e-9 * np.abs(rhs).max() and miss_eff < 1e-6 * miss_plain
+        h = newton_hessian(m, d)
+        assert sum(h["rows"].values()) == d.nefc and set(h["rows"]) <= {"contact_pyramidal"}
+        conds.append(np.linalg.cond(E))
+    assert conds[1] < conds[0] / 100
 
 
 def test_the_long_floor_chain_is_refused_with_its_reason():

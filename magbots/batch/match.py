@@ -148,3 +148,38 @@ def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = 
         "setup_s": setup_s,
         "batch_wall_s": step_s,
     }
+
+
+def c_sensitivity(scene_name: str, peaks_mT: list[float], rel: float = 1e-6,
+                  n_steps: int | None = None) -> dict:
+    """How far MuJoCo C (float64) moves from itself when the field is off by a relative
+    ``rel`` (1e-6: a few float32 roundings) over the same cycle as :func:`match_rollout`:
+    the floor under any float32 match error (docs/gpu.md). Max hinge (rad) and COM (mm)
+    deviation per peak."""
+    scene = load_scene(scene_name)
+    built = build(scene, dataclasses.replace(get_preset(scene.preset), floor_contact=WARP_FLOOR_CONTACT))
+    apply_joint_damping(built, DEFAULT_DAMPING_TIME_S)
+    m = built.model
+    dt = float(m.opt.timestep)
+    shape, period, profile_name = unit_profile(scene_name)
+    n_steps = round(period / dt) if n_steps is None else n_steps
+    axis = {"x": 0, "z": 2}[built.scene.field.axes[-1]]
+    hinge_q = m.jnt_qposadr[m.dof_jntid[built.hinge_dofs]]
+    dev_q, dev_com = [], []
+    for peak in peaks_mT:
+        runs = (mujoco.MjData(m), mujoco.MjData(m))
+        eq = ec = 0.0
+        for k in range(n_steps):
+            for d, factor in zip(runs, (1.0, 1.0 + rel), strict=True):
+                field = np.zeros(3)
+                field[axis] = peak * 1e-3 * shape(k * dt) * factor
+                built.set_field(d, field)
+                mujoco.mj_step(m, d)
+                mujoco.mj_kinematics(m, d)
+                mujoco.mj_comPos(m, d)
+            eq = max(eq, float(np.abs(runs[0].qpos[hinge_q] - runs[1].qpos[hinge_q]).max()))
+            ec = max(ec, 1e3 * float(np.abs(runs[0].subtree_com[0] - runs[1].subtree_com[0]).max()))
+        dev_q.append(eq)
+        dev_com.append(ec)
+    return {"scene": scene_name, "profile": profile_name, "n_steps": n_steps, "peaks_mT": list(peaks_mT),
+            "rel": rel, "max_hinge_deviation_rad": dev_q, "max_com_deviation_mm": dev_com}

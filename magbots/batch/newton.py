@@ -1,18 +1,19 @@
 """Warp's Newton solver with its constraint Hessian rebuilt every iteration (float32-safe).
 
-Why. Newton's Hessian is H = M + sum_i D_i J_i' J_i over the constraint rows in their
-quadratic state. MuJoCo Warp 4.0.x, with the pyramidal cone, keeps H between iterations and
-only adds or subtracts D_i J_i' J_i for the rows whose state flipped
+Why. Newton's Hessian is H = M_eff + sum_i D_i J_i' J_i over the constraint rows in their
+quadratic state (M_eff: the discrete integrator's effective metric, M + h C + h^2 K).
+MuJoCo Warp 4.0.x, with the pyramidal cone, keeps H between iterations and only adds or
+subtracts D_i J_i' J_i for the rows whose state flipped
 (``mujoco_warp._src.solver._update_gradient_h_incremental``). In float32 each subtraction
 leaves a cancellation residue of about eps32 * D_i |J_i|^2 in H. On a magbots chain on a
-floor a stiff contact row carries D |J|^2 up to 2.4e4 g mm^2 (mm-g-s), the chain's softest
-mode (the half-length end segment about its hinge) only lambda_min(M) = 0.011 g mm^2: one
-flip leaves a residue of 0.06-0.2 lambda_min (docs/gpu.md, table "conditioning"), and the
-hundreds of flips of a contact-rich solve (the dual crawler at 150 corners touching down)
-push H indefinite: its Cholesky factor turns NaN. MuJoCo C does the same updates in
-float64, where the residue is 1e-9 of lambda_min. Rebuilding H from the rows every
-iteration (what Warp itself does for the elliptic cone) has no residue: the dual crawler's
-cycle then follows MuJoCo C to 6e-6 rad (it went NaN at step 1508 before).
+floor a stiff contact row carries D |J|^2 up to 2.5e4 g mm^2 (mm-g-s), against a smallest
+eigenvalue of H of 0.08-0.4 g mm^2: each flip leaves up to 0.7-2.3 % of it (dual crawler;
+docs/gpu.md, "Conditioning"), and the hundreds of flips of a contact-rich solve (the dual
+crawler landing on 110-150 box corners) add up until H is indefinite and its Cholesky
+factor turns NaN (step 1508 of its paper cycle). MuJoCo C does the same updates in float64,
+where the residues are 1e-9 of that. Rebuilding H from the rows every iteration (what Warp
+itself does for the elliptic cone) leaves no residue: the dual crawler's cycle then follows
+MuJoCo C to 6e-6 rad at its paper field and stays finite up to the coil limit.
 
 This changes no physics and no answer in exact arithmetic: it is the same Newton method,
 with H formed afresh instead of updated. It costs the J'DJ product of every iteration
@@ -76,13 +77,13 @@ def _never_incremental(m) -> bool:  # the signature of mujoco_warp's _use_increm
 
 #: The longest chain on a floor whose float32 batch was measured to follow MuJoCo C over a
 #: whole field cycle up to the coil limit: the dual crawler (40 segments). The eight-cell
-#: chain (64 segments) was not: in its contact-rich moments Newton's Hessian reaches
-#: cond 2.8e9 (5e9 after Jacobi scaling), and already rounding H to float32 makes it
-#: indefinite, so Warp's Cholesky fails at the first iteration of a freshly built H (NaN
-#: at steps 1437-1784 of the ramp cycle at 10-200 mT) and the hinges drift 0.06 rad from
-#: MuJoCo C before it. Neither the units, the Hessian rebuild, the elliptic cone nor CG fix
-#: it, and the contact softening that does (impedance 0.9) moves the answer itself by
-#: 0.04-2 rad (docs/gpu.md, "The eight-cell chain").
+#: chain (64 segments) was not. In its contact-rich moments Newton's Hessian, freshly built,
+#: reaches cond 1.6e8 (2.3e8 after Jacobi scaling; 7x the dual crawler's, 1/eps32 = 1.7e7),
+#: and Warp's float32 Cholesky of it returns NaN at the first iteration (steps 1437-1784 of
+#: a 1 s ramp cycle at 10, 20 and 200 mT, the hinges 0.06 rad off MuJoCo C before). Neither
+#: the units, the rebuilt Hessian, the elliptic cone nor CG fix it, and the contact
+#: softening that does (impedance 0.9) moves the answer itself by 0.04-2 rad
+#: (docs/gpu.md, "The eight-cell chain").
 MAX_FLOAT32_FLOOR_SEGMENTS = 40
 
 
@@ -99,5 +100,6 @@ def check_float32_solvable(built) -> None:
             f"magbots.batch: scene {scene.name!r} is a chain of {n_seg} segments on a floor; the "
             f"float32 batch follows MuJoCo C only up to {MAX_FLOAT32_FLOOR_SEGMENTS} (measured: the "
             "dual crawler). Longer chains make Newton's constraint Hessian too ill-conditioned "
-            "for float32 in contact-rich moments (eight-cell: cond 2.8e9, NaN and 0.06 rad "
-            "drift within one field cycle; docs/gpu.md). Use the CPU path (MuJoCo C, float64)")
+            "for float32 in contact-rich moments (eight-cell: cond 1.6e8, Warp's Cholesky NaN and "
+            "0.06 rad drift within one field cycle; docs/gpu.md). Use the CPU path (MuJoCo C, "
+            "float64)")
