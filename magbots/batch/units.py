@@ -9,7 +9,8 @@ squared, so only the length unit changes that ratio: with lengths in mm both kin
 are the same order (a segment's l^2 / 12 is about 0.3 mm^2) and the condition number drops
 by 1e3-1e6 (crawler 1.8e8 -> 1.6e5, eight-cell 3.6e8 -> 2.1e6, swimmer 6.1e9 -> 2.4e6).
 What is left is the chain's own spread (the whole body's rotational inertia against that of
-a half-length end segment), which no unit changes. Mass and time units change no condition
+a half-length end segment), which no unit changes; what float32 Newton still needed after
+that is in :mod:`magbots.batch.newton`. Mass and time units change no condition
 number (they scale every entry of M and of the Hessian alike); grams keep masses near 1.
 Time stays in seconds: with milliseconds MuJoCo C still follows SI to 1e-9, but MuJoCo
 Warp 4.0.0 did not (0.3 rad off the C rollout within 100 steps at 200 mT, against 5e-5 in
