@@ -81,9 +81,11 @@ def _never_incremental(m) -> bool:  # the signature of mujoco_warp's _use_increm
 #: reaches cond 1.6e8 (2.3e8 after Jacobi scaling; 7x the dual crawler's, 1/eps32 = 1.7e7),
 #: and Warp's float32 Cholesky of it returns NaN at the first iteration (steps 1437-1784 of
 #: a 1 s ramp cycle at 10, 20 and 200 mT, the hinges 0.06 rad off MuJoCo C before). Neither
-#: the units, the rebuilt Hessian, the elliptic cone nor CG fix it, and the contact
-#: softening that does (impedance 0.9) moves the answer itself by 0.04-2 rad
-#: (docs/gpu.md, "The eight-cell chain").
+#: the units, the rebuilt Hessian, the elliptic cone nor CG fix it; a Levenberg-Marquardt
+#: shift of the Newton direction keeps it finite but still 0.04-2 rad off (float32 solve
+#: errors flip its chattering, grazing contacts), and the contact softening that makes it
+#: match (impedance 0.9) moves the answer itself by 0.04-2 rad (docs/gpu.md, "The
+#: eight-cell chain").
 MAX_FLOAT32_FLOOR_SEGMENTS = 40
 
 
