@@ -77,21 +77,28 @@ def warp_mods():
 
 @pytest.mark.warp
 def test_rebuilt_hessian_is_scoped_and_checked(warp_mods):
-    """Warp's own incremental rule is back after the block; a bad mode names the choices."""
+    """Warp's own incremental rule and factorization are back after the block; a bad mode
+    names the choices."""
+    import warp as wp
     from mujoco_warp._src import solver
 
     from magbots.batch.newton import rebuilt_hessian
     from magbots.batch.sim import BatchSim
     from magbots.errors import InputError
 
-    original = solver._use_incremental
+    original, factor = solver._use_incremental, solver._cholesky_factorize_solve
+    shift = wp.zeros(2, dtype=float, device="cpu")
     with rebuilt_hessian():
         assert solver._use_incremental is not original
         assert solver._use_incremental(None) is False
-    assert solver._use_incremental is original
-    with pytest.raises(RuntimeError), rebuilt_hessian():
+        assert solver._cholesky_factorize_solve is factor  # no shift asked
+    with rebuilt_hessian(shift=shift):
+        assert solver._cholesky_factorize_solve is not factor
+    assert solver._use_incremental is original and solver._cholesky_factorize_solve is factor
+    with pytest.raises(RuntimeError), rebuilt_hessian(shift=shift):
         raise RuntimeError("inside")
     assert solver._use_incremental is original  # restored after an error too
+    assert solver._cholesky_factorize_solve is factor
     with pytest.raises(InputError, match="rebuilt or incremental"):
         BatchSim(build(load_scene("crawler")), 1, device="cpu", hessian="lu")
 
@@ -110,3 +117,34 @@ def test_dual_crawler_touchdown_stays_finite_and_on_mujoco_c(warp_mods):
     assert r["first_unstable_step"] == [None, None, None]
     assert max(r["max_hinge_error_rad"]) < 2e-4
     assert max(r["max_com_error_mm"]) < 5e-4
+
+
+@pytest.mark.warp
+def test_dual_crawler_reset_states_stay_finite(warp_mods):
+    """The envs' reset noise (+/- 0.01 rad on every hinge) starts the dual crawler up to 1 mm
+    into the floor (76-140 contacts, H cond ~1e8 after Jacobi scaling). Newton's plain float32
+    direction went NaN at the first physics step in 2 of these 8 worlds (0 and 2); damped for
+    the first DIRECTION_SHIFT_STEPS after a reset (direction_shift 1e-5) none does, and
+    MuJoCo C pushes all of them out. A world not reset is never damped."""
+    import gymnasium as gym
+
+    import magbots.gym  # noqa: F401  (registers the ids)
+    from magbots.batch.newton import DEFAULT_DIRECTION_SHIFT, DIRECTION_SHIFT_STEPS
+
+    env = gym.make_vec("magbots/DualCrawler-v0", num_envs=8, vectorization_mode="vector_entry_point",
+                       device="cpu", coil_limit_mT=200.0)
+    env.reset(seed=0)
+    sim = env.sim
+    assert sim.direction_shift == DEFAULT_DIRECTION_SHIFT and sim.hessian == "rebuilt"
+    assert (sim.contacts_per_world() >= 0).all()
+    sim.clear_flags()
+    sim.step(3)
+    assert not sim.health()["unstable"].any()
+    assert (sim._shift == DEFAULT_DIRECTION_SHIFT).all()  # all 8 were reset 3 steps ago
+    sim.step(DIRECTION_SHIFT_STEPS)
+    assert not sim.health()["unstable"].any() and not sim._shift.any()  # off again
+    env.close()
+    with pytest.raises(ValueError, match="direction_shift"):
+        from magbots.batch.sim import BatchSim
+
+        BatchSim(sim.built, 1, device="cpu", direction_shift=-1e-5)

@@ -45,13 +45,14 @@ def unit_profile(scene_name: str) -> tuple[Callable[[float], float], float, str]
 def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = None,
                   device: str | None = "cpu", units=None, solver: str | None = None,
                   iterations: int | None = None, hessian: str = "rebuilt",
-                  start_step: int = 0) -> dict:
+                  start_step: int = 0, direction_shift: float | None = None) -> dict:
     """Errors of the batch against MuJoCo C over ``n_steps`` physics steps (default: one
     profile period) of every world. Returns a JSON-ready dict (see docs/gpu.md).
 
     ``start_step`` > 0 compares a window of the cycle: MuJoCo C runs alone up to that step,
     each world starts from its C state (rounded to float32), and both go on for ``n_steps``
-    (a short test of a late, contact-rich moment without the slow steps before it)."""
+    (a short test of a late, contact-rich moment without the slow steps before it).
+    ``direction_shift`` None: BatchSim's default."""
     import torch
 
     from magbots.batch.sim import BatchSim
@@ -93,8 +94,9 @@ def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = 
         ref_com.append(coms)
     ref_q_a, ref_com_a = np.array(ref_q), np.array(ref_com)  # (nw, steps, .)
     start = time.perf_counter()
+    shift = {} if direction_shift is None else {"direction_shift": direction_shift}
     sim = BatchSim(built, len(peaks_mT), device=device, units=units, solver=solver, iterations=iterations,
-                   hessian=hessian)
+                   hessian=hessian, **shift)
     setup_s = time.perf_counter() - start
     if start_step:
         sim.set_state_si(torch.as_tensor(np.array(start_q), dtype=torch.float32, device=sim.torch_device),
@@ -144,6 +146,7 @@ def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = 
         "solver": {2: "Newton", 1: "CG"}.get(int(sim.model.opt.solver), str(sim.model.opt.solver)),
         "iterations": int(sim.model.opt.iterations),
         "hessian": sim.hessian,
+        "direction_shift": sim.direction_shift,
         "units": {"length": sim.units.length, "mass": sim.units.mass, "time": sim.units.time},
         "setup_s": setup_s,
         "batch_wall_s": step_s,

@@ -31,6 +31,7 @@ run with the float32-unsafe update.
 from __future__ import annotations
 
 import contextlib
+import functools
 from collections.abc import Iterator
 
 #: Newton Hessian modes the batch offers: "rebuilt" (default, float32-safe) or Warp's own
@@ -41,12 +42,14 @@ HESSIAN_MODES = ("rebuilt", "incremental")
 def _solver_module():
     from mujoco_warp._src import solver
 
-    if not callable(getattr(solver, "_use_incremental", None)):
+    if not (callable(getattr(solver, "_use_incremental", None))
+            and callable(getattr(solver, "_cholesky_factorize_solve", None))):
         import mujoco_warp
 
         raise RuntimeError(
             f"magbots.batch: mujoco_warp {getattr(mujoco_warp, '__version__', '?')} has no "
-            "solver._use_incremental, so its Newton Hessian cannot be rebuilt every iteration "
+            "solver._use_incremental / _cholesky_factorize_solve, so its Newton Hessian cannot be "
+            "rebuilt every iteration "
             "(float32-safe, docs/gpu.md); install the pinned extra: pip install 'magbots[gpu]'")
     return solver
 
@@ -57,18 +60,67 @@ def check_available() -> None:
 
 
 @contextlib.contextmanager
-def rebuilt_hessian(enabled: bool = True) -> Iterator[None]:
-    """Within the block, Warp's Newton rebuilds H every iteration (see the module doc)."""
+def rebuilt_hessian(enabled: bool = True, shift=None) -> Iterator[None]:
+    """Within the block, Warp's Newton rebuilds H every iteration (see the module doc), and
+    where ``shift`` (a Warp float array, one value per world) is > 0 it factors
+    H + shift * diag(H) for that world's search direction (:data:`DEFAULT_DIRECTION_SHIFT`)."""
     if not enabled:
         yield
         return
     solver = _solver_module()
     original = solver._use_incremental
+    original_factor = solver._cholesky_factorize_solve
     solver._use_incremental = _never_incremental
+    if shift is not None:
+        solver._cholesky_factorize_solve = _shifted_factorization(original_factor, shift)
     try:
         yield
     finally:
         solver._use_incremental = original
+        solver._cholesky_factorize_solve = original_factor
+
+
+#: Levenberg-Marquardt damping of Newton's search direction, relative to H's diagonal:
+#: the direction solves (H + shift diag(H)) p = -g instead of H p = -g. The cost, its
+#: gradient and the line search are untouched, so the converged answer is the same; only
+#: the step is damped along H's softest directions, where a float32 Cholesky of H itself
+#: fails. 1e-5 kept the dual crawler's reset states (partly inside the floor) and the
+#: eight-cell finite, where 1e-6 left errors of 7e-3 rad and 1e-4 slowed Newton past its 50
+#: iterations. It is applied only while a world resolves the penetration its reset noise
+#: left (:data:`DIRECTION_SHIFT_STEPS` after a reset): applied throughout, it changed how the
+#: crawler's sensitive touch-down at 28 mT came out (1.5e-2 rad from MuJoCo C instead of
+#: 8e-4; MuJoCo C itself moves 1.5e-2 under a 1e-6 field change there; docs/gpu.md).
+DEFAULT_DIRECTION_SHIFT = 1e-5
+#: Physics steps after a reset with the shifted direction: 20 steps of 0.5 ms are five
+#: contact time constants (2 ms), the time the floor takes to push a reset-noise
+#: penetration of up to 1 mm out (the NaN came at the first step).
+DIRECTION_SHIFT_STEPS = 20
+
+
+def _shifted_factorization(original, shift):
+    kernel = _shift_kernel()
+
+    def factorize(m, d, ctx, *args, **kwargs):
+        import warp as wp
+
+        wp.launch(kernel, dim=(d.nworld, m.nv), inputs=[shift, ctx.done, ctx.h])
+        return original(m, d, ctx, *args, **kwargs)
+
+    return factorize
+
+
+@functools.cache
+def _shift_kernel():
+    import warp as wp
+
+    @wp.kernel
+    def shift_diagonal(shift: wp.array(dtype=float), done: wp.array(dtype=bool), h: wp.array3d(dtype=float)):
+        world, dof = wp.tid()
+        if done[world] or shift[world] == 0.0:
+            return
+        h[world, dof, dof] = h[world, dof, dof] * (1.0 + shift[world])
+
+    return shift_diagonal
 
 
 def _never_incremental(m) -> bool:  # the signature of mujoco_warp's _use_incremental
@@ -78,14 +130,15 @@ def _never_incremental(m) -> bool:  # the signature of mujoco_warp's _use_increm
 #: The longest chain on a floor whose float32 batch was measured to follow MuJoCo C over a
 #: whole field cycle up to the coil limit: the dual crawler (40 segments). The eight-cell
 #: chain (64 segments) was not. In its contact-rich moments Newton's Hessian, freshly built,
-#: reaches cond 1.6e8 (2.3e8 after Jacobi scaling; 7x the dual crawler's, 1/eps32 = 1.7e7),
+#: reaches cond 1.6e8 (2.3e8 after Jacobi scaling; 2-6x the dual crawler's worst, 1/eps32 =
+#: 1.7e7),
 #: and Warp's float32 Cholesky of it returns NaN at the first iteration (steps 1437-1784 of
 #: a 1 s ramp cycle at 10, 20 and 200 mT, the hinges 0.06 rad off MuJoCo C before). Neither
 #: the units, the rebuilt Hessian, the elliptic cone nor CG fix it; a Levenberg-Marquardt
 #: shift of the Newton direction keeps it finite but still 0.04-2 rad off (float32 solve
-#: errors flip its chattering, grazing contacts), and the contact softening that makes it
-#: match (impedance 0.9) moves the answer itself by 0.04-2 rad (docs/gpu.md, "The
-#: eight-cell chain").
+#: errors flip its chattering, grazing contacts), and a contact softening (impedance 0.9)
+#: that kept it within 3e-5 rad through its 20 mT touch-down moves the answer itself by
+#: 0.04-2 rad (docs/gpu.md, "The eight-cell chain").
 MAX_FLOAT32_FLOOR_SEGMENTS = 40
 
 

@@ -23,7 +23,14 @@ import mujoco
 import numpy as np
 
 from magbots.batch.buffers import Buffers, contact_buffers
-from magbots.batch.newton import HESSIAN_MODES, check_available, check_float32_solvable, rebuilt_hessian
+from magbots.batch.newton import (
+    DEFAULT_DIRECTION_SHIFT,
+    DIRECTION_SHIFT_STEPS,
+    HESSIAN_MODES,
+    check_available,
+    check_float32_solvable,
+    rebuilt_hessian,
+)
 from magbots.batch.units import UnitScale, scale_model
 from magbots.errors import InputError
 from magbots.physics.model import BuiltModel
@@ -70,6 +77,11 @@ class BatchSim:
             same method as MuJoCo C's) or Warp's "incremental" update (faster; its float32
             cancellation residues make the contact-rich chains go NaN:
             :mod:`magbots.batch.newton`).
+        direction_shift: with the rebuilt Hessian, for the first
+            :data:`~magbots.batch.newton.DIRECTION_SHIFT_STEPS` physics steps after a world's
+            :meth:`reset`, Newton's search direction solves (H + shift diag(H)) p = -g
+            (default 1e-5; 0: plain Newton always): a damping of the step only, the answer is
+            the same (:data:`magbots.batch.newton.DEFAULT_DIRECTION_SHIFT`).
 
     Raises NotImplementedError for a scene the float32 batch was measured not to follow
     (:func:`magbots.batch.newton.check_float32_solvable`: the eight-cell chain) or one with
@@ -89,12 +101,17 @@ class BatchSim:
         solver: str | None = None,
         iterations: int | None = None,
         hessian: str = "rebuilt",
+        direction_shift: float = DEFAULT_DIRECTION_SHIFT,
     ):
         if isinstance(nworld, bool) or not isinstance(nworld, int) or nworld < 1:
             raise InputError("nworld", nworld, "an integer >= 1")
         if hessian not in HESSIAN_MODES:
             raise InputError("hessian", hessian, " or ".join(HESSIAN_MODES))
+        if isinstance(direction_shift, bool) or not isinstance(direction_shift, int | float) or not (
+                0.0 <= direction_shift < 1.0):
+            raise InputError("direction_shift", direction_shift, "a number in [0, 1)")
         check_float32_solvable(built)
+        self.direction_shift = float(direction_shift)
         wp, mjw, torch = _import_warp()
         self.hessian = hessian
         if hessian == "rebuilt":
@@ -159,6 +176,10 @@ class BatchSim:
         self.qpos0_si = t.as_tensor(built.model.qpos0, dtype=t.float32, device=self.torch_device)
         self._all = t.ones(nworld, dtype=t.bool, device=self.torch_device)
         self._contacts_current = False  # Warp's contact list describes the last step
+        # the direction shift per world, on while it resolves its reset state (newton.py)
+        self._shift = t.zeros(nworld, dtype=t.float32, device=self.torch_device)
+        self._shift_wp = wp.from_torch(self._shift)
+        self._since_reset = t.full((nworld,), DIRECTION_SHIFT_STEPS, dtype=t.int64, device=self.torch_device)
 
     # -- state in SI ---------------------------------------------------------------------
 
@@ -195,8 +216,13 @@ class BatchSim:
 
     def step(self, nstep: int = 1) -> None:
         """``nstep`` physics steps of every world."""
-        with self._wp.ScopedDevice(self._dev), rebuilt_hessian(self.hessian == "rebuilt"):
+        shifting = self.hessian == "rebuilt" and self.direction_shift > 0
+        with self._wp.ScopedDevice(self._dev), rebuilt_hessian(
+                self.hessian == "rebuilt", self._shift_wp if shifting else None):
             for _ in range(nstep):
+                if shifting:
+                    self._shift.copy_((self._since_reset < DIRECTION_SHIFT_STEPS) * self.direction_shift)
+                    self._since_reset += 1
                 self._mjw.step(self.warp_model, self.warp_data)
         self._contacts_current = nstep > 0 or self._contacts_current
 
@@ -242,4 +268,5 @@ class BatchSim:
         if qvel_si is not None:
             self.qvel[mask] = (qvel_si * self._qvel_f)[mask]
         self.overflow[mask] = 0
+        self._since_reset[mask] = 0
         self._contacts_current = False

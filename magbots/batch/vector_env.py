@@ -72,7 +72,8 @@ class BatchedMagbotsEnv(VectorEnv):
         solver, iterations: the batch's solver ("Newton" or "CG") and iteration limit
             (default: the preset's; see :class:`magbots.batch.sim.BatchSim`, docs/gpu.md).
         hessian: Newton's Hessian, "rebuilt" (default, float32-safe) or "incremental"
-            (:mod:`magbots.batch.newton`).
+            (:mod:`magbots.batch.newton`); ``direction_shift`` its search direction's damping
+            (default: BatchSim's).
         max_pitch_deg: the training gait guard of magbots.training (None: off): a world
             whose body pitch leaves +/- this ends its episode (``info["pitch_guard"]``).
         **env_kwargs: the env's keyword arguments (as ``gymnasium.make``).
@@ -81,7 +82,7 @@ class BatchedMagbotsEnv(VectorEnv):
     def __init__(self, env_id: str, num_envs: int, device: str | None = None,
                  max_episode_steps: int | None = None, max_pitch_deg: float | None = None,
                  solver: str | None = None, iterations: int | None = None, hessian: str = "rebuilt",
-                 **env_kwargs: Any):
+                 direction_shift: float | None = None, **env_kwargs: Any):
         import torch
 
         env_kwargs.pop("render_mode", None)
@@ -89,8 +90,9 @@ class BatchedMagbotsEnv(VectorEnv):
         self.template = tpl
         self.env_id = env_id
         self.num_envs = int(num_envs)
+        shift = {} if direction_shift is None else {"direction_shift": direction_shift}
         self.sim = BatchSim(tpl.built, self.num_envs, device=device, solver=solver, iterations=iterations,
-                            hessian=hessian)
+                            hessian=hessian, **shift)
         self.device = self.sim.device
         self.on_cpu = self.sim.on_cpu
         tdev = self.sim.torch_device
