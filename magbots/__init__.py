@@ -29,6 +29,7 @@ _LAZY = {
     "crawl": "magbots.api",
     "swim": "magbots.api",
     "chain": "magbots.api",
+    "with_joint_model": "magbots.api",
     "StaticPoint": "magbots.results",
     "Sweep": "magbots.results",
     "CrawlResult": "magbots.results",

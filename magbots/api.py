@@ -57,6 +57,7 @@ __all__ = [
     "static",
     "sweep",
     "swim",
+    "with_joint_model",
 ]
 
 SceneLike = Scene | str | Path
@@ -112,14 +113,15 @@ def field_vector_T(field_mT: float) -> np.ndarray:
 
 def static(
     scene: SceneLike, field_mT: float, preset: Preset | str | None = None, method: str = "auto",
-    **options: Any,
+    joints: str | None = None, **options: Any,
 ) -> StaticPoint:
     """The quasi-static equilibrium at one field (``magbots static``): vertical (z) for the
     chains, along the scene's in-plane ``field.drive_axis`` for rings and lattices.
 
     ``preset``: "fast", "balanced" or "accurate" (default: the scene's own). ``method``:
-    "auto", "newton" or "relaxation" (``--method``; docs/statics.md). ``options`` go to
-    :meth:`~magbots.statics.StaticSolver.solve`.
+    "auto", "newton" or "relaxation" (``--method``; docs/statics.md). ``joints``: the joint
+    model (``--joints``, see :func:`with_joint_model`; default: the scene's own). ``options``
+    go to :meth:`~magbots.statics.StaticSolver.solve`.
 
     >>> import magbots
     >>> p = magbots.static("two-cell-a", field_mT=-5, preset="fast")
@@ -132,7 +134,7 @@ def static(
     from magbots.reports_2d import point
 
     _check_field("field_mT", field_mT)
-    built, solver = _solver(scene, preset, method)
+    built, solver = _solver(with_joint_model(scene, joints), preset, method)
     result = solver.solve(scene_field_T(built.scene, field_mT), **options)
     return StaticPoint(point(built, solver, result))
 
@@ -146,6 +148,7 @@ def sweep(
     progress: bool = False,
     method: str = "auto",
     both_ways: bool = False,
+    joints: str | None = None,
     **options: Any,
 ) -> Sweep:
     """Equilibria at ``steps + 1`` fields from ``from_mT`` to ``to_mT`` (``magbots sweep``);
@@ -171,7 +174,7 @@ def sweep(
     _check_field("to_mT", to_mT)
     if isinstance(steps, bool) or not isinstance(steps, int | np.integer) or steps < 1:
         raise InputError("steps", steps, "an integer >= 1")
-    built, solver = _solver(scene, preset, method)
+    built, solver = _solver(with_joint_model(scene, joints), preset, method)
     fields = sweep_fields_mT(float(from_mT), float(to_mT), int(steps), both_ways)
     iterator: Iterable[float] = fields
     if progress:
@@ -215,10 +218,12 @@ def crawl(
     frequency_hz: float = 1.0,
     reverse: bool = False,
     preset: Preset | str | None = None,
+    joints: str | None = None,
     **options: Any,
 ) -> CrawlResult:
     """The paper's crawler cycle on a crawler scene (``magbots crawl``): strain per cycle,
-    displacement and speed along the scene's forward direction. ``options`` go to
+    displacement and speed along the scene's forward direction. ``joints``: the joint model
+    (see :func:`with_joint_model`). ``options`` go to
     :func:`magbots.locomotion.crawl` (``damping_time_s``, the profile's shares).
 
     >>> import magbots
@@ -233,7 +238,7 @@ def crawl(
     _check_field("peak_mT", peak_mT)
     return CrawlResult(
         locomotion.crawl(
-            load_scene(scene),
+            with_joint_model(scene, joints),
             peak_mT=peak_mT,
             cycles=cycles,
             frequency_hz=frequency_hz,
@@ -244,14 +249,46 @@ def crawl(
     )
 
 
-def swim(scene: SceneLike, cycles: int = 7, preset: Preset | str | None = None, **options: Any) -> SwimResult:
+def swim(
+    scene: SceneLike, cycles: int = 7, preset: Preset | str | None = None, joints: str | None = None,
+    **options: Any,
+) -> SwimResult:
     """The paper's frog-swimmer stroke on a swimmer scene (``magbots swim``): upward
     displacement, mean speed and the velocity in each phase. ``options`` go to
     :func:`magbots.swimming.swim` (``damping_time_s``, the stroke's parameters). The
-    paper's numbers need ``preset="accurate"`` (docs/physics.md)."""
+    paper's numbers need ``preset="accurate"`` (docs/physics.md). ``joints``: the joint
+    model (see :func:`with_joint_model`)."""
     from magbots import swimming
 
-    return SwimResult(swimming.swim(load_scene(scene), cycles=cycles, preset=preset, **options))
+    return SwimResult(swimming.swim(with_joint_model(scene, joints), cycles=cycles, preset=preset, **options))
+
+
+def with_joint_model(scene: SceneLike, joints: str | None) -> Scene:
+    """The scene with its structure's joint model replaced (``--joints``): ``"fitted"``
+    (assets/joints.toml, the default), ``"fe"`` (assets/joints-fe.toml, derived from the FE
+    reference, docs/fidelity.md) or the path of a joints TOML file; ``None`` keeps the
+    scene's own (its ``[structure] joint_model``).
+
+    >>> import magbots
+    >>> magbots.with_joint_model("crawler", "fe").structure.joint_model
+    'fe'
+    >>> magbots.load_scene("crawler").structure.joint_model
+    'fitted'
+    """
+    import dataclasses
+
+    from magbots.physics.joint_model import joint_defaults
+
+    loaded = load_scene(scene)
+    if joints is None or joints == loaded.structure.joint_model:
+        return loaded
+    if not isinstance(joints, str):
+        raise InputError("joints", joints, '"fitted", "fe" or the path of a joints .toml file')
+    try:
+        joint_defaults(joints)  # one clear error for an unknown name or a bad file
+    except InputError as e:
+        raise InputError("joints", joints, e.allowed) from None
+    return dataclasses.replace(loaded, structure=dataclasses.replace(loaded.structure, joint_model=joints))
 
 
 # --------------------------------------------------------------------------- helpers

@@ -197,6 +197,7 @@ def _structure(t: _Table) -> Structure:
             "cells_per_side",
             "magnetization_frame",
             "lattice",
+            "joint_model",
         }
     )
     n = t.get("cells", None, int)
@@ -262,11 +263,28 @@ def _structure(t: _Table) -> Structure:
             for k, s, gap, fold, block in zip(kinds, sides, gaps, folds, blocks, strict=True)
         )
         return Structure(cells=cells, joints=joints, film=film, closed=closed,
-                         cells_per_side=per_side, lattice=lattice)
+                         cells_per_side=per_side, lattice=lattice, joint_model=_joint_model(t))
     except InputError as e:
         raise SceneError(
             f"{t.file}: {t.path}.{e.field} = {e.value!r} is invalid; allowed: {e.allowed}"
         ) from None
+
+
+def _joint_model(t: _Table) -> str:
+    """``joint_model``: "fitted" (default), "fe" or a joints TOML path (relative to the
+    scene file's folder), checked here so that a bad one fails at load time."""
+    from magbots.physics.joint_model import DEFAULT_JOINT_MODEL, JOINT_MODELS, joint_defaults
+
+    model = t.get("joint_model", DEFAULT_JOINT_MODEL, str)
+    if model not in JOINT_MODELS:
+        here = Path(t.file).parent
+        path = Path(model) if Path(model).is_absolute() or not here.is_dir() else here / model
+        model = str(path)
+    try:
+        joint_defaults(model)
+    except InputError as e:
+        raise t.fail("joint_model", model, e.allowed) from None
+    return model
 
 
 def _lattice(t: _Table) -> Lattice:

@@ -75,6 +75,16 @@ def add_preset(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_joints(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--joints",
+        default=None,
+        metavar="MODEL",
+        help='joint model: "fitted" (assets/joints.toml), "fe" (assets/joints-fe.toml, derived '
+        "from the FE reference) or a joints .toml path (default: the scene's own, fitted)",
+    )
+
+
 def emit(obj: dict[str, Any], as_json: bool, human: str | None = None) -> None:
     """Print a result: JSON (stable keys, a contract) or a human summary."""
     if as_json:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from magbots import api
-from magbots.commands._common import add_preset, emit, field_mT, positive_float, positive_int
+from magbots.commands._common import add_joints, add_preset, emit, field_mT, positive_float, positive_int
 from magbots.errors import InputError
 
 NAME = "crawl"
@@ -26,6 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--reverse", action="store_true", help="flip the sign of every field of the cycle")
     add_preset(parser)
+    add_joints(parser)
     parser.add_argument("--json", action="store_true", help="print the JSON result")
 
 
@@ -54,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
         frequency_hz=args.frequency_hz,
         reverse=args.reverse,
         preset=args.preset,
+        joints=args.joints,
     ).to_dict()
     emit(result, args.json, None if args.json else human_summary(result))
     return 0 if result["completed"] else 1

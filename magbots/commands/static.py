@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from magbots import api
-from magbots.commands._common import add_preset, emit, field_mT
+from magbots.commands._common import add_joints, add_preset, emit, field_mT
 from magbots.statics import METHODS
 
 NAME = "static"
@@ -20,6 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--field-mt", type=field_mT, required=True,
                         help="field in mT along +z (chains) or the scene's field.drive_axis (rings)")
     add_preset(parser)
+    add_joints(parser)
     add_method(parser)
     parser.add_argument("--json", action="store_true", help="print the JSON result")
 
@@ -54,6 +55,6 @@ def human_summary(p: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     point = api.static(args.scene, field_mT=args.field_mt, preset=args.preset,
-                       method=args.method).to_dict()
+                       method=args.method, joints=args.joints).to_dict()
     emit(point, args.json, None if args.json else human_summary(point))
     return 0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from magbots import api
-from magbots.commands._common import add_preset, emit, positive_int
+from magbots.commands._common import add_joints, add_preset, emit, positive_int
 
 NAME = "swim"
 HELP = "run the paper's frog-swimmer stroke on a swimmer scene and measure its upward progress"
@@ -16,6 +16,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cycles", type=positive_int, required=True,
                         help="number of strokes (the paper: 7 in 2.45 s)")
     add_preset(parser)
+    add_joints(parser)
     parser.add_argument("--json", action="store_true", help="print the JSON result")
 
 
@@ -36,6 +37,6 @@ def human_summary(r: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    result = api.swim(args.scene, cycles=args.cycles, preset=args.preset).to_dict()
+    result = api.swim(args.scene, cycles=args.cycles, preset=args.preset, joints=args.joints).to_dict()
     emit(result, args.json, None if args.json else human_summary(result))
     return 0 if result["completed"] else 1

@@ -87,7 +87,8 @@ def build(scene: Scene, preset: Preset | str | None = None, max_field_T: float |
 
     n_cells = structure.n_cells
     resolved = [  # a ring's last joint joins its last cell to the first
-        resolve_joint(j, structure.cells[i], structure.cells[(i + 1) % n_cells], structure.film)
+        resolve_joint(j, structure.cells[i], structure.cells[(i + 1) % n_cells], structure.film,
+                      structure.joint_model)
         for i, j in enumerate(structure.joints)
     ]
     if structure.closed:
@@ -420,7 +421,8 @@ def ring_size_m(scene: Scene, preset: Preset) -> float:
     """Outer-to-outer side of one ring at rest (m), from its rest pose."""
     ring = _Ring(mujoco.MjSpec(), scene, preset, [
         resolve_joint(j, scene.structure.cells[i], scene.structure.cells[(i + 1) % scene.structure.n_cells],
-                      scene.structure.film) for i, j in enumerate(scene.structure.joints)], 0)
+                      scene.structure.film, scene.structure.joint_model)
+        for i, j in enumerate(scene.structure.joints)], 0)
     return ring.outer_size_m
 
 

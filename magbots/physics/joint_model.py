@@ -1,4 +1,11 @@
-"""Resolve a Joint of the description into hinge geometry and stiffness (assets/joints.toml)."""
+"""Resolve a Joint of the description into hinge geometry and stiffness (assets/joints.toml).
+
+Which joint-model file a structure uses is its ``joint_model`` (``Structure.joint_model``,
+the scene key ``[structure] joint_model``, the CLI's ``--joints``): ``"fitted"`` (the
+default, assets/joints.toml: the A fold stiffness fitted to the paper's eight-cell energy),
+``"fe"`` (assets/joints-fe.toml: the numbers derived from the FE continuum reference,
+docs/fidelity.md) or a path to a TOML file of the same schema.
+"""
 
 from __future__ import annotations
 
@@ -6,18 +13,55 @@ import math
 import tomllib
 from dataclasses import dataclass
 from functools import cache
+from pathlib import Path
 
 from magbots.design import Cell, Film, Joint
+from magbots.errors import InputError
 from magbots.materials import ASSETS_DIR, get_material
 from magbots.theory import bilayer_bending_stiffness
 
 JOINTS_FILE = ASSETS_DIR / "joints.toml"
 
+#: The named joint models: the default ("fitted") and the FE-derived one (issue 9).
+JOINT_MODELS = {"fitted": JOINTS_FILE, "fe": ASSETS_DIR / "joints-fe.toml"}
+DEFAULT_JOINT_MODEL = "fitted"
+
+#: The keys every joint-model file must hold (the schema of assets/joints.toml).
+_REQUIRED = {
+    "asymmetric": ("fold_stiffness_Nm_per_rad", "block_stiffness_Nm_per_rad"),
+    "symmetric": ("gap_m", "fold_stiffness_Nm_per_rad"),
+}
+
+
+def joints_file(model: str = DEFAULT_JOINT_MODEL) -> Path:
+    """The TOML file of a joint model: a name of JOINT_MODELS or a path to a .toml file."""
+    if model in JOINT_MODELS:
+        return JOINT_MODELS[model]
+    path = Path(model)
+    if path.suffix != ".toml" or not path.is_file():
+        names = " or ".join(map(repr, JOINT_MODELS))
+        raise InputError("joint_model", model, f"{names} or the path of an existing .toml file")
+    return path
+
+
+def joint_defaults(model: str = DEFAULT_JOINT_MODEL) -> dict:
+    """The tables of a joint model's file (see joints_file), checked against the schema."""
+    return _load(joints_file(model).resolve())
+
 
 @cache
-def joint_defaults() -> dict:
-    with JOINTS_FILE.open("rb") as f:
-        return tomllib.load(f)
+def _load(path: Path) -> dict:
+    try:
+        with path.open("rb") as f:
+            data = tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        raise InputError("joint_model", str(path), f"a valid TOML file ({e})") from None
+    for section, keys in _REQUIRED.items():
+        for key in keys:
+            if key not in data.get(section, {}):
+                raise InputError("joint_model", str(path),
+                                 f"a joints file with [{section}] {key} (as assets/joints.toml)")
+    return data
 
 
 @dataclass(frozen=True)
@@ -62,21 +106,25 @@ def block_stiffness(left: Cell, right: Cell, film: Film) -> float:
     return min(cell_bending_stiffness(c, film) / c.thickness_m for c in (left, right))
 
 
-def resolve_joint(joint: Joint, left: Cell, right: Cell, film: Film) -> ResolvedJoint:
-    defaults = joint_defaults()
+def resolve_joint(
+    joint: Joint, left: Cell, right: Cell, film: Film, model: str = DEFAULT_JOINT_MODEL
+) -> ResolvedJoint:
+    """A joint's hinge, springs and free range under a joint model (see joints_file)."""
+    defaults = joint_defaults(model)
     a, s = defaults["asymmetric"], defaults["symmetric"]
+    where = joints_file(model)
     thickness = min(left.thickness_m, right.thickness_m)
     width = min(left.width_m, right.width_m)
-    block = _stiffness(joint.block_stiffness_Nm_per_rad, a["block_stiffness_Nm_per_rad"],
+    block = _stiffness(joint.block_stiffness_Nm_per_rad, a["block_stiffness_Nm_per_rad"], where,
                        {"cell-bending": lambda: block_stiffness(left, right, film)})
     if joint.kind == "A":
-        fold = _stiffness(joint.fold_stiffness_Nm_per_rad, a["fold_stiffness_Nm_per_rad"], {})
+        fold = _stiffness(joint.fold_stiffness_Nm_per_rad, a["fold_stiffness_Nm_per_rad"], where, {})
         easy = (0.0, math.pi)
         return ResolvedJoint(
             0.0, joint.side * thickness / 2.0, fold, block, _signed(easy, joint.side)
         )
     gap = joint.gap_m or float(s["gap_m"])
-    fold = _stiffness(joint.fold_stiffness_Nm_per_rad, s["fold_stiffness_Nm_per_rad"],
+    fold = _stiffness(joint.fold_stiffness_Nm_per_rad, s["fold_stiffness_Nm_per_rad"], where,
                       {"film-bending": lambda: film_bending_stiffness(film, width, gap)})
     t_f = film.thickness_m
     inside = 2.0 * math.atan(gap / t_f)  # film on the concave side: near corners meet
@@ -90,14 +138,14 @@ def resolve_joint(joint: Joint, left: Cell, right: Cell, film: Film) -> Resolved
     )
 
 
-def _stiffness(override: float | None, default: float | str, laws: dict) -> float:
+def _stiffness(override: float | None, default: float | str, where: Path, laws: dict) -> float:
     """A joint's own value, else the joint model's number, else the named law it gives."""
     if override is not None:
         return override
     if isinstance(default, str):
         if default not in laws:
             allowed = ", ".join(laws) or "a number"
-            raise ValueError(f"{JOINTS_FILE}: stiffness law {default!r} is unknown; allowed: {allowed}")
+            raise ValueError(f"{where}: stiffness law {default!r} is unknown; allowed: {allowed}")
         return laws[default]()
     return float(default)
 

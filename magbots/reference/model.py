@@ -36,11 +36,11 @@ from magbots.reference.solver import PathResult, load_path
 MAX_FIELD_STEP_T = 2.5e-3
 
 
-def default_gap_m() -> float:
+def default_gap_m(joint_model: str = "fitted") -> float:
     """The S joint's gap of the joint model (assets/joints.toml), when a joint names none."""
     from magbots.physics.joint_model import joint_defaults
 
-    return float(joint_defaults()["symmetric"]["gap_m"])
+    return float(joint_defaults(joint_model)["symmetric"]["gap_m"])
 
 
 def layout_of(structure: Structure, full_film: int = 0) -> Layout:
@@ -50,7 +50,8 @@ def layout_of(structure: Structure, full_film: int = 0) -> Layout:
     if structure.closed:
         raise ValueError("structure.closed = true: the FE reference meshes open chains only")
     cells, x = [], 0.0
-    gaps = [(j.gap_m or default_gap_m()) if j.kind == "S" else 0.0 for j in structure.joints]
+    gap0 = default_gap_m(structure.joint_model)
+    gaps = [(j.gap_m or gap0) if j.kind == "S" else 0.0 for j in structure.joints]
     for i, c in enumerate(structure.cells):
         mat = get_material(c.material)
         m = c.magnetization or (0.0, 0.0)
@@ -220,9 +221,11 @@ class ReferenceModel:
         field_T: tuple[float, float],
         start: Solution | None = None,
         max_step_T: float = MAX_FIELD_STEP_T,
+        time_limit_s: float | None = None,
     ) -> Solution:
         """Equilibrium at ``field_T`` (Bx, Bz in T), the field ramped in load steps of at most
-        ``max_step_T`` from zero, or from a converged ``start`` (continuation along a sweep)."""
+        ``max_step_T`` from zero, or from a converged ``start`` (continuation along a sweep).
+        ``time_limit_s``: a wall-clock budget (load_path); past it the result is not converged."""
         B = np.asarray(field_T, dtype=float)
         B0 = np.zeros(2) if start is None else np.asarray(start.field_T, dtype=float)
         U0 = np.zeros(self.asm.n_dofs) if start is None else start.U
@@ -234,6 +237,7 @@ class ReferenceModel:
             self.free,
             first_fraction=frac,
             max_fraction_step=frac,
+            time_limit_s=time_limit_s,
         )
         return Solution(path.U, (float(B[0]), float(B[1])), path)
 

@@ -1,0 +1,109 @@
+"""The joint model is selectable (issue 9): "fitted" (assets/joints.toml, the default, which
+the calibration pins), "fe" (assets/joints-fe.toml, derived from the FE reference) or a
+joints TOML path, through Structure.joint_model, the scene key ``[structure] joint_model``,
+the API's ``joints=`` and the CLI's ``--joints``.
+
+What this protects: the default is the fitted file, untouched; the option really reaches
+the compiled model's springs (read back from MuJoCo, against the numbers of the files read
+here independently); bad names and bad files fail with one clear error."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+
+import pytest
+
+import magbots
+from magbots.cli import main
+from magbots.materials import ASSETS_DIR
+from magbots.physics import build
+from magbots.scene import SceneError, load_scene
+
+
+def _file(name: str) -> dict:
+    with (ASSETS_DIR / name).open("rb") as f:
+        return tomllib.load(f)
+
+
+FITTED_A = float(_file("joints.toml")["asymmetric"]["fold_stiffness_Nm_per_rad"])
+FE_A = float(_file("joints-fe.toml")["asymmetric"]["fold_stiffness_Nm_per_rad"])
+
+
+def _film_stiffness(scene) -> list[float]:
+    """The film hinges' spring stiffness of the compiled model (N m/rad), joint by joint."""
+    built = build(scene, "fast")
+    m = built.model
+    return [float(m.jnt_stiffness[m.dof_jntid[s.index]]) for s in built.film_springs]
+
+
+def test_the_two_files_differ_where_the_fe_derived_a_new_number():
+    """Control: otherwise every test below could pass with the option ignored."""
+    assert FE_A < 0.5 * FITTED_A
+
+
+def test_default_is_the_fitted_model():
+    scene = load_scene("crawler")
+    assert scene.structure.joint_model == "fitted"
+    kinds = [j.kind for j in scene.structure.joints]
+    springs = _film_stiffness(scene)
+    a = [k for kind, k in zip(kinds, springs, strict=True) if kind == "A"]
+    assert a and all(k == pytest.approx(FITTED_A, rel=1e-12) for k in a)
+
+
+def test_fe_option_reaches_the_compiled_springs():
+    fitted, fe = load_scene("four-cell-sas"), magbots.with_joint_model("four-cell-sas", "fe")
+    assert fe.structure.joint_model == "fe"
+    kinds = [j.kind for j in fe.structure.joints]
+    for kind, k_fit, k_fe in zip(kinds, _film_stiffness(fitted), _film_stiffness(fe), strict=True):
+        if kind == "A":
+            assert k_fit == pytest.approx(FITTED_A, rel=1e-12)
+            assert k_fe == pytest.approx(FE_A, rel=1e-12)
+        else:  # both files give the S joint the film-bending law: same spring
+            assert k_fe == pytest.approx(k_fit, rel=1e-12)
+
+
+def test_a_joints_file_path_and_the_scene_key(tmp_path):
+    """A user's file (scene key, relative to the scene's folder) sets the A fold spring."""
+    text = (ASSETS_DIR / "joints.toml").read_text().replace(
+        f"fold_stiffness_Nm_per_rad = {_file('joints.toml')['asymmetric']['fold_stiffness_Nm_per_rad']!r}",
+        "fold_stiffness_Nm_per_rad = 3.0e-5",
+    )
+    assert "3.0e-5" in text
+    (tmp_path / "mine.toml").write_text(text)
+    scene_file = tmp_path / "pair.toml"
+    scene_file.write_text(
+        '[structure]\ncells = 2\njoints = "A"\nsides = "+"\njoint_model = "mine.toml"\n'
+        '[effects]\nnames = ["magnetic-torque"]\n'
+    )
+    scene = load_scene(scene_file)
+    assert _film_stiffness(scene) == [pytest.approx(3.0e-5, rel=1e-12)]
+    assert _film_stiffness(magbots.with_joint_model(scene, "fitted")) == [pytest.approx(FITTED_A, rel=1e-12)]
+
+
+def test_bad_joint_models_fail_clearly(tmp_path):
+    with pytest.raises(magbots.InputError, match="joints = 'nope'.*'fitted' or 'fe'"):
+        magbots.with_joint_model("crawler", "nope")
+    partial = tmp_path / "partial.toml"
+    partial.write_text("[asymmetric]\nfold_stiffness_Nm_per_rad = 1e-5\n")
+    with pytest.raises(magbots.InputError, match=r"\[asymmetric\] block_stiffness_Nm_per_rad"):
+        magbots.with_joint_model("crawler", str(partial))
+    scene_file = tmp_path / "s.toml"
+    scene_file.write_text('[structure]\ncells = 2\njoint_model = "missing.toml"\n')
+    with pytest.raises(SceneError, match="structure.joint_model"):
+        load_scene(scene_file)
+
+
+def test_cli_joints_option(capsys):
+    """``magbots static --joints fe`` answers with the FE joints, the default with the fitted
+    ones (the eight-cell zigzag at +10 mT folds its A joints: the softer FE fold folds it
+    further), and a bad name exits 2 with one error line."""
+    out = {}
+    for extra in ([], ["--joints", "fitted"], ["--joints", "fe"]):
+        assert main(["static", "eight-cell", "--field-mt", "10", "--preset", "fast", "--json", *extra]) == 0
+        out[" ".join(extra)] = json.loads(capsys.readouterr().out)["amplitude_mm"]
+    assert out[""] == out["--joints fitted"]
+    assert out["--joints fe"] > 1.3 * out[""]
+    rc = main(["crawl", "crawler", "--peak-mt", "28", "--cycles", "1", "--joints", "nope"])
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "joints = 'nope'" in err
