@@ -82,7 +82,7 @@ def test_a_joints_file_path_and_the_scene_key(tmp_path):
 
 
 def test_bad_joint_models_fail_clearly(tmp_path):
-    with pytest.raises(magbots.InputError, match="joints = 'nope'.*'fitted' or 'fe'"):
+    with pytest.raises(magbots.InputError, match=r"joints = 'nope'.*'fitted' or 'fe'"):
         magbots.with_joint_model("crawler", "nope")
     partial = tmp_path / "partial.toml"
     partial.write_text("[asymmetric]\nfold_stiffness_Nm_per_rad = 1e-5\n")
@@ -90,7 +90,7 @@ def test_bad_joint_models_fail_clearly(tmp_path):
         magbots.with_joint_model("crawler", str(partial))
     scene_file = tmp_path / "s.toml"
     scene_file.write_text('[structure]\ncells = 2\njoint_model = "missing.toml"\n')
-    with pytest.raises(SceneError, match="structure.joint_model"):
+    with pytest.raises(SceneError, match=r"structure\.joint_model"):
         load_scene(scene_file)
 
 

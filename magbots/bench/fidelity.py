@@ -9,8 +9,11 @@ at +10, -10 and -150 mT, each in three readings of the set-up:
 * ``turned-over``: the chain resting on its other face: every film side and every cell's
   magnetization reversed (issue 9's reading: eight-cell "+/-/+/-/+/-/+" with the first cell
   magnetized -x).
-The FE follows each sweep by continuation from zero field outward (positive and negative
-fields separately); a row whose FE solve did not converge carries nulls for the FE.
+Both models follow each sweep by continuation from zero field outward (positive and
+negative fields separately): the FE from the last converged solution, the reduced model from
+the previous equilibrium of one solver (a warm start, as ``magbots sweep``), each with the
+fitted (assets/joints.toml) and the FE-derived joints (assets/joints-fe.toml). A row whose
+FE solve did not converge (or ran past its wall-clock budget) carries nulls for the FE.
 Paper column: the modes and the eight-cell amplitude ratio and energies of SPEC.md section 2
 (the four-cell amplitudes are not given there).
 """
@@ -25,11 +28,13 @@ from typing import Any
 from magbots.scene import Scene, load_scene
 
 FOUR_CELL = ("four-cell-sss", "four-cell-sas", "four-cell-asa")
-FOUR_CELL_FIELDS_MT = (-30.0, -20.0, -10.0, -5.0, 5.0, 10.0, 20.0, 30.0)
+FOUR_CELL_FIELDS_MT = (-30.0, -10.0, 10.0, 30.0)
 #: --quick: the four-cell chains at +/-10 mT and the eight-cell at -10 mT, as-is only.
 QUICK_FOUR_CELL_FIELDS_MT = (-10.0, 10.0)
 EIGHT_CELL_FIELDS_MT = (10.0, -10.0, -150.0)
 VARIANTS = ("as-is", "free", "turned-over")
+#: The reduced model's two joint models (magbots.physics.joint_model.JOINT_MODELS).
+JOINT_MODELS = ("fitted", "fe")
 
 #: SPEC.md section 2: the paper's modes and eight-cell figures.
 PAPER_MODES = {
@@ -78,21 +83,29 @@ def _summary(p: dict) -> dict:
     }
 
 
-def _reduced(scene: Scene, fields_mT: tuple[float, ...]) -> dict[float, dict]:
-    from magbots.physics import build
-    from magbots.reports import static_point
-    from magbots.reports_2d import field_vector_T
-    from magbots.statics import StaticSolver
+def _outward(fields_mT: tuple[float, ...]) -> list[list[float]]:
+    """The fields as continuation paths from zero: the positive ones, then the negative ones,
+    each ordered by magnitude."""
+    return [sorted((f for f in fields_mT if f * sign > 0), key=abs) for sign in (1.0, -1.0)]
 
-    built = build(scene)
+
+def _reduced(scene: Scene, fields_mT: tuple[float, ...], joints: str = "fitted") -> dict[float, dict]:
+    from magbots.api import with_joint_model
+    from magbots.physics import build
+    from magbots.reports_2d import field_vector_T, make_solver, point
+
+    built = build(with_joint_model(scene, joints))
     out = {}
-    for b in fields_mT:
-        solver = StaticSolver(built)
-        out[b] = _summary(static_point(built, solver, solver.solve(field_vector_T(built.scene, b))))
+    for path in _outward(fields_mT):
+        solver = make_solver(built)  # each path starts at rest, then warm-starts
+        for b in path:
+            out[b] = _summary(point(built, solver, solver.solve(field_vector_T(built.scene, b))))
     return out
 
 
-def _fe(scene: Scene, fields_mT: tuple[float, ...]) -> dict[float, dict]:
+def _fe(scene: Scene, fields_mT: tuple[float, ...], time_limit_s: float | None = None) -> dict[float, dict]:
+    """FE rows by continuation from zero outward, each field from the last converged
+    solution of its path (so a field that fails does not send the next back to zero)."""
     from magbots.reference.model import ReferenceModel, reference_point
 
     model = ReferenceModel(
@@ -102,14 +115,21 @@ def _fe(scene: Scene, fields_mT: tuple[float, ...]) -> dict[float, dict]:
         clamped=scene.arena.support == "clamped",
     )
     out: dict[float, dict] = {}
-    for sign in (1.0, -1.0):
+    for path in _outward(fields_mT):
         start = None
-        for b in sorted((f for f in fields_mT if f * sign > 0), key=abs):
+        for b in path:
             t0 = time.perf_counter()
-            sol = model.solve((0.0, b * 1e-3), start=start)
+            sol = model.solve((0.0, b * 1e-3), start=start, time_limit_s=time_limit_s)
             p = reference_point(model, sol, scene.name, t0)
-            out[b] = _summary(p) | {"elements": p["mesh"]["elements"], "dofs": p["mesh"]["dofs"]}
-            start = sol if sol.path.converged else None
+            out[b] = _summary(p) | {
+                "elements": p["mesh"]["elements"],
+                "dofs": p["mesh"]["dofs"],
+                "from_mT": 0.0 if start is None else start.field_T[1] * 1e3,
+                "warnings": p["warnings"],
+                "joint_turning_deg": p.get("joint_turning_deg"),
+            }
+            if sol.path.converged:
+                start = sol
     return out
 
 
@@ -120,37 +140,59 @@ def _paper(name: str, b: float) -> dict:
     return row
 
 
-def run_fidelity(quick: bool = False, progress: Callable[[str], None] | None = None) -> dict:
-    """Every row (scene, variant, field): reduced, FE, paper, and the FE-reduced amplitude gap."""
+def _gap(reduced: dict, fe: dict) -> float | None:
+    """(reduced - FE) / FE in amplitude, where both converged."""
+    if fe["converged"] and reduced["converged"] and reduced["amplitude_mm"] and fe["amplitude_mm"]:
+        return (reduced["amplitude_mm"] - fe["amplitude_mm"]) / fe["amplitude_mm"]
+    return None
+
+
+def run_fidelity(
+    quick: bool = False,
+    progress: Callable[[str], None] | None = None,
+    scenes: tuple[str, ...] | None = None,
+    variants: tuple[str, ...] | None = None,
+    fe_time_limit_s: float | None = None,
+    on_row: Callable[[dict], None] | None = None,
+) -> dict:
+    """Every row (scene, variant, field): reduced (fitted and FE joints), FE, paper, and the
+    reduced-FE amplitude gaps. ``scenes`` / ``variants`` select a part of the grid;
+    ``fe_time_limit_s`` bounds each FE solve's wall time (a row past it is not converged);
+    ``on_row`` sees each row as it is made (e.g. to save a long run as it goes)."""
     rows = []
     four = QUICK_FOUR_CELL_FIELDS_MT if quick else FOUR_CELL_FIELDS_MT
     cases = [(n, four) for n in FOUR_CELL] + [("eight-cell", (-10.0,) if quick else EIGHT_CELL_FIELDS_MT)]
-    variants = ("as-is",) if quick else VARIANTS
+    if scenes is not None:
+        unknown = sorted(set(scenes) - {n for n, _ in cases})
+        if unknown:
+            raise ValueError(f"scenes {unknown} are invalid; allowed: {', '.join(n for n, _ in cases)}")
+        cases = [(n, f) for n, f in cases if n in scenes]
+    variants = variants or (("as-is",) if quick else VARIANTS)
     for name, fields in cases:
         for variant in variants:
             scene = variant_scene(load_scene(name), variant)
             if progress:
                 progress(f"{name} {variant}: reduced model")
-            red = _reduced(scene, fields)
+            red = {j: _reduced(scene, fields, j) for j in JOINT_MODELS}
             if progress:
                 progress(f"{name} {variant}: FE")
-            fe = _fe(scene, fields)
+            fe = _fe(scene, fields, fe_time_limit_s)
             for b in fields:
-                r, f = red[b], fe[b]
-                gap = None
-                if f["converged"] and r["amplitude_mm"] and f["amplitude_mm"]:
-                    gap = (r["amplitude_mm"] - f["amplitude_mm"]) / f["amplitude_mm"]
-                rows.append(
-                    {
-                        "scene": name,
-                        "variant": variant,
-                        "field_mT": b,
-                        "reduced": r,
-                        "fe": f,
-                        "paper": _paper(name, b),
-                        "reduced_vs_fe_amplitude": gap,
-                    }
-                )
+                r, rf, f = red["fitted"][b], red["fe"][b], fe[b]
+                row = {
+                    "scene": name,
+                    "variant": variant,
+                    "field_mT": b,
+                    "reduced": r,
+                    "reduced_fe_joints": rf,
+                    "fe": f,
+                    "paper": _paper(name, b),
+                    "reduced_vs_fe_amplitude": _gap(r, f),
+                    "reduced_fe_joints_vs_fe_amplitude": _gap(rf, f),
+                }
+                rows.append(row)
+                if on_row:
+                    on_row(row)
     _eight_cell_ratios(rows)
     return {"rows": rows, "quick": quick, "fe_plane": "plane-stress"}
 
@@ -161,7 +203,7 @@ def _eight_cell_ratios(rows: list[dict]) -> None:
         sel = {r["field_mT"]: r for r in rows if r["scene"] == "eight-cell" and r["variant"] == variant}
         if 10.0 not in sel:
             continue
-        for key in ("reduced", "fe"):
+        for key in ("reduced", "reduced_fe_joints", "fe"):
             ref = sel[10.0][key]["amplitude_mm"]
             for r in sel.values():
                 a = r[key]["amplitude_mm"]
@@ -172,26 +214,30 @@ def _fmt(x: float | None, spec: str = ".3g") -> str:
     return "-" if x is None else format(x, spec)
 
 
+def _cell(m: dict) -> str:
+    if not m["converged"]:
+        return "not converged"
+    return f"{_fmt(m['amplitude_mm'])}, {m['mode']}, {_fmt(m['film_mJ'])}/{_fmt(m['cells_mJ'])}"
+
+
+def _pct(x: float | None) -> str:
+    return "-" if x is None else f"{100 * x:+.0f} %"
+
+
 def table(result: dict) -> str:
     """A markdown table of every row."""
     head = (
-        "| scene | reading | B (mT) | reduced: amplitude mm, mode, film/cells mJ | "
-        "FE: amplitude mm, mode, film/cells mJ | paper | reduced vs FE amplitude |\n"
-        "| --- | --- | --- | --- | --- | --- | --- |"
+        "| scene | reading | B (mT) | reduced, fitted joints: amplitude mm, mode, film/cells mJ | "
+        "reduced, FE joints | FE | paper | reduced vs FE amplitude (fitted / FE joints) |\n"
+        "| --- | --- | --- | --- | --- | --- | --- | --- |"
     )
     lines = [head]
     for r in result["rows"]:
-        red, fe, pa = r["reduced"], r["fe"], r["paper"]
+        pa = r["paper"]
         paper = pa["mode"] + (f", {pa['total_mJ']} mJ" if "total_mJ" in pa else "")
-        fe_txt = (
-            f"{_fmt(fe['amplitude_mm'])}, {fe['mode']}, {_fmt(fe['film_mJ'])}/{_fmt(fe['cells_mJ'])}"
-            if fe["converged"]
-            else "not converged"
-        )
-        gap = r["reduced_vs_fe_amplitude"]
         lines.append(
-            f"| {r['scene']} | {r['variant']} | {r['field_mT']:+g} | "
-            f"{_fmt(red['amplitude_mm'])}, {red['mode']}, {_fmt(red['film_mJ'])}/{_fmt(red['cells_mJ'])} | "
-            f"{fe_txt} | {paper} | {'-' if gap is None else f'{100 * gap:+.0f} %'} |"
+            f"| {r['scene']} | {r['variant']} | {r['field_mT']:+g} | {_cell(r['reduced'])} | "
+            f"{_cell(r['reduced_fe_joints'])} | {_cell(r['fe'])} | {paper} | "
+            f"{_pct(r['reduced_vs_fe_amplitude'])} / {_pct(r['reduced_fe_joints_vs_fe_amplitude'])} |"
         )
     return "\n".join(lines)

@@ -39,6 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="effects: the scene whose effects are switched on one at a time (default eight-cell)",
     )
+    parser.add_argument("--with-fe", action="store_true",
+                        help="accuracy: add the FE reference as the fine end (extra .[fe]; docs/fidelity.md)")
     parser.add_argument("--warp", action="store_true",
                         help="speed: add the MuJoCo Warp batch table (extra .[gpu]; docs/gpu.md)")
 
@@ -67,11 +69,22 @@ def run(args: argparse.Namespace) -> int:
         )
     if args.scene is not None and args.kind != "effects":
         raise MagbotsError(f"--scene is invalid for bench {args.kind}; allowed: only with bench effects")
+    if args.with_fe and args.kind != "accuracy":
+        raise MagbotsError(f"--with-fe is invalid for bench {args.kind}; allowed: only with bench accuracy")
+    if args.with_fe:
+        import importlib.util
+
+        if importlib.util.find_spec("skfem") is None:
+            raise MagbotsError('--with-fe needs the FE extra (scikit-fem); allowed: pip install -e ".[fe]"')
     if args.kind == "accuracy":
         from magbots.bench import accuracy as mod
 
         mod.PROGRESS = _progress
         result = mod.run_accuracy(quick=args.quick)
+        if args.with_fe:  # the FE continuum reference's rows (issue 9, item 6)
+            from magbots.bench.accuracy_fe import run_fe_end
+
+            result["fe_reference"] = run_fe_end(quick=args.quick, progress=_progress)
     elif args.kind == "speed":
         from magbots.bench import speed as mod
 
@@ -105,6 +118,10 @@ def run(args: argparse.Namespace) -> int:
         text = mod.table(result)
         if "warp" in result:
             text += "\n\n" + mod.warp_table(result["warp"])
+        if "fe_reference" in result:
+            from magbots.bench.accuracy_fe import table as fe_table
+
+            text += "\n\n" + fe_table(result["fe_reference"])
         emit(result, False, text)
     return 0
 

@@ -24,6 +24,8 @@ from numpy.typing import NDArray
 
 #: Newton iterations allowed to follow a snap-through to its distant equilibrium.
 SNAP_MAX_ITER = 2000
+#: The warning of a Newton solve stopped by its deadline (load_path's time_limit_s).
+TIME_LIMIT = "time limit"
 
 #: (U, tangent) -> (energy J, gradient N, Hessian or None, external load N)
 EnergyFn = Callable[[NDArray, bool], tuple[float, NDArray, sp.spmatrix | None]]
@@ -48,8 +50,10 @@ def newton(
     atol: float = 1e-9,
     max_iter: int = 150,
     max_step_m: float = 5e-4,
+    deadline: float | None = None,
 ) -> NewtonResult:
-    """Minimize ``energy`` over the ``free`` dofs from ``U0`` (the others stay as they are)."""
+    """Minimize ``energy`` over the ``free`` dofs from ``U0`` (the others stay as they are).
+    ``deadline``: a ``time.perf_counter()`` value after which it stops, not converged."""
     U = U0.copy()
     tol = rtol * load_norm_N + atol
     E, g, K = energy(U, True)
@@ -61,6 +65,8 @@ def newton(
         rn = float(np.linalg.norm(r))
         if rn <= tol:
             return NewtonResult(U, True, it - 1, rn, load_norm_N)
+        if deadline is not None and time.perf_counter() > deadline:
+            return NewtonResult(U, False, it - 1, rn, load_norm_N, [TIME_LIMIT])
         Kf = K.tocsc()[free][:, free]
         diag_scale = float(np.mean(np.abs(Kf.diagonal())))
         du = None
@@ -128,11 +134,14 @@ def load_path(
     first_fraction: float = 0.1,
     max_fraction_step: float = 0.1,
     min_fraction_step: float = 1e-4,
+    time_limit_s: float | None = None,
 ) -> PathResult:
     """Follow the load from fraction 0 to 1: ``make_energy(s)`` gives the energy at load
     fraction s and the norm of its external load. Steps grow x1.5 after an easy success
-    (at most ``max_fraction_step``) and halve after a failure."""
+    (at most ``max_fraction_step``) and halve after a failure. ``time_limit_s``: a wall-clock
+    budget; a path that runs past it stops there, not converged (said in ``warnings``)."""
     t0 = time.perf_counter()
+    deadline = None if time_limit_s is None else t0 + time_limit_s
     U = U0.copy()
     s, ds = 0.0, min(first_fraction, max_fraction_step)
     steps = iters = 0
@@ -157,13 +166,22 @@ def load_path(
     while s < 1.0 - 1e-12:
         target = min(1.0, s + ds)
         fn, norm = make_energy(target)
-        res = newton(fn, U, free, norm)
+        res = newton(fn, U, free, norm, deadline=deadline)
         iters += res.iterations
+        if res.warnings == [TIME_LIMIT]:
+            warnings.append(f"wall-clock limit of {time_limit_s:g} s reached at {s:.4f} of the load; "
+                            "result not converged")
+            return PathResult(U, False, steps, iters, res.residual_N, s, warnings, time.perf_counter() - t0)
         if not res.converged and res.warnings == ["max iterations"]:
             # still descending after max_iter steps of at most max_step_m: the equilibrium
             # has snapped to a distant state; follow the descent there (and say so)
-            res = newton(fn, res.U, free, norm, max_iter=SNAP_MAX_ITER)
+            res = newton(fn, res.U, free, norm, max_iter=SNAP_MAX_ITER, deadline=deadline)
             iters += res.iterations
+            if res.warnings == [TIME_LIMIT]:
+                warnings.append(f"wall-clock limit of {time_limit_s:g} s reached following a snap-through "
+                                f"at {target:.4f} of the load; result not converged")
+                return PathResult(U, False, steps, iters, res.residual_N, s, warnings,
+                                  time.perf_counter() - t0)
             if res.converged:
                 warnings.append(f"snap-through at {target:.4f} of the load (the path jumps)")
         if res.converged:
