@@ -107,3 +107,54 @@ def test_cli_joints_option(capsys):
     rc = main(["crawl", "crawler", "--peak-mt", "28", "--cycles", "1", "--joints", "nope"])
     err = capsys.readouterr().err
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "joints = 'nope'" in err
+
+
+def test_optional_s_joint_stop_keys(tmp_path):
+    """A joints file may move the S joint's outside stop (``outside_stop_deg``) and give the
+    S joint its own stop stiffness (joints-fe.toml does, from the FE curve); the fitted file
+    has neither, so its geometric stop (2 atan(g / (2 T_c + T_f)) = 50 deg) stands."""
+    import math
+
+    from magbots.design import Cell, Film, Joint
+    from magbots.physics.joint_model import resolve_joint
+
+    cell, film, joint = Cell(), Film(), Joint(kind="S", side=1)
+    fitted = resolve_joint(joint, cell, cell, film)
+    assert "outside_stop_deg" not in _file("joints.toml")["symmetric"]
+    assert fitted.free_range_rad[0] == pytest.approx(-2 * math.atan(2e-3 / 4.3e-3), rel=1e-12)
+    text = (ASSETS_DIR / "joints.toml").read_text().replace(
+        'fold_stiffness_Nm_per_rad = "film-bending"',
+        'fold_stiffness_Nm_per_rad = "film-bending"\n'
+        "outside_stop_deg = 90\nblock_stiffness_Nm_per_rad = 2e-4",
+    )
+    mine = tmp_path / "mine.toml"
+    mine.write_text(text)
+    r = resolve_joint(joint, cell, cell, film, str(mine))
+    assert r.free_range_rad[0] == pytest.approx(-math.pi / 2, rel=1e-12)
+    assert r.free_range_rad[1] == pytest.approx(fitted.free_range_rad[1], rel=1e-12)
+    assert r.block_stiffness_Nm_per_rad == 2e-4
+    a = resolve_joint(Joint(kind="A", side=1), cell, cell, film, str(mine))  # A keeps its own stop
+    assert a.block_stiffness_Nm_per_rad == fitted.block_stiffness_Nm_per_rad
+    mine.write_text(text.replace("outside_stop_deg = 90", "outside_stop_deg = 200"))
+    from magbots.physics.joint_model import _load
+
+    _load.cache_clear()
+    with pytest.raises(magbots.InputError, match="outside_stop_deg"):
+        resolve_joint(joint, cell, cell, film, str(mine))
+
+
+def test_fe_s_stop_only_at_the_gap_it_was_measured_on():
+    """joints-fe.toml's outside stop was measured at its own 2 mm gap: an S joint with
+    another gap (the swimmer control's 0.01 mm legs) keeps the geometric stop."""
+    import math
+
+    from magbots.design import Cell, Film, Joint
+    from magbots.physics.joint_model import resolve_joint
+
+    cell, film = Cell(), Film()
+    fe = _file("joints-fe.toml")["symmetric"]
+    std = resolve_joint(Joint(kind="S", side=1), cell, cell, film, "fe")
+    assert std.free_range_rad[0] == pytest.approx(-math.radians(fe["outside_stop_deg"]), rel=1e-12)
+    assert std.block_stiffness_Nm_per_rad == fe["block_stiffness_Nm_per_rad"]
+    tight = resolve_joint(Joint(kind="S", side=1, gap_m=1e-5), cell, cell, film, "fe")
+    assert tight.free_range_rad[0] == pytest.approx(-2 * math.atan(1e-5 / 4.3e-3), rel=1e-12)

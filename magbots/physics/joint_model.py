@@ -124,11 +124,19 @@ def resolve_joint(
             0.0, joint.side * thickness / 2.0, fold, block, _signed(easy, joint.side)
         )
     gap = joint.gap_m or float(s["gap_m"])
+    # Optional keys (joints-fe.toml): the outside stop and its stiffness measured on the FE
+    # curve of the file's own gap; a joint with another gap keeps the geometric rule.
+    own_geometry = math.isclose(gap, float(s["gap_m"]), rel_tol=1e-9)
+    if own_geometry and "block_stiffness_Nm_per_rad" in s:
+        block = _stiffness(joint.block_stiffness_Nm_per_rad, s["block_stiffness_Nm_per_rad"], where,
+                           {"cell-bending": lambda: block_stiffness(left, right, film)})
     fold = _stiffness(joint.fold_stiffness_Nm_per_rad, s["fold_stiffness_Nm_per_rad"], where,
                       {"film-bending": lambda: film_bending_stiffness(film, width, gap)})
     t_f = film.thickness_m
     inside = 2.0 * math.atan(gap / t_f)  # film on the concave side: near corners meet
     outside = 2.0 * math.atan(gap / (2.0 * thickness + t_f))  # far corners meet
+    if own_geometry and "outside_stop_deg" in s:
+        outside = _angle(s["outside_stop_deg"], where)
     return ResolvedJoint(
         gap,
         joint.side * (thickness + t_f) / 2.0,
@@ -148,6 +156,14 @@ def _stiffness(override: float | None, default: float | str, where: Path, laws: 
             raise ValueError(f"{where}: stiffness law {default!r} is unknown; allowed: {allowed}")
         return laws[default]()
     return float(default)
+
+
+def _angle(value: object, where: Path) -> float:
+    """An optional stop angle of a joints file (deg, 0 < value < 180) in rad."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not 0.0 < value < 180.0:
+        raise InputError("joint_model", str(where),
+                         f"[symmetric] outside_stop_deg in (0, 180) deg, not {value!r}")
+    return math.radians(float(value))
 
 
 def _signed(rng: tuple[float, float], side: int) -> tuple[float, float]:

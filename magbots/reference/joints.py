@@ -76,10 +76,15 @@ def joint_curve(
     gap_m: float | None = None,
     mesh: MeshParams | None = None,
     penalty: float | None = None,
+    structure: Structure | None = None,
 ) -> JointCurve:
     """Follow the field magnitudes in order (a continuation; a sign change restarts from
-    zero; a negative magnitude reverses the direction)."""
-    st = joint_structure(kind, gap_m)
+    zero; a negative magnitude reverses the direction). ``structure``: another pair of
+    cells and its joint (left cell non-magnetic, right cell magnetized +x, film on top, as
+    joint_structure's), e.g. the frog swimmer's leg; default: the standard cells."""
+    st = structure or joint_structure(kind, gap_m)
+    if len(st.cells) != 2 or st.joints[0].kind != kind or st.joints[0].side != 1:
+        raise ValueError(f"structure: two cells joined by one {kind} joint with its film on top (side +1)")
     kw = {} if penalty is None else {"penalty": penalty}
     model = ReferenceModel(st, mesh=mesh, gravity=False, substrate=False, clamped=True, **kw)
     cell, film = st.cells[0], st.film
