@@ -38,10 +38,10 @@ FE_TIME_LIMIT_S = 300.0
 CANTILEVER_FIELDS_T = {"cantilever-small": 1e-4, "cantilever-large": 0.05}
 #: (problem, scene, field mT) of the chain statics.
 CHAIN_PROBLEMS = (
-    ("eight-cell", "eight-cell", -10.0),
-    ("eight-cell", "eight-cell", 10.0),
     ("four-cell-sss", "four-cell-sss", -10.0),
     ("four-cell-sas", "four-cell-sas", -10.0),
+    ("eight-cell", "eight-cell", -10.0),
+    ("eight-cell", "eight-cell", 10.0),
 )
 
 
