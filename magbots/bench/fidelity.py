@@ -216,8 +216,9 @@ def _fmt(x: float | None, spec: str = ".3g") -> str:
 
 def _cell(m: dict) -> str:
     if not m["converged"]:
-        return "not converged"
-    return f"{_fmt(m['amplitude_mm'])}, {m['mode']}, {_fmt(m['film_mJ'])}/{_fmt(m['cells_mJ'])}"
+        budget = any("wall-clock limit" in w for w in m.get("warnings", []))
+        return f"not finished in {m['wall_s']:.0f} s (budget)" if budget else "not converged"
+    return f"{_fmt(m['amplitude_mm'], '.4g')}, {m['mode']}, {_fmt(m['film_mJ'])}/{_fmt(m['cells_mJ'])}"
 
 
 def _pct(x: float | None) -> str:
