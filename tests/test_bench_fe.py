@@ -58,7 +58,8 @@ def test_with_fe_only_with_bench_accuracy(capsys):
 def test_fidelity_table_marks_unfinished_fe_rows():
     from magbots.bench.fidelity import _cell
 
-    done = {"converged": True, "amplitude_mm": 8.458, "mode": "sinusoid", "film_mJ": 0.0133, "cells_mJ": 0.139}
+    done = {"converged": True, "amplitude_mm": 8.458, "mode": "sinusoid", "film_mJ": 0.0133,
+            "cells_mJ": 0.139}
     assert _cell(done).startswith("8.458, sinusoid")
     budget = {"converged": False, "wall_s": 480.2, "warnings": ["wall-clock limit of 480 s reached at 0.39"]}
     assert _cell(budget) == "not finished in 480 s (budget)"
