@@ -64,3 +64,17 @@ def test_fidelity_table_marks_unfinished_fe_rows():
     budget = {"converged": False, "wall_s": 480.2, "warnings": ["wall-clock limit of 480 s reached at 0.39"]}
     assert _cell(budget) == "not finished in 480 s (budget)"
     assert _cell({"converged": False, "wall_s": 3.0, "warnings": ["line search failed"]}) == "not converged"
+
+
+def test_fidelity_plot_is_written(tmp_path):
+    from magbots.bench.fidelity import plot
+
+    def m(a, ok=True):
+        return {"amplitude_mm": a, "converged": ok}
+
+    rows = [{"scene": "four-cell-sss", "variant": v, "field_mT": b, "reduced": m(10.0),
+             "reduced_fe_joints": m(13.9), "fe": m(14.5, b > 0)}
+            for v in ("as-is", "turned-over") for b in (-10.0, 10.0)]
+    out = tmp_path / "fidelity.png"
+    plot({"rows": rows}, out)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -242,3 +242,36 @@ def table(result: dict) -> str:
             f"{_pct(r['reduced_vs_fe_amplitude'])} / {_pct(r['reduced_fe_joints_vs_fe_amplitude'])} |"
         )
     return "\n".join(lines)
+
+
+def plot(result: dict, path) -> None:
+    """Amplitude against field, one panel per scene: the reduced model with the fitted and
+    the FE joints (lines, as-is reading), the FE (filled: converged; the other readings as
+    open markers); atomic (``magbots bench fidelity --plot F.png``)."""
+    from magbots.bench import figure
+
+    rows = result["rows"]
+    scenes = list(dict.fromkeys(r["scene"] for r in rows))
+    styles = {"as-is": "o", "turned-over": "s", "free": "^"}
+    with figure(path, len(scenes), size=(4.2, 3.6), n_cols=min(4, len(scenes))) as axes:
+        for ax, name in zip(axes, scenes, strict=True):
+            mine = [r for r in rows if r["scene"] == name]
+            for variant, marker in styles.items():
+                sel = sorted((r for r in mine if r["variant"] == variant), key=lambda r: r["field_mT"])
+                if not sel:
+                    continue
+                for key, color, label in (("reduced", "C0", "reduced, fitted"),
+                                          ("reduced_fe_joints", "C2", "reduced, FE joints")):
+                    pts = [(r["field_mT"], r[key]["amplitude_mm"]) for r in sel if r[key]["converged"]]
+                    if pts:
+                        ax.plot(*zip(*pts, strict=True), marker, ls="-" if variant == "as-is" else ":",
+                                color=color, ms=4, mfc="none", label=f"{label} ({variant})")
+                fe = [(r["field_mT"], r["fe"]["amplitude_mm"]) for r in sel if r["fe"]["converged"]]
+                if fe:
+                    ax.plot(*zip(*fe, strict=True), marker, ls="none", color="C3", ms=7,
+                            label=f"FE ({variant})")
+            ax.set_title(name, fontsize=10)
+            ax.set_xlabel("B (mT)")
+            ax.set_ylabel("amplitude (mm)")
+            ax.grid(True, alpha=0.3)
+        axes[0].legend(fontsize=6)

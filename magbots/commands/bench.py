@@ -16,7 +16,7 @@ HELP = "benchmarks: accuracy against cost, speed, cost of each effect, PyElastic
 
 KINDS = ("accuracy", "speed", "effects", "elastica", "fidelity")
 #: The benchmarks that write a plot with --plot.
-PLOTTED = ("accuracy", "speed", "effects")
+PLOTTED = ("accuracy", "speed", "effects", "fidelity")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
