@@ -158,3 +158,19 @@ def test_fe_s_stop_only_at_the_gap_it_was_measured_on():
     assert std.block_stiffness_Nm_per_rad == fe["block_stiffness_Nm_per_rad"]
     tight = resolve_joint(Joint(kind="S", side=1, gap_m=1e-5), cell, cell, film, "fe")
     assert tight.free_range_rad[0] == pytest.approx(-2 * math.atan(1e-5 / 4.3e-3), rel=1e-12)
+
+
+def test_sss_is_a_near_mirror_image_with_the_fe_joints():
+    """SPEC 2.1's near mirror image (M under +B, W under -B, amplitudes within 20 %), which
+    the fitted model misses (tests/test_statics.py's strict xfail: 1.55x), holds with the FE
+    joints: their S outside stop (82 deg, from the FE curve) lets the M's outer joints fold
+    as the FE's do (FE: 14.5 / 15.1 mm)."""
+    amp, modes = {}, {}
+    for b in (10.0, -10.0):
+        p = magbots.static("four-cell-sss", field_mT=b, joints="fe")
+        assert p.converged
+        amp[b], modes[b] = p.amplitude_mm, p.mode
+    assert modes == {10.0: "M", -10.0: "W"}
+    assert amp[10.0] / amp[-10.0] == pytest.approx(1.0, rel=0.2)
+    fitted = magbots.static("four-cell-sss", field_mT=10.0).amplitude_mm
+    assert fitted / amp[-10.0] < 0.8  # control: the fitted model is not (the xfail's case)
