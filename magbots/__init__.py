@@ -30,6 +30,7 @@ _LAZY = {
     "swim": "magbots.api",
     "chain": "magbots.api",
     "field_vector_T": "magbots.api",
+    "with_joint_model": "magbots.api",
     "StaticPoint": "magbots.results",
     "Sweep": "magbots.results",
     "CrawlResult": "magbots.results",
