@@ -169,29 +169,49 @@ class _EnergyNewton:
 
     def _contact_geometry(self) -> None:
         """The colliding segment boxes and the pairs MuJoCo lets collide (contype and
-        conaffinity, no parent-child pair, no excluded body pair)."""
+        conaffinity, no parent-child pair, no excluded body pair), found with array
+        operations (a 4 x 4 lattice at balanced has 1024 boxes, half a million pairs), and
+        each box pair's cell pair, for the per-cell broad phase of _box_pairs_near."""
         m = self.model
-        bodies = {s.body_id for s in self.built.segments}
-        geoms = [g for g in range(m.ngeom) if int(m.geom_bodyid[g]) in bodies
-                 and m.geom_contype[g] & cell_contact.CELL_BIT]
+        cell_of = {s.body_id: s.cell for s in self.built.segments}
+        geoms = np.array([g for g in range(m.ngeom) if int(m.geom_bodyid[g]) in cell_of
+                          and m.geom_contype[g] & cell_contact.CELL_BIT], dtype=int)
         self.outlines = BoxOutlines.of(self.kinematics, geoms)
-        excluded = {int(s) for s in m.exclude_signature}
-        filter_parent = not (m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_FILTERPARENT)
-        pairs = []
-        for i, gi in enumerate(geoms):
-            for j in range(i + 1, len(geoms)):
-                gj = geoms[j]
-                bi, bj = int(m.geom_bodyid[gi]), int(m.geom_bodyid[gj])
-                if bi == bj or ((bi << 16) + bj) in excluded or ((bj << 16) + bi) in excluded:
-                    continue
-                if filter_parent and (m.body_parentid[bi] == bj or m.body_parentid[bj] == bi):
-                    continue
-                if not ((m.geom_contype[gi] & m.geom_conaffinity[gj])
-                        or (m.geom_contype[gj] & m.geom_conaffinity[gi])):
-                    continue
-                pairs.append((i, j))
-        self.box_pairs = pairs
+        body = m.geom_bodyid[geoms].astype(np.int64)
+        i, j = np.triu_indices(len(geoms), k=1)
+        bi, bj = body[i], body[j]
+        keep = bi != bj
+        excluded = np.array([int(s) for s in m.exclude_signature], dtype=np.int64)
+        if len(excluded):
+            keep &= ~np.isin((bi << 16) + bj, excluded) & ~np.isin((bj << 16) + bi, excluded)
+        if not (m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_FILTERPARENT):
+            parent = m.body_parentid.astype(np.int64)
+            keep &= (parent[bi] != bj) & (parent[bj] != bi)
+        contype, conaff = m.geom_contype[geoms], m.geom_conaffinity[geoms]
+        keep &= ((contype[i] & conaff[j]) | (contype[j] & conaff[i])) != 0
+        self.box_pairs = np.column_stack([i[keep], j[keep]])
+        #: the cell of each box (cells are numbered over the whole structure)
+        self.box_cell = np.array([cell_of[int(b)] for b in body], dtype=int)
+        self.n_cells = int(self.box_cell.max()) + 1
         self.reach_m = CONTACT_REACH_FACTOR * max(c.thickness_m for c in self.built.scene.structure.cells)
+
+    def _box_pairs_near(self, q: np.ndarray) -> np.ndarray:
+        """The box pairs of cells whose bounding circles (about the mean of the cell's box
+        corners, through its farthest corner) come within the contact reach of each other at
+        q: a broad phase over the cell pairs (8128 for a lattice's 128 cells) before
+        BoxOutlines.candidates' own circle test per box pair."""
+        corners = self.outlines.corners.positions(q).reshape(-1, 4, 2)
+        cells = self.box_cell
+        count = np.bincount(cells, minlength=self.n_cells)[:, None]
+        centre = np.column_stack([np.bincount(cells, corners[:, :, k].sum(axis=1), self.n_cells)
+                                  for k in range(2)]) / (4 * count)
+        radius = np.zeros(self.n_cells)
+        np.maximum.at(radius, cells, np.linalg.norm(corners - centre[cells][:, None], axis=2).max(axis=1))
+        gap = (np.linalg.norm(centre[:, None] - centre[None], axis=2)
+               - radius[:, None] - radius[None])
+        near = gap <= self.reach_m
+        pairs = self.box_pairs
+        return pairs[near[cells[pairs[:, 0]], cells[pairs[:, 1]]]]
 
     def hold(self, bodies, reference_world, axis: int, targets) -> None:
         """Hold points along world axis ``axis`` (0: x, 1: y) at ``targets`` (m)."""
@@ -322,14 +342,14 @@ class _EnergyNewton:
         if self.outlines is None:
             self._keys = []
             return []
-        corner, face = self.outlines.candidates(q, self.box_pairs, self.reach_m)
+        corner, face = self.outlines.candidates(q, self._box_pairs_near(q), self.reach_m)
         self.problem.cells = CellContact(self.outlines, corner, face) if len(corner) else None
         self._keys = list(zip(corner.tolist(), face.tolist(), strict=True))
         return self._keys
 
     def _settled(self, q: np.ndarray, keys: list[tuple[int, int]]) -> bool:
         """No candidate pair at q outside ``keys`` penetrates."""
-        corner, face = self.outlines.candidates(q, self.box_pairs, self.reach_m)
+        corner, face = self.outlines.candidates(q, self._box_pairs_near(q), self.reach_m)
         known = set(keys)
         new = [i for i, k in enumerate(zip(corner.tolist(), face.tolist(), strict=True))
                if k not in known]

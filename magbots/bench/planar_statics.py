@@ -11,7 +11,15 @@ method in the same process so that ratios are measured in one run.
         magbots.stiffness.compress per (preset, field, strain): kPa, converged, work and
         stored-energy change, CPU seconds
 
-Both print JSON lines (one per row).
+    python -m magbots.bench.planar_statics overlap [--scene S] [--preset P] [--fields F,...]
+        the deepest corner of one cell box inside another (mm, exact, from
+        magbots.statics_problem.BoxOutlines over every box pair MuJoCo would let collide
+        with "cell-contact" named; all pairs, between rings, within a ring) along one
+        warm-started energy-Newton path of the scene as shipped; and the cost of the
+        cell-contact candidate search: setup CPU s, and CPU s per call of the per-cell
+        broad phase against the box-pair circle test alone
+
+All print JSON lines (one per row).
 """
 
 from __future__ import annotations
@@ -78,6 +86,48 @@ def stiffness(scene: str, presets: list[str], fields: list[float], strains: list
     return rows
 
 
+def overlap(scene: str, preset: str, fields: list[float]) -> list[dict]:
+    """Inter-cell overlap along a path, and the candidate search's cost (module docstring)."""
+    import dataclasses
+
+    from magbots.statics_problem import CellContact
+
+    shipped = load_scene(scene)
+    built = build(shipped, preset)
+    solver = PlanarStaticSolver(built, "newton")
+    t0 = time.process_time()
+    probe = PlanarStaticSolver(build(dataclasses.replace(
+        shipped, effects=shipped.effects | {"cell-contact"}), preset), "newton").energy_newton
+    cells_per_ring = shipped.structure.n_cells
+    rows = [{"what": "contact setup", "boxes": len(probe.outlines.geoms),
+             "box_pairs": len(probe.box_pairs), "setup_cpu_s": time.process_time() - t0}]
+    for b in fields:
+        r = solver.solve(field_vector_T(built.scene, b))
+        q = solver.data.qpos.copy()
+        corner, face = probe.outlines.candidates(q, probe._box_pairs_near(q), 0.0)
+        gaps = CellContact(probe.outlines, corner, face).values(q) if len(corner) else np.zeros(0)
+        ring = probe.box_cell // cells_per_ring  # boxes are in corner order, 4 corners or faces each
+        between = ring[corner // 4] != ring[face // 4]
+        t1 = time.process_time()
+        near = probe._box_pairs_near(q)
+        cands = probe.outlines.candidates(q, near, probe.reach_m)
+        t2 = time.process_time()
+        probe.outlines.candidates(q, probe.box_pairs, probe.reach_m)
+        t3 = time.process_time()
+        rows.append({"field_mT": b, "converged": bool(r.converged),
+                     "area_ratio": measure_2d.area_ratio(built, solver.data),
+                     "deepest_overlap_mm": _depth_mm(gaps),
+                     "between_rings_mm": _depth_mm(gaps[between]),
+                     "within_a_ring_mm": _depth_mm(gaps[~between]),
+                     "near_box_pairs": len(near), "candidates": len(cands[0]),
+                     "broad_phase_cpu_s": t2 - t1, "all_pairs_cpu_s": t3 - t2})
+    return rows
+
+
+def _depth_mm(gaps: np.ndarray) -> float:
+    return max(0.0, -float(np.min(gaps, initial=0.0))) * 1e3
+
+
 def _floats(text: str) -> list[float]:
     return [float(x) for x in text.split(",")]
 
@@ -94,9 +144,15 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--presets", default="fast,balanced,accurate")
     s.add_argument("--fields", type=_floats, default=_floats("-10,0,10,-30"))
     s.add_argument("--strains", type=_floats, default=_floats("0.01,0.005,0.0025,0.00125,0.000625"))
+    o = sub.add_parser("overlap")
+    o.add_argument("--scene", default="metamaterial-packed")
+    o.add_argument("--preset", default="balanced")
+    o.add_argument("--fields", type=_floats, default=_floats("0,-10,-20,-30,-40,-30,-20,-10,0,10,20,30,40"))
     args = parser.parse_args(argv)
     if args.what == "path":
         rows = path(args.scene, args.preset, args.fields)
+    elif args.what == "overlap":
+        rows = overlap(args.scene, args.preset, args.fields)
     else:
         rows = stiffness(args.scene, args.presets.split(","), args.fields, args.strains)
     for row in rows:
