@@ -17,7 +17,8 @@ method in the same process so that ratios are measured in one run.
         with "cell-contact" named; all pairs, between rings, within a ring) along one
         warm-started energy-Newton path of the scene as shipped; and the cost of the
         cell-contact candidate search: setup CPU s, and CPU s per call of the per-cell
-        broad phase against the box-pair circle test alone
+        broad phase against the box-pair circle test alone; with --contact-at F,...: one
+        energy solve from rest per field with and without cell-contact (--max-iterations)
 
 All print JSON lines (one per row).
 """
@@ -86,8 +87,11 @@ def stiffness(scene: str, presets: list[str], fields: list[float], strains: list
     return rows
 
 
-def overlap(scene: str, preset: str, fields: list[float]) -> list[dict]:
-    """Inter-cell overlap along a path, and the candidate search's cost (module docstring)."""
+def overlap(scene: str, preset: str, fields: list[float], contact_at: list[float],
+            max_iterations: int) -> list[dict]:
+    """Inter-cell overlap along a path, and the candidate search's cost (module docstring);
+    then one energy solve from rest at each ``contact_at`` field (mT) with and without
+    cell-contact, at most ``max_iterations`` Newton iterations each, CPU s side by side."""
     import dataclasses
 
     from magbots.statics_problem import CellContact
@@ -121,6 +125,19 @@ def overlap(scene: str, preset: str, fields: list[float]) -> list[dict]:
                      "within_a_ring_mm": _depth_mm(gaps[~between]),
                      "near_box_pairs": len(near), "candidates": len(cands[0]),
                      "broad_phase_cpu_s": t2 - t1, "all_pairs_cpu_s": t3 - t2})
+    for b in contact_at:
+        row = {"contact_solve_at_mT": b}
+        for label, newton in (("without", PlanarStaticSolver(built, "newton").energy_newton),
+                              ("with", probe)):
+            newton.forget()
+            t1 = time.process_time()
+            sol = newton.solve(built.model.qpos0.copy(), field_vector_T(built.scene, b),
+                               built.preset.static_tolerance, [], max_iterations)
+            row[label] = {"converged": bool(sol.converged), "iterations": sol.iterations,
+                          "cpu_s": time.process_time() - t1, "stationarity_Nm": sol.stationarity_Nm,
+                          "force_tol_Nm": newton._force_tol, "candidates": len(newton._keys),
+                          "active": int(np.sum(sol.lam > 0.0))}
+        rows.append(row)
     return rows
 
 
@@ -148,11 +165,13 @@ def main(argv: list[str] | None = None) -> int:
     o.add_argument("--scene", default="metamaterial-packed")
     o.add_argument("--preset", default="balanced")
     o.add_argument("--fields", type=_floats, default=_floats("0,-10,-20,-30,-40,-30,-20,-10,0,10,20,30,40"))
+    o.add_argument("--contact-at", type=_floats, default=[], help="fields (mT) of the solves from rest")
+    o.add_argument("--max-iterations", type=int, default=80)
     args = parser.parse_args(argv)
     if args.what == "path":
         rows = path(args.scene, args.preset, args.fields)
     elif args.what == "overlap":
-        rows = overlap(args.scene, args.preset, args.fields)
+        rows = overlap(args.scene, args.preset, args.fields, args.contact_at, args.max_iterations)
     else:
         rows = stiffness(args.scene, args.presets.split(","), args.fields, args.strains)
     for row in rows:
