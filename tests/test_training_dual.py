@@ -118,6 +118,23 @@ def test_gait_check_rejects_flight_and_admits_the_paper_crawl():
     assert baseline_opt.gait_violation(gait, 60.0, threshold) is None
     assert "flies" in baseline_opt.gait_violation(gait, None, gait["max_com_height_mm"] / 2)
     assert "pitch" in baseline_opt.gait_violation(gait, 1.0, None)
+    # the env's own flight check: the paper crawl keeps its lowest point on the floor
+    flight = load_variant("ppo", "magbots/Crawler-v0", "crawl")["optimizer"]["max_flight_height_mm"]
+    assert flight == load_variant("ppo", "magbots/Crawler-v0", "crawl")["env_kwargs"][
+        "max_flight_height_mm"]
+    assert -0.05 < gait["max_flight_height_mm"] < 0.1 < flight
+    assert baseline_opt.gait_violation(gait, None, None, flight) is None
+    assert "lowest point" in baseline_opt.gait_violation(gait, None, None, -1.0)
+
+
+def test_the_flight_check_sees_a_launch():
+    # a strong constant field at the coil limit throws the crawler off the floor
+    from magbots.profiles import ConstantField
+
+    env = make_env("magbots/Crawler-v0", {**FAST, "coil_limit_mT": 50.0},
+                   reset_noise_scale=0.0).unwrapped
+    gait = baseline_opt.gait_of(env, ConstantField(50.0), 0.5)
+    assert gait["max_flight_height_mm"] > 2.0
 
 
 def test_a_rollout_that_flies_says_it_ended_early():

@@ -69,13 +69,15 @@ def main(argv: list[str] | None = None) -> int:
     max_height = args.max_com_height_mm
     if max_height is None:
         max_height = opt.get("max_com_height_mm")
+    max_flight = opt.get("max_flight_height_mm")
     out = Path(args.out or os.path.join("runs", f"{args.env.replace('/', '_')}-baseline-opt.json"))
     out.parent.mkdir(parents=True, exist_ok=True)
     result = optimize(args.env, env_kwargs, method=args.method, maxiter=args.maxiter,
                       popsize=args.popsize, maxfev=args.maxfev, seed=args.seed,
                       log=lambda s: print(s, flush=True), time_limit_s=args.time_limit_s,
                       checkpoint=str(out), max_pitch_deg=max_pitch,
-                      max_com_height_mm=max_height, window_cycles=args.window_cycles,
+                      max_com_height_mm=max_height, max_flight_height_mm=max_flight,
+                      window_cycles=args.window_cycles,
                       variant=args.variant)
     # the script by its path in the repository (sys.argv[0] is the caller's when
     # magbots.training.rerun runs this main() in its own process)

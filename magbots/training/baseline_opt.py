@@ -86,17 +86,34 @@ def max_slew_mT_per_s(profile: Any, samples: int = 4000) -> float:
 def gait_of(env: Any, profile: Any, duration_s: float) -> dict[str, Any]:
     """How the body moves under ``profile`` with crawl()'s rollout (same model, damping and
     control step), for the gait check: ``pitch_range_deg`` (min, max; (0, 0) for a clamped
-    root) and ``max_com_height_mm`` (the centre of mass above z = 0, every 5 ms)."""
+    root), ``max_com_height_mm`` (the centre of mass above z = 0, every 5 ms) and, for the
+    crawlers, ``max_flight_height_mm`` (the body's lowest point above the floor, every
+    physics step: the envs' ``info["flight_height_mm"]``, read the same way)."""
+    from magbots.gym.crawler import LowestPoint
     from magbots.locomotion import Rollout
     from magbots.physics.builder import build
 
     q = env._pitch_qpos
     rollout = Rollout(build(env.scene, env.built.preset), damping_time_s=env.damping_time_s)
+    geoms = getattr(env, "_segment_geoms", None)
+    lowest = (LowestPoint(rollout.built.model, rollout.data, geoms)
+              if geoms is not None and len(geoms) else None)
     pitch: list[float] = [0.0]
-    on_step = (lambda d: pitch.append(d.qpos[q])) if q >= 0 else None
-    result = rollout.run(profile, duration_s, record_every=5, on_step=on_step)
-    return {"pitch_range_deg": [math.degrees(min(pitch)), math.degrees(max(pitch))],
-            "max_com_height_mm": float(np.max(result.com_m[:, 2]) * 1e3)}
+    flight: list[float] = [-math.inf]
+
+    def on_step(d) -> None:
+        if q >= 0:
+            pitch.append(d.qpos[q])
+        if lowest is not None:
+            flight.append(lowest())
+
+    result = rollout.run(profile, duration_s, record_every=5,
+                         on_step=on_step if q >= 0 or lowest is not None else None)
+    out = {"pitch_range_deg": [math.degrees(min(pitch)), math.degrees(max(pitch))],
+           "max_com_height_mm": float(np.max(result.com_m[:, 2]) * 1e3)}
+    if lowest is not None:
+        out["max_flight_height_mm"] = max(flight) * 1e3
+    return out
 
 
 def pitch_range_deg(env: Any, profile: Any, duration_s: float) -> tuple[float, float]:
@@ -106,7 +123,8 @@ def pitch_range_deg(env: Any, profile: Any, duration_s: float) -> tuple[float, f
 
 
 def gait_violation(
-    gait: dict[str, Any], max_pitch_deg: float | None, max_com_height_mm: float | None
+    gait: dict[str, Any], max_pitch_deg: float | None, max_com_height_mm: float | None,
+    max_flight_height_mm: float | None = None,
 ) -> str | None:
     """Why a gait is not a crawl under the checks (None: it passes)."""
     lo, hi = gait["pitch_range_deg"]
@@ -115,6 +133,13 @@ def gait_violation(
     height = gait["max_com_height_mm"]
     if max_com_height_mm is not None and height > max_com_height_mm:
         return f"centre of mass up to {height:.1f} mm > {max_com_height_mm:g} mm: it flies"
+    if max_flight_height_mm is not None:
+        flight = gait.get("max_flight_height_mm")
+        if flight is None:
+            raise InputError("max_flight_height_mm", max_flight_height_mm,
+                             "None for a robot without a floor (the crawlers have one)")
+        if flight > max_flight_height_mm:
+            return f"lowest point up to {flight:.1f} mm > {max_flight_height_mm:g} mm: it flies"
     return None
 
 
@@ -170,6 +195,7 @@ def optimize(
     checkpoint: str | None = None,
     max_pitch_deg: float | None = None,
     max_com_height_mm: float | None = None,
+    max_flight_height_mm: float | None = None,
     window_cycles: int | None = None,
     variant: str | None = None,
 ) -> dict:
@@ -187,9 +213,11 @@ def optimize(
     (the policy's gait guard) a candidate that would become the best is first rolled out
     once more to check that the body pitch stays within +/- that; one that does not (it
     hops or tumbles rather than crawls) is rejected; likewise with ``max_com_height_mm``
-    (the crawl-keeping variant's check: a gait whose centre of mass rises above that, mm,
-    flies rather than crawls). ``window_cycles``: paper cycles in the window (None: the
-    evaluation's, :data:`~magbots.training.evaluate.EVAL_CYCLES`; smoke runs use 1).
+    (a gait whose centre of mass rises above that, mm, flies rather than crawls) and with
+    ``max_flight_height_mm`` (the crawl-keeping variant's check, the env's flight
+    termination: the body's lowest point above the floor, mm). ``window_cycles``: paper
+    cycles in the window (None: the evaluation's,
+    :data:`~magbots.training.evaluate.EVAL_CYCLES`; smoke runs use 1).
     ``variant`` is only recorded (the caller has merged its env kwargs and checks).
     """
     from scipy.optimize import differential_evolution, minimize
@@ -233,11 +261,12 @@ def optimize(
         entry: dict[str, Any] = {"params": ov, "speed": speed if math.isfinite(speed) else None}
         history.append(entry)
         gait = None
-        checked = max_pitch_deg is not None or max_com_height_mm is not None
+        checked = (max_pitch_deg is not None or max_com_height_mm is not None
+                   or max_flight_height_mm is not None)
         if speed > best["speed"] and checked:
             gait = gait_of(env, make_profile(env, ov), r["duration_s"])
             entry.update(gait)
-            why = gait_violation(gait, max_pitch_deg, max_com_height_mm)
+            why = gait_violation(gait, max_pitch_deg, max_com_height_mm, max_flight_height_mm)
             if why is not None:
                 entry["error"] = why
                 return 1e6
@@ -276,11 +305,13 @@ def optimize(
                       key: direction * paper[key] if paper.get(key) is not None else None},
             "max_pitch_deg": max_pitch_deg,
             "max_com_height_mm": max_com_height_mm,
+            "max_flight_height_mm": max_flight_height_mm,
             "profile_sign": sign,
             "direction": direction,
             "best": {"params": best.get("params"), "result": best.get("result"),
                      "pitch_range_deg": gait.get("pitch_range_deg"),
                      "max_com_height_mm": gait.get("max_com_height_mm"),
+                     "max_flight_height_mm": gait.get("max_flight_height_mm"),
                      key: best["speed"] if math.isfinite(best["speed"]) else None},
             "evaluations": len(history),
             "wall_s": time.perf_counter() - start,

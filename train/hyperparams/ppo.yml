@@ -28,7 +28,9 @@ _crawl_keeping: &crawl_keeping
   # crawl (0.56 BL/s); over the discount horizon 1/(1 - gamma) = 100 steps that is 50,
   # against ~17 for that lunge (sum of progress 1.7 BL/s over 10 steps).
   env_kwargs: {max_flight_height_mm: 2.0, healthy_reward: 0.5}
-  optimizer: {max_com_height_mm: 10.0}
+  # The optimized profile gets the env's own flight check (its lowest point, 2 mm): the
+  # centre-of-mass check alone (10 mm) passed 3.8-4.8 Hz gaits that leave the floor (b82c32d).
+  optimizer: {max_com_height_mm: 10.0, max_flight_height_mm: 2.0}
 # =========================================================================================
 
 _defaults: &defaults
