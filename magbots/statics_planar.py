@@ -100,8 +100,8 @@ class _FixedLoad:
     def energy(self, q: np.ndarray) -> float:
         return -float(self.force @ q)
 
-    def derivatives(self, q: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        return -float(self.force @ q), -self.force, np.zeros((len(q), len(q)))
+    def derivatives(self, q: np.ndarray) -> tuple[float, np.ndarray, None]:
+        return -float(self.force @ q), -self.force, None
 
 
 class _EnergyNewton:
@@ -313,7 +313,7 @@ class _EnergyNewton:
         if sol.converged and self.holds is not None:
             k = len(self.holds.targets)
             start = self.n_closure_rows
-            rows = problem.equality_jacobian(sol.q)[start:start + k]
+            rows = self.holds.jacobian(sol.q)
             self._hold_load = float(np.max(np.abs(rows.T @ sol.mu[start:start + k]), initial=0.0))
         if sol.converged:
             # no floor on a 2D structure: every inequality is a cell-contact candidate

@@ -29,7 +29,7 @@ platens); none on the open chains built today.
 Cell contact (CellContact, 2D structures): g(q) = n_B(q) . (p(q) - a_B(q)) >= 0 for a box
 corner p against a face of another box B (outward normal n_B turning with B, a_B the face's
 midpoint), one inequality per candidate (corner, face) pair.
-An extra energy term (``extra_energy``: E, dE/dq, d2E/dq2; e.g. the magnetic interaction of
+An extra energy term (``extra_energy``: E, dE/dq, d2E/dq2 or None; e.g. the magnetic interaction of
 magbots.statics_planar) is added where a scene names one.
 """
 
@@ -813,7 +813,9 @@ class ChainProblem:
                 hess += (rows.T * (bu * wu + bv * wv)) @ rows
         if self.extra_energy is not None:
             e2, g2, h2 = self.extra_energy.derivatives(q)
-            e, grad, hess = e + e2, grad + g2, hess + h2
+            e, grad = e + e2, grad + g2
+            if h2 is not None:  # None: a term without curvature (a fixed load)
+                hess = hess + h2
         return e, grad, hess
 
     def inequalities(self, q: np.ndarray) -> np.ndarray:

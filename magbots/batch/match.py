@@ -106,7 +106,7 @@ def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = 
     peaks = torch.tensor(peaks_mT, dtype=torch.float64, device=sim.torch_device) * 1e-3
     err_q = np.zeros(len(peaks_mT))
     err_com = np.zeros(len(peaks_mT))
-    first_bad = [None] * len(peaks_mT)
+    first_bad = np.full(len(peaks_mT), -1)  # the step a world went bad (-1: never)
     hinge_t = torch.as_tensor(hinge_q.astype(np.int64), device=sim.torch_device)
     start = time.perf_counter()
     for i in range(n_steps):
@@ -116,17 +116,16 @@ def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = 
         sim.set_field_T(field)
         sim.clear_flags()
         sim.step(1)
-        bad = sim.health()["unstable"].cpu().numpy()
+        bad = sim.health()["unstable"].cpu().numpy().astype(bool)
         q = sim.qpos_si()[:, hinge_t].double().cpu().numpy()
         com = sim.com_m().double().cpu().numpy()
         with np.errstate(invalid="ignore"):
             eq = np.abs(q - ref_q_a[:, i]).max(axis=1)
             ec = np.abs(com - ref_com_a[:, i]).max(axis=1) * 1e3
-        for w in range(len(peaks_mT)):
-            if (bad[w] or not np.isfinite(eq[w])) and first_bad[w] is None:
-                first_bad[w] = k
-            if first_bad[w] is None:
-                err_q[w], err_com[w] = max(err_q[w], eq[w]), max(err_com[w], ec[w])
+        first_bad[(bad | ~np.isfinite(eq)) & (first_bad < 0)] = k
+        alive = first_bad < 0
+        err_q[alive] = np.maximum(err_q[alive], eq[alive])
+        err_com[alive] = np.maximum(err_com[alive], ec[alive])
     step_s = time.perf_counter() - start
     return {
         "scene": scene_name,
@@ -140,7 +139,7 @@ def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = 
         "max_hinge_error_rad": err_q.tolist(),
         "max_com_error_mm": err_com.tolist(),
         "hinge_range_rad": np.abs(ref_q_a).max(axis=(1, 2)).tolist(),
-        "first_unstable_step": first_bad,
+        "first_unstable_step": [None if k < 0 else int(k) for k in first_bad],
         "device": sim.device,
         "buffers": sim.buffers.as_dict(),
         "solver": {2: "Newton", 1: "CG"}.get(int(sim.model.opt.solver), str(sim.model.opt.solver)),
