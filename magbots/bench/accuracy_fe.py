@@ -88,8 +88,7 @@ def fe_chain(scene_name: str, field_mT: float, time_limit_s: float | None = FE_T
 
     scene = load_scene(scene_name)
     t0 = time.perf_counter()
-    m = ReferenceModel(scene.structure, gravity=scene.has("gravity"), substrate=scene.has("substrate"),
-                       clamped=scene.arena.support == "clamped")
+    m = ReferenceModel.from_scene(scene)
     sol = m.solve((0.0, field_mT * 1e-3), time_limit_s=time_limit_s)
     p = reference_point(m, sol, scene_name, t0)
     ok = bool(p["converged"])

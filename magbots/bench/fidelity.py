@@ -108,12 +108,7 @@ def _fe(scene: Scene, fields_mT: tuple[float, ...], time_limit_s: float | None =
     solution of its path (so a field that fails does not send the next back to zero)."""
     from magbots.reference.model import ReferenceModel, reference_point
 
-    model = ReferenceModel(
-        scene.structure,
-        gravity=scene.has("gravity"),
-        substrate=scene.has("substrate"),
-        clamped=scene.arena.support == "clamped",
-    )
+    model = ReferenceModel.from_scene(scene)
     out: dict[float, dict] = {}
     for path in _outward(fields_mT):
         start = None

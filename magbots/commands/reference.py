@@ -82,14 +82,8 @@ def run(args: argparse.Namespace) -> int:
             f"magbots reference needs the optional extra: pip install -e '.[fe]' ({e})"
         ) from None
     t0 = time.perf_counter()
-    model = ReferenceModel(
-        scene.structure,
-        plane=args.plane,
-        mesh=MeshParams().refined(args.refine),
-        gravity=scene.has("gravity"),
-        substrate=scene.has("substrate"),
-        clamped=scene.arena.support == "clamped",
-        penalty=args.penalty or PENALTY,
+    model = ReferenceModel.from_scene(
+        scene, plane=args.plane, mesh=MeshParams().refined(args.refine), penalty=args.penalty or PENALTY,
     )
     sol = model.solve((0.0, args.field_mt * 1e-3))
     point = reference_point(model, sol, scene.name, t0)

@@ -31,6 +31,7 @@ from magbots.reference.contact import PENALTY, face_contact, floor_penalty
 from magbots.reference.material import Plane
 from magbots.reference.mesh import FILM_BODY, CellBlock, FilmPatch, Layout, MeshParams, build_mesh
 from magbots.reference.solver import PathResult, load_path
+from magbots.scene import Scene
 
 #: Largest field increment of one load step (T): larger fields take more steps.
 MAX_FIELD_STEP_T = 2.5e-3
@@ -94,6 +95,14 @@ class Solution:
 
 class ReferenceModel:
     """The FE problem of one structure (SI units; field as (Bx, Bz) in T)."""
+
+    @classmethod
+    def from_scene(cls, scene: Scene, **options: Any) -> ReferenceModel:
+        """The FE model of a scene: its structure, with gravity and the substrate where the
+        scene names them and the left end clamped where its arena says so; ``options`` go
+        to the constructor (plane, mesh, penalty, ...)."""
+        return cls(scene.structure, gravity=scene.has("gravity"), substrate=scene.has("substrate"),
+                   clamped=scene.arena.support == "clamped", **options)
 
     def __init__(
         self,

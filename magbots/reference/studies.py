@@ -26,14 +26,7 @@ def _point(
     name: str, field_mT: float, refine: float = 1.0, step_T: float = 2.5e-3, penalty: float = PENALTY
 ) -> dict:
     scene = load_scene(name)
-    model = ReferenceModel(
-        scene.structure,
-        mesh=MeshParams().refined(refine),
-        gravity=scene.has("gravity"),
-        substrate=scene.has("substrate"),
-        clamped=scene.arena.support == "clamped",
-        penalty=penalty,
-    )
+    model = ReferenceModel.from_scene(scene, mesh=MeshParams().refined(refine), penalty=penalty)
     t0 = time.perf_counter()
     p = reference_point(model, model.solve((0.0, field_mT * 1e-3), max_step_T=step_T), name, t0)
     return {
