@@ -116,8 +116,9 @@ def build(scene: Scene, preset: Preset | str | None = None, max_field_T: float |
     field_names = magnetic.add(spec, chain.magnetic_segments, scene.field.axes)
     if scene.has("magnetic-interaction"):  # computed from Python; the model records that it is on
         spec.add_numeric(name=INTERACTION_MARKER, data=[1.0])
-    stabilized = [s for s in chain.magnetic_segments
-                  if max_field_T is None or chain.stabilizer_onset_estimate_T(s) < max_field_T]
+    cell_of = {name: ci for name, ci, _, _ in chain.segment_records}
+    stabilized = [s for s in chain.magnetic_segments if max_field_T is None
+                  or _stabilizer_onset_estimate_T(scene, preset, s, cell_of[s.name]) < max_field_T]
     stabilizer_names = (
         magnetic.add_stabilizer(spec, stabilized, chain.pitch_paths,
                                 preset.timestep_s, preset.magnetic_damping)
@@ -174,6 +175,21 @@ def _joint_key(name: str) -> tuple[int, int]:
     return int(match.group(1) or 0), int(match.group(2))
 
 
+def _stabilizer_onset_estimate_T(scene: Scene, preset: Preset, seg: magnetic.MagneticSegment,
+                                 cell_index: int) -> float:
+    """|B| above which this segment's stabilizer would be on, before compiling:
+    magnetic.onset_field_T with the segment's pitch inertia rho l W T (l^2 + T^2) / 12 (a
+    box's, which a capsule segment is given too). ``cell_index`` counts ring by ring in a
+    lattice, whose rings share the structure's cells."""
+    cells = scene.structure.cells
+    cell = cells[cell_index % len(cells)]
+    rho = get_material(cell.material).density_kg_per_m3
+    length, width, thick = seg.length_m, cell.width_m, cell.thickness_m
+    inertia = rho * length * width * thick * (length**2 + thick**2) / 12.0
+    moment = float(np.linalg.norm(seg.moment_body_Am2))
+    return float(magnetic.onset_field_T(inertia, moment, preset.timestep_s, preset.magnetic_damping_onset))
+
+
 class _Chain:
     """Adds the segment bodies, cell hinges, film hinges and joint stops of an open chain."""
 
@@ -225,19 +241,6 @@ class _Chain:
                 parent, (pci, psi) = body, (ci, si)
                 k += direction
         self.segment_records.sort(key=lambda r: (r[1], int(r[0].split("s")[1])))
-
-    def stabilizer_onset_estimate_T(self, seg: magnetic.MagneticSegment) -> float:
-        """|B| above which this segment's stabilizer would be on, before compiling: the
-        formula of magnetic.stabilizer_onset_T with the segment's pitch inertia
-        rho l W T (l^2 + T^2) / 12 (a box's, which a capsule segment is given too)."""
-        ci = int(seg.name[1:].split("s")[0])
-        cell = self.scene.structure.cells[ci]
-        rho = get_material(cell.material).density_kg_per_m3
-        length, width, thick = seg.length_m, cell.width_m, cell.thickness_m
-        inertia = rho * length * width * thick * (length**2 + thick**2) / 12.0
-        moment = float(np.linalg.norm(seg.moment_body_Am2))
-        onset, h = self.preset.magnetic_damping_onset, self.preset.timestep_s
-        return onset**2 * inertia / (h**2 * moment)
 
     def solid_masses(self) -> list[tuple[str, str, float]]:
         """(body name, material, mass kg) of every segment's solid box."""

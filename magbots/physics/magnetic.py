@@ -120,7 +120,13 @@ def stabilizer_onset_T(model: mujoco.MjModel, body_ids, moments_Am2, timestep_s:
     """|B| (T) above which each segment's damper is on: h^2 |m| |B| / I = onset^2, with
     ``onset`` = Preset.magnetic_damping_onset (h omega)."""
     inertia = model.body_inertia[np.asarray(body_ids, dtype=int), 1]
-    return onset**2 * inertia / (timestep_s**2 * np.asarray(moments_Am2, dtype=float))
+    return onset_field_T(inertia, np.asarray(moments_Am2, dtype=float), timestep_s, onset)
+
+
+def onset_field_T(inertia_kg_m2, moment_Am2, timestep_s: float, onset: float):
+    """The stabilizer's onset law h^2 |m| |B| / I = onset^2, solved for |B| (T): pitch
+    inertia ``inertia_kg_m2`` and moment magnitude ``moment_Am2`` (scalars or arrays)."""
+    return onset**2 * inertia_kg_m2 / (timestep_s**2 * moment_Am2)
 
 
 #: Fraction of the single-segment estimate 2 / omega (below) that keeps the explicit
