@@ -180,6 +180,9 @@ class BatchSim:
         self._shift = t.zeros(nworld, dtype=t.float32, device=self.torch_device)
         self._shift_wp = wp.from_torch(self._shift)
         self._since_reset = t.full((nworld,), DIRECTION_SHIFT_STEPS, dtype=t.int64, device=self.torch_device)
+        # steps since the latest reset of any world (host side): past DIRECTION_SHIFT_STEPS
+        # every world's shift is 0 and the per-step update is skipped
+        self._since_any_reset = DIRECTION_SHIFT_STEPS
 
     # -- state in SI ---------------------------------------------------------------------
 
@@ -220,9 +223,10 @@ class BatchSim:
         with self._wp.ScopedDevice(self._dev), rebuilt_hessian(
                 self.hessian == "rebuilt", self._shift_wp if shifting else None):
             for _ in range(nstep):
-                if shifting:
+                if shifting and self._since_any_reset <= DIRECTION_SHIFT_STEPS:
                     self._shift.copy_((self._since_reset < DIRECTION_SHIFT_STEPS) * self.direction_shift)
                     self._since_reset += 1
+                    self._since_any_reset += 1
                 self._mjw.step(self.warp_model, self.warp_data)
         self._contacts_current = nstep > 0 or self._contacts_current
 
@@ -269,4 +273,5 @@ class BatchSim:
             self.qvel[mask] = (qvel_si * self._qvel_f)[mask]
         self.overflow[mask] = 0
         self._since_reset[mask] = 0
+        self._since_any_reset = 0
         self._contacts_current = False
