@@ -425,6 +425,11 @@ class PointCoincidence:
         where = [np.asarray(p, dtype=float) for pair in pairs for _, p in pair]
         return cls(kinematics.points(np.array(bodies, dtype=int), np.array(where)))
 
+    @property
+    def size(self) -> int:
+        """Rows of c: 2 per pair, one per point."""
+        return len(self.points.last)
+
     def values(self, q: np.ndarray) -> np.ndarray:
         pos = self.points.positions(q)
         return (pos[0::2] - pos[1::2]).ravel()
@@ -463,6 +468,11 @@ class PointCoordinates:
         k = len(pts.last)
         return cls(pts, np.tile(d, (k, 1)), np.array(targets, dtype=float).reshape(k))
 
+    @property
+    def size(self) -> int:
+        """Rows of c: one per held point."""
+        return len(self.targets)
+
     def values(self, q: np.ndarray) -> np.ndarray:
         return np.sum(self.directions * self.points.positions(q), axis=1) - self.targets
 
@@ -480,6 +490,11 @@ class LinearEquality:
 
     rows: np.ndarray  # (k, nv)
     targets: np.ndarray  # (k,)
+
+    @property
+    def size(self) -> int:
+        """Rows of c: one per row of ``rows``."""
+        return len(self.targets)
 
     def values(self, q: np.ndarray) -> np.ndarray:
         return self.rows @ q - self.targets
@@ -853,7 +868,7 @@ class ChainProblem:
             out += self.cells.curvature(q, lam[nf:])
         return out
 
-    def _equality_blocks(self) -> list:
+    def _equality_blocks(self) -> list[PointCoincidence | PointCoordinates | LinearEquality]:
         return [b for b in (self.closure, self.holds, self.linear) if b is not None]
 
     def equalities(self, q: np.ndarray) -> np.ndarray:
@@ -871,7 +886,7 @@ class ChainProblem:
         out = np.zeros((self.n, self.n))
         start = 0
         for block in self._equality_blocks():
-            k = len(block.targets) if hasattr(block, "targets") else len(block.points.last)
+            k = block.size
             part = mu[start:start + k]
             if np.any(part):
                 out += block.curvature(q, part)
