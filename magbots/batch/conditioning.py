@@ -21,7 +21,6 @@ Run: ``python -m magbots.batch.conditioning crawler 28`` (scene, peak mT, option
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import sys
 
@@ -89,31 +88,20 @@ def _jacobi_cond(a: np.ndarray) -> float:
 
 def conditioning_over_cycle(scene_name: str, peak_mT: float, every: int = 10) -> dict:
     """The largest condition numbers over one match cycle at ``peak_mT`` (module doc)."""
-    from magbots.batch.match import unit_profile
+    from magbots.batch.match import ReferenceCycle
     from magbots.batch.units import UnitScale, scale_model
-    from magbots.batch.vector_env import WARP_FLOOR_CONTACT
-    from magbots.locomotion import DEFAULT_DAMPING_TIME_S, apply_joint_damping
-    from magbots.physics import build
-    from magbots.presets import get_preset
-    from magbots.scene import load_scene
 
-    scene = load_scene(scene_name)
-    built = build(scene, dataclasses.replace(get_preset(scene.preset), floor_contact=WARP_FLOOR_CONTACT))
-    apply_joint_damping(built, DEFAULT_DAMPING_TIME_S)
+    cycle = ReferenceCycle.of(scene_name)
+    built = cycle.built
     m_si = built.model
     m_mm = scale_model(m_si, UnitScale())
     d_si, d_mm = mujoco.MjData(m_si), mujoco.MjData(m_mm)
-    shape, period, profile = unit_profile(scene_name)
-    dt = float(m_si.opt.timestep)
-    n = round(period / dt)
-    axis = {"x": 0, "z": 2}[scene.field.axes[-1]]
+    n = cycle.cycle_steps
     worst = {key: 0.0 for key in ("cond_M_si", "cond_Meff_si", "cond_H_si", "cond_M", "cond_Meff",
                                   "cond_H", "cond_H_jacobi", "incremental_residue")}
     extra: dict = {"max_nefc": 0, "rows": {}}
     for k in range(n):
-        field = np.zeros(3)
-        field[axis] = peak_mT * 1e-3 * shape(k * dt)
-        built.set_field(d_si, field)
+        built.set_field(d_si, cycle.field_T(peak_mT, k))
         d_mm.ctrl[:] = d_si.ctrl  # the control stays in tesla
         mujoco.mj_step(m_si, d_si)
         mujoco.mj_step(m_mm, d_mm)
@@ -135,7 +123,7 @@ def conditioning_over_cycle(scene_name: str, peak_mT: float, every: int = 10) ->
                 extra.update(residue_step=k, lambda_min_H=lam_min, row_max_DJ2=h["row_max_DJ2"])
             if d.nefc > extra["max_nefc"]:
                 extra.update(max_nefc=int(d.nefc), max_ncon=int(d.ncon), rows=h["rows"])
-    return {"scene": scene_name, "profile": profile, "peak_mT": peak_mT, "steps": n, "every": every,
+    return {"scene": scene_name, "profile": cycle.profile, "peak_mT": peak_mT, "steps": n, "every": every,
             "nv": int(m_si.nv), "units": "mm-g-s", **worst, **extra}
 
 

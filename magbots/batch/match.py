@@ -20,7 +20,7 @@ from magbots.batch.newton import check_float32_solvable
 from magbots.batch.vector_env import WARP_FLOOR_CONTACT
 from magbots.errors import InputError
 from magbots.locomotion import DEFAULT_DAMPING_TIME_S, apply_joint_damping
-from magbots.physics import build
+from magbots.physics import BuiltModel, build
 from magbots.presets import get_preset
 from magbots.scene import load_scene
 
@@ -42,6 +42,44 @@ def unit_profile(scene_name: str) -> tuple[Callable[[float], float], float, str]
     return (lambda t: prof.scalar_mT(t) / peak), float(prof.period_s), f"paper ({type(prof).__name__})"
 
 
+@dataclasses.dataclass(frozen=True)
+class ReferenceCycle:
+    """A scene's MuJoCo C reference for the batch comparisons: the model built as the batch
+    builds it (floor contact ``WARP_FLOOR_CONTACT``, joints damped over
+    ``DEFAULT_DAMPING_TIME_S``) and the field cycle (:func:`unit_profile`) along the
+    world axis of the scene's last field component."""
+
+    built: BuiltModel
+    shape: Callable[[float], float]  # t (s) -> field / peak
+    period_s: float
+    profile: str
+    axis: int  # world axis of the field (0: x, 2: z)
+
+    @classmethod
+    def of(cls, scene_name: str) -> ReferenceCycle:
+        scene = load_scene(scene_name)
+        built = build(scene, dataclasses.replace(get_preset(scene.preset), floor_contact=WARP_FLOOR_CONTACT))
+        apply_joint_damping(built, DEFAULT_DAMPING_TIME_S)
+        shape, period, profile = unit_profile(scene_name)
+        return cls(built, shape, period, profile, {"x": 0, "z": 2}[scene.field.axes[-1]])
+
+    @property
+    def dt_s(self) -> float:
+        return float(self.built.model.opt.timestep)
+
+    @property
+    def cycle_steps(self) -> int:
+        """Physics steps in one profile period."""
+        return round(self.period_s / self.dt_s)
+
+    def field_T(self, peak_mT: float, k: int) -> np.ndarray:
+        """The world field (tesla, 3-vector) at physics step ``k`` of the cycle scaled to
+        ``peak_mT``."""
+        field = np.zeros(3)
+        field[self.axis] = peak_mT * 1e-3 * self.shape(k * self.dt_s)
+        return field
+
+
 def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = None,
                   device: str | None = "cpu", units=None, solver: str | None = None,
                   iterations: int | None = None, hessian: str = "rebuilt",
@@ -57,20 +95,18 @@ def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = 
 
     from magbots.batch.sim import BatchSim
 
-    scene = load_scene(scene_name)
-    built = build(scene, dataclasses.replace(get_preset(scene.preset), floor_contact=WARP_FLOOR_CONTACT))
+    cycle = ReferenceCycle.of(scene_name)
+    built = cycle.built
     check_float32_solvable(built)  # before the MuJoCo C reference, not after it
-    apply_joint_damping(built, DEFAULT_DAMPING_TIME_S)
     m = built.model
-    dt = float(m.opt.timestep)
-    shape, period, profile_name = unit_profile(scene_name)
+    dt = cycle.dt_s
+    shape, period, profile_name = cycle.shape, cycle.period_s, cycle.profile
     if isinstance(start_step, bool) or not isinstance(start_step, int) or start_step < 0:
         raise InputError("start_step", start_step, "an integer >= 0")
     if n_steps is None:
         n_steps = round(period / dt) - start_step
     if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
         raise InputError("n_steps", n_steps, "an integer >= 1")
-    axis = {"x": 0, "z": 2}[built.scene.field.axes[-1]]
     hinge_q = m.jnt_qposadr[m.dof_jntid[built.hinge_dofs]]
     ref_q, ref_com, start_q, start_v = [], [], [], []
     for peak in peaks_mT:
@@ -80,9 +116,7 @@ def match_rollout(scene_name: str, peaks_mT: list[float], n_steps: int | None = 
             if k == start_step:
                 start_q.append(d.qpos.copy())
                 start_v.append(d.qvel.copy())
-            field = np.zeros(3)
-            field[axis] = peak * 1e-3 * shape(k * dt)
-            built.set_field(d, field)
+            built.set_field(d, cycle.field_T(peak, k))
             mujoco.mj_step(m, d)
             if k < start_step:
                 continue
@@ -158,14 +192,9 @@ def c_sensitivity(scene_name: str, peaks_mT: list[float], rel: float = 1e-6,
     ``rel`` (1e-6: a few float32 roundings) over the same cycle as :func:`match_rollout`:
     the floor under any float32 match error (docs/gpu.md). Max hinge (rad) and COM (mm)
     deviation per peak."""
-    scene = load_scene(scene_name)
-    built = build(scene, dataclasses.replace(get_preset(scene.preset), floor_contact=WARP_FLOOR_CONTACT))
-    apply_joint_damping(built, DEFAULT_DAMPING_TIME_S)
-    m = built.model
-    dt = float(m.opt.timestep)
-    shape, period, profile_name = unit_profile(scene_name)
-    n_steps = round(period / dt) if n_steps is None else n_steps
-    axis = {"x": 0, "z": 2}[built.scene.field.axes[-1]]
+    cycle = ReferenceCycle.of(scene_name)
+    built, m = cycle.built, cycle.built.model
+    n_steps = cycle.cycle_steps if n_steps is None else n_steps
     hinge_q = m.jnt_qposadr[m.dof_jntid[built.hinge_dofs]]
     dev_q, dev_com = [], []
     for peak in peaks_mT:
@@ -173,9 +202,7 @@ def c_sensitivity(scene_name: str, peaks_mT: list[float], rel: float = 1e-6,
         eq = ec = 0.0
         for k in range(n_steps):
             for d, factor in zip(runs, (1.0, 1.0 + rel), strict=True):
-                field = np.zeros(3)
-                field[axis] = peak * 1e-3 * shape(k * dt) * factor
-                built.set_field(d, field)
+                built.set_field(d, cycle.field_T(peak, k) * factor)
                 mujoco.mj_step(m, d)
                 mujoco.mj_kinematics(m, d)
                 mujoco.mj_comPos(m, d)
@@ -183,5 +210,5 @@ def c_sensitivity(scene_name: str, peaks_mT: list[float], rel: float = 1e-6,
             ec = max(ec, 1e3 * float(np.abs(runs[0].subtree_com[0] - runs[1].subtree_com[0]).max()))
         dev_q.append(eq)
         dev_com.append(ec)
-    return {"scene": scene_name, "profile": profile_name, "n_steps": n_steps, "peaks_mT": list(peaks_mT),
+    return {"scene": scene_name, "profile": cycle.profile, "n_steps": n_steps, "peaks_mT": list(peaks_mT),
             "rel": rel, "max_hinge_deviation_rad": dev_q, "max_com_deviation_mm": dev_com}
