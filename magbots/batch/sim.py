@@ -195,10 +195,13 @@ class BatchSim:
         return self.qvel / self._qvel_f
 
     def set_state_si(self, qpos, qvel, mask=None) -> None:
-        """Write SI states ((nworld, nq), (nworld, nv) tensors) into the worlds in ``mask``."""
+        """Write SI states ((nworld, nq), (nworld, nv) tensors; None: that part left as it
+        is) into the worlds in ``mask`` (default all)."""
         mask = self._all if mask is None else mask
-        self.qpos[mask] = (qpos * self._qpos_f)[mask]
-        self.qvel[mask] = (qvel * self._qvel_f)[mask]
+        if qpos is not None:
+            self.qpos[mask] = (qpos * self._qpos_f)[mask]
+        if qvel is not None:
+            self.qvel[mask] = (qvel * self._qvel_f)[mask]
 
     def com_m(self):
         """(nworld, 3) the robot's center of mass at the current qpos, m."""
@@ -267,10 +270,7 @@ class BatchSim:
         mask = self._all if mask is None else mask
         with wp.ScopedDevice(self._dev):
             self._mjw.reset_data(self.warp_model, self.warp_data, reset=wp.from_torch(mask.contiguous()))
-        if qpos_si is not None:
-            self.qpos[mask] = (qpos_si * self._qpos_f)[mask]
-        if qvel_si is not None:
-            self.qvel[mask] = (qvel_si * self._qvel_f)[mask]
+        self.set_state_si(qpos_si, qvel_si, mask)
         self.overflow[mask] = 0
         self._since_reset[mask] = 0
         self._since_any_reset = 0
