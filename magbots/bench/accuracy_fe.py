@@ -106,10 +106,11 @@ def fe_chain(scene_name: str, field_mT: float, time_limit_s: float | None = FE_T
 def _reduced_cantilever(preset_name: str, field_T: float) -> tuple[float, float, float, bool]:
     from magbots.bench.accuracy import _timed_solve, tip
     from magbots.physics import build
+    from magbots.reports_2d import field_vector_T
     from magbots.scene import load_scene
 
     built = build(load_scene("cantilever"), PRESETS[preset_name])
-    solver, result, wall = _timed_solve(built, np.array([0.0, 0.0, field_T]))
+    solver, result, wall = _timed_solve(built, field_vector_T(built.scene, field_T * 1e3))
     angle, point = tip(built, solver.data)
     return angle, float(point[2]), wall, bool(result.converged)
 
@@ -117,12 +118,13 @@ def _reduced_cantilever(preset_name: str, field_T: float) -> tuple[float, float,
 def _reduced_chain(preset_name: str, scene_name: str, field_mT: float) -> tuple[float, float, float, bool]:
     from magbots.measure import amplitude_m, centerline, energies
     from magbots.physics import build
+    from magbots.reports_2d import field_vector_T
     from magbots.scene import load_scene
     from magbots.statics import StaticSolver
 
     built = build(load_scene(scene_name), PRESETS[preset_name])
     solver = StaticSolver(built)
-    r = solver.solve(np.array([0.0, 0.0, field_mT * 1e-3]))
+    r = solver.solve(field_vector_T(built.scene, field_mT))
     return (amplitude_m(centerline(built, solver.data)), energies(built, solver.data).strain_J,
             r.wall_s, bool(r.converged))
 
