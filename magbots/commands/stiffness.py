@@ -9,13 +9,14 @@ import argparse
 from magbots.commands._common import add_preset, emit, field_mT
 from magbots.physics import build
 from magbots.scene import load_scene
-from magbots.stiffness import DEFAULT_STRAIN, MAX_STRAIN, check_strain, stiffness_report
+from magbots.stiffness import DEFAULT_STRAIN, MAX_STRAIN, stiffness_report
 
 NAME = "stiffness"
 HELP = "effective stiffness (kPa) of a ring or lattice scene: platen compression at a fixed field"
 
 
 def _strain(text: str) -> float:
+    """argparse type: a compression strain in (0, MAX_STRAIN] (nan and inf fail the range)."""
     try:
         value = float(text)
     except ValueError:
@@ -26,7 +27,7 @@ def _strain(text: str) -> float:
         raise argparse.ArgumentTypeError(
             f"strain {value!r} is invalid; allowed: a compression strain in (0, {MAX_STRAIN:g}]"
         )
-    return check_strain(value)
+    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
