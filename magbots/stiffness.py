@@ -167,18 +167,18 @@ def compress(
     )
 
 
-def _touching(platens: _Platens, x: np.ndarray, mask: np.ndarray, lowest: bool, data=None) -> list:
+def _touching(platens: _Platens, x: np.ndarray, mask: np.ndarray, lowest: bool,
+              data: mujoco.MjData) -> list:
     """(body, local corner) of each segment that touches: its most extreme corner; corners of
     two segments that are one point (a joint's vertex) count once (a repeated constraint)."""
     out, seen = [], []
-    points = platens.corners(data) if data is not None else None
+    points = platens.corners(data)
     for i in np.flatnonzero(mask.any(axis=1)):
         k = int(np.argmin(x[i]) if lowest else np.argmax(x[i]))
-        if points is not None:
-            p = points[i, k]
-            if any(np.linalg.norm(p - q) < 1e-7 for q in seen):
-                continue
-            seen.append(p)
+        p = points[i, k]
+        if any(np.linalg.norm(p - q) < 1e-7 for q in seen):
+            continue
+        seen.append(p)
         out.append((int(platens.bodies[i]), platens.local[i, k]))
     return out
 
