@@ -85,12 +85,7 @@ def build(scene: Scene, preset: Preset | str | None = None, max_field_T: float |
     spec.visual.global_.offwidth = 1920
     spec.visual.global_.offheight = 1080
 
-    n_cells = structure.n_cells
-    resolved = [  # a ring's last joint joins its last cell to the first
-        resolve_joint(j, structure.cells[i], structure.cells[(i + 1) % n_cells], structure.film,
-                      structure.joint_model)
-        for i, j in enumerate(structure.joints)
-    ]
+    resolved = resolve_joints(structure)
     if structure.closed:
         chain = _build_rings(spec, scene, preset, resolved)
     else:
@@ -167,6 +162,17 @@ def build(scene: Scene, preset: Preset | str | None = None, max_field_T: float |
                       closing_springs=closing, interaction=interaction)
 
 
+def resolve_joints(structure: Structure) -> list[ResolvedJoint]:
+    """Each joint of ``structure`` resolved between the cells it joins (joint i: cells i
+    and i + 1; a ring's last joint joins its last cell to the first)."""
+    n_cells = structure.n_cells
+    return [
+        resolve_joint(j, structure.cells[i], structure.cells[(i + 1) % n_cells], structure.film,
+                      structure.joint_model)
+        for i, j in enumerate(structure.joints)
+    ]
+
+
 def _joint_key(name: str) -> tuple[int, int]:
     """(ring, joint) of a film hinge or stop name: "j3_film" -> (0, 3), "r2_j3_stop" -> (2, 3)."""
     match = re.match(r"(?:r(\d+)_)?j(\d+)_", name)
@@ -210,37 +216,62 @@ class _Chain:
         self.root_joints: list[str] = []
         #: body name -> the hinges (name, sign) whose sum is the body's pitch about HINGE_AXIS
         self.pitch_paths: dict[str, list[tuple[str, float]]] = {}
+        #: world x of each segment's left end in the flat chain (set by build)
+        self._starts: list[list[float]] = []
 
     def build(self) -> None:
         """Bodies are nested from a root in the middle of the chain (the left end if the
         structure is clamped) towards both ends: half the tree depth of a chain rooted at
         one end, which makes MuJoCo's factorizations of the (dense) chain mass matrix and
         constraint Jacobians about 4x cheaper on the eight-cell chain."""
+        middle = (self.scene.structure.n_cells // 2) * self.preset.segments_per_cell
+        self._starts = self._segment_starts()
+        self._nest(self.spec.worldbody, 0 if self.scene.arena.support == "clamped" else middle)
+
+    def _nest(self, frame: mujoco.MjsBody, root_index: int) -> list[str]:
+        """The traversal both chains and rings share: the segment ``root_index`` of the
+        order (cell, segment) as a child of ``frame`` with the root joints, then each
+        branch towards an end, every segment the child of its neighbour towards the root,
+        joined by its hinge; the pitch paths follow the tree. Placement by
+        :meth:`_root_placement` and :meth:`_child_placement`. Returns the hinges' names in
+        the order they were added."""
         structure = self.scene.structure
         n = self.preset.segments_per_cell
-        starts = self._segment_starts()
         order = [(ci, si) for ci in range(structure.n_cells) for si in range(n)]
-        root_index = 0 if self.scene.arena.support == "clamped" else (structure.n_cells // 2) * n
-        z0 = structure.cells[0].thickness_m / 2.0 if self.scene.has("substrate") else 0.0
         ci, si = order[root_index]
-        root = self.spec.worldbody.add_body(name=f"c{ci}s{si}", pos=[starts[ci][si], 0.0, z0])
+        root = frame.add_body(name=f"{self.prefix}c{ci}s{si}", **self._root_placement(ci, si))
         self._add_root(root)
-        self.pitch_paths[root.name] = [("root_pitch", 1.0)] if self.root_joints else []
+        self.pitch_paths[root.name] = [(f"{self.prefix}root_pitch", 1.0)] if self.root_joints else []
         self._add_segment(root, ci, si)
+        hinges: list[str] = []
         for direction in (+1, -1):
             parent, (pci, psi) = root, order[root_index]
             k = root_index + direction
             while 0 <= k < len(order):
                 ci, si = order[k]
-                body = parent.add_body(name=f"c{ci}s{si}", pos=[starts[ci][si] - starts[pci][psi], 0.0, 0.0])
+                body = parent.add_body(name=f"{self.prefix}c{ci}s{si}",
+                                       **self._child_placement((pci, psi), (ci, si)))
                 left, right = ((pci, psi), (ci, si)) if direction > 0 else ((ci, si), (pci, psi))
                 hinge = self._add_link(body, left, right, child_is_right=direction > 0)
+                hinges.append(hinge)
                 self.pitch_paths[body.name] = self.pitch_paths[parent.name] + [
                     (hinge, 1.0 if direction > 0 else -1.0)]
                 self._add_segment(body, ci, si)
                 parent, (pci, psi) = body, (ci, si)
                 k += direction
-        self.segment_records.sort(key=lambda r: (r[1], int(r[0].split("s")[1])))
+        self.segment_records.sort(key=lambda r: (r[1], int(r[0].split("s")[-1])))
+        return hinges
+
+    def _root_placement(self, ci: int, si: int) -> dict:
+        """The root body's placement in its frame (add_body keywords): the flat chain's
+        segment start, on the floor if there is one."""
+        z0 = self.scene.structure.cells[0].thickness_m / 2.0 if self.scene.has("substrate") else 0.0
+        return {"pos": [self._starts[ci][si], 0.0, z0]}
+
+    def _child_placement(self, parent: tuple[int, int], child: tuple[int, int]) -> dict:
+        """A child body's placement in its parent (add_body keywords): along the flat chain."""
+        (pci, psi), (ci, si) = parent, child
+        return {"pos": [self._starts[ci][si] - self._starts[pci][psi], 0.0, 0.0]}
 
     def solid_masses(self) -> list[tuple[str, str, float]]:
         """(body name, material, mass kg) of every segment's solid box."""
@@ -422,11 +453,7 @@ def _rotate_design(angle: float) -> list[float]:
 
 def ring_size_m(scene: Scene, preset: Preset) -> float:
     """Outer-to-outer side of one ring at rest (m), from its rest pose."""
-    ring = _Ring(mujoco.MjSpec(), scene, preset, [
-        resolve_joint(j, scene.structure.cells[i], scene.structure.cells[(i + 1) % scene.structure.n_cells],
-                      scene.structure.film, scene.structure.joint_model)
-        for i, j in enumerate(scene.structure.joints)], 0)
-    return ring.outer_size_m
+    return _Ring(mujoco.MjSpec(), scene, preset, resolve_joints(scene.structure), 0).outer_size_m
 
 
 def _build_rings(spec: mujoco.MjSpec, scene: Scene, preset: Preset,
@@ -508,41 +535,25 @@ class _Ring(_Chain):
         return name, np.asarray(self.offset_m) + self.hinge_points[joint]
 
     def build(self) -> None:
-        structure = self.scene.structure
-        n = self.preset.segments_per_cell
-        order = [(ci, si) for ci in range(structure.n_cells) for si in range(n)]
-        root_index = (structure.n_cells // 2) * n
+        """The chain's traversal (:meth:`_Chain._nest`, rooted in the middle) in a frame
+        turned into the x-y plane at the ring's offset, each body at its rest pose; then
+        the closing joint and the joints' contact exclusions."""
         frame = self.spec.worldbody.add_body(
             name=f"{self.prefix}plane", pos=[self.offset_m[0], self.offset_m[1], 0.0], quat=list(PLANE_QUAT))
-        ci, si = order[root_index]
-        p, phi = self.poses[(ci, si)]
-        root = frame.add_body(name=f"{self.prefix}c{ci}s{si}", pos=[p[0], 0.0, p[1]],
-                              quat=_rotate_design(phi))
-        self._add_root(root)
-        self.pitch_paths[root.name] = [(f"{self.prefix}root_pitch", 1.0)]
-        self._add_segment(root, ci, si)
-        hinges: list[str] = []
-        for direction in (+1, -1):
-            parent, (pci, psi) = root, order[root_index]
-            k = root_index + direction
-            while 0 <= k < len(order):
-                ci, si = order[k]
-                (pp, pphi), (cp, cphi) = self.poses[(pci, psi)], self.poses[(ci, si)]
-                d = cp - pp
-                rel = [float(d @ _e(pphi)), 0.0, float(d @ _n(pphi))]
-                body = parent.add_body(name=f"{self.prefix}c{ci}s{si}", pos=rel,
-                                       quat=_rotate_design(cphi - pphi))
-                left, right = ((pci, psi), (ci, si)) if direction > 0 else ((ci, si), (pci, psi))
-                hinge = self._add_link(body, left, right, child_is_right=direction > 0)
-                hinges.append(hinge)
-                self.pitch_paths[body.name] = self.pitch_paths[parent.name] + [
-                    (hinge, 1.0 if direction > 0 else -1.0)]
-                self._add_segment(body, ci, si)
-                parent, (pci, psi) = body, (ci, si)
-                k += direction
-        self.segment_records.sort(key=lambda r: (r[1], int(r[0].split("s")[-1])))
+        hinges = self._nest(frame, (self.scene.structure.n_cells // 2) * self.preset.segments_per_cell)
         self._close(hinges)
         self._exclude_joint_neighbours()
+
+    def _root_placement(self, ci: int, si: int) -> dict:
+        """The root at its rest pose in the design plane."""
+        p, phi = self.poses[(ci, si)]
+        return {"pos": [p[0], 0.0, p[1]], "quat": _rotate_design(phi)}
+
+    def _child_placement(self, parent: tuple[int, int], child: tuple[int, int]) -> dict:
+        """A child at its rest pose relative to its parent's."""
+        (pp, pphi), (cp, cphi) = self.poses[parent], self.poses[child]
+        d = cp - pp
+        return {"pos": [float(d @ _e(pphi)), 0.0, float(d @ _n(pphi))], "quat": _rotate_design(cphi - pphi)}
 
     def _close(self, hinges: list[str]) -> None:
         """The closing joint (between the last cell and cell 0)."""
