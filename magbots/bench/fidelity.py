@@ -95,9 +95,10 @@ def _reduced(scene: Scene, fields_mT: tuple[float, ...], joints: str = "fitted")
     from magbots.reports_2d import field_vector_T, make_solver, point
 
     built = build(with_joint_model(scene, joints))
+    solver = make_solver(built)
     out = {}
     for path in _outward(fields_mT):
-        solver = make_solver(built)  # each path starts at rest, then warm-starts
+        solver.reset()  # each path starts at rest, then warm-starts
         for b in path:
             out[b] = _summary(point(built, solver, solver.solve(field_vector_T(built.scene, b))))
     return out
