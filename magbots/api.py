@@ -277,16 +277,18 @@ def swim(
 
 
 def with_joint_model(scene: SceneLike, joints: str | None) -> Scene:
-    """The scene with its structure's joint model replaced (``--joints``): ``"fitted"``
-    (assets/joints.toml, the default), ``"fe"`` (assets/joints-fe.toml, derived from the FE
-    reference, docs/fidelity.md) or the path of a joints TOML file; ``None`` keeps the
-    scene's own (its ``[structure] joint_model``).
+    """The scene with its structure's joint model replaced (``--joints``): ``"fe"``
+    (assets/joints.toml, derived from the FE reference, docs/fidelity.md; the default),
+    ``"fitted"`` (assets/joints-fitted.toml, fitted to the paper) or the path of a joints
+    TOML file; ``None`` keeps the scene's own (its ``[structure] joint_model``).
 
     >>> import magbots
+    >>> magbots.load_scene("eight-cell").structure.joint_model
+    'fe'
+    >>> magbots.load_scene("crawler").structure.joint_model  # its locomotion was fitted with them
+    'fitted'
     >>> magbots.with_joint_model("crawler", "fe").structure.joint_model
     'fe'
-    >>> magbots.load_scene("crawler").structure.joint_model
-    'fitted'
     """
     import dataclasses
 
@@ -296,7 +298,7 @@ def with_joint_model(scene: SceneLike, joints: str | None) -> Scene:
     if joints is None or joints == loaded.structure.joint_model:
         return loaded
     if not isinstance(joints, str):
-        raise InputError("joints", joints, '"fitted", "fe" or the path of a joints .toml file')
+        raise InputError("joints", joints, '"fe", "fitted" or the path of a joints .toml file')
     try:
         joint_defaults(joints)  # one clear error for an unknown name or a bad file
     except InputError as e:

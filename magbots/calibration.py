@@ -1,4 +1,4 @@
-"""Calibrate the joint model on the eight-cell reference (SPEC.md 2.2).
+"""Calibrate the fitted joint model on the eight-cell reference (SPEC.md 2.2).
 
 The paper gives five numbers: at +10 mT a zigzag storing 0.35 mJ; at -10 mT a sinusoid of
 1/3 the zigzag's amplitude storing 0.08 mJ; at -150 mT the zigzag's amplitude again,
@@ -14,7 +14,8 @@ The other four numbers are then predictions, reported with their residuals. Ever
 value.
 
 Run ``python -m magbots.calibration [--preset P] [--json]``; it prints the fit, the
-residuals, and the values to write into ``assets/joints.toml``.
+residuals, and the values to write into ``assets/joints-fitted.toml`` (the "fitted" joint
+model; the default, assets/joints.toml, is derived from the FE reference instead, issue 9).
 """
 
 from __future__ import annotations
@@ -39,6 +40,15 @@ REFERENCE = {
     "amplitude_ratio_minus150": 1.0,
     "energy_minus150_mJ": 9.0,
 }
+
+
+def fitted_eight_cell() -> Scene:
+    """The eight-cell scene with the fitted joint model (assets/joints-fitted.toml), the model
+    this calibration fits and docs/calibration.json records. (Its A joints resolve the same in
+    either joint model but for the fold stiffness, which the fit replaces.)"""
+    from magbots.api import with_joint_model
+
+    return with_joint_model(load_scene("eight-cell"), "fitted")
 
 
 def with_fold_stiffness(scene: Scene, fold: float) -> Scene:
@@ -95,7 +105,7 @@ def fit(preset: str = "balanced", bracket: tuple[float, float] = (1e-4, 5e-4)) -
     has two roots. The bracket takes the stiffer one, whose folds stay near 1 rad as SPEC.md
     section 2 estimates (the softer root stands the cells almost upright and does not settle
     on the substrate)."""
-    base = load_scene("eight-cell")
+    base = fitted_eight_cell()
     target = REFERENCE["energy_plus10_mJ"]
     history = []
 

@@ -192,14 +192,15 @@ class Structure:
     closed: bool = False
     cells_per_side: int | None = None
     lattice: Lattice | None = None
-    #: The joint model its joints' defaults come from: "fitted" (assets/joints.toml, the
-    #: default), "fe" (assets/joints-fe.toml, derived from the FE reference) or the path of
-    #: a joints TOML file (magbots.physics.joint_model.joints_file).
-    joint_model: str = "fitted"
+    #: The joint model its joints' defaults come from: "fe" (assets/joints.toml, derived
+    #: from the FE reference; the default, = joint_model.DEFAULT_JOINT_MODEL), "fitted"
+    #: (assets/joints-fitted.toml, fitted to the paper) or the path of a joints TOML file
+    #: (magbots.physics.joint_model.joints_file).
+    joint_model: str = "fe"
 
     def __post_init__(self) -> None:
         if not isinstance(self.joint_model, str):
-            raise InputError("structure.joint_model", self.joint_model, '"fitted", "fe" or a .toml path')
+            raise InputError("structure.joint_model", self.joint_model, '"fe", "fitted" or a .toml path')
         if len(self.cells) < 1:
             raise InputError("structure.cells", len(self.cells), "at least 1 cell")
         expected = len(self.cells) if self.closed else len(self.cells) - 1

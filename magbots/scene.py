@@ -271,7 +271,7 @@ def _structure(t: _Table) -> Structure:
 
 
 def _joint_model(t: _Table) -> str:
-    """``joint_model``: "fitted" (default), "fe" or a joints TOML path (relative to the
+    """``joint_model``: "fe" (default), "fitted" or a joints TOML path (relative to the
     scene file's folder), checked here so that a bad one fails at load time."""
     from magbots.physics.joint_model import DEFAULT_JOINT_MODEL, JOINT_MODELS, joint_defaults
 

@@ -67,6 +67,10 @@ SHAPE_WINDOW = 100
 NEWTON_MAX_ITERATIONS = 30
 NEWTON_FD_STEP_RAD = 1e-7
 NEWTON_MAX_STEP_RAD = 0.5
+#: Iterations of the energy descent that follows a failed plain Newton on a clamped chain
+#: (_PlanarChainEnergy.descend): each costs one Hessian and a few energy evaluations of a
+#: small chain, so a long path (a soft fold to 120 deg) stays well under a relaxation's cost.
+DESCENT_MAX_ITERATIONS = 300
 #: The static methods (module docstring).
 METHODS = ("auto", "newton", "relaxation")
 #: Contact solver (magbots.statics_contact): the largest penetration and the largest gap of
@@ -494,7 +498,54 @@ class _PlanarChainEnergy:
 
     def newton(self, q0: np.ndarray, field_T: np.ndarray, tol: float, scale: float) -> tuple[bool, int]:
         """Iterate to |grad| <= tol/10 x scale at a stable point (positive-definite Hessian);
-        the solution is left in ``self.q``."""
+        the solution is left in ``self.q``. Plain Newton first (quadratic from a near start);
+        if it fails, a descent from ``q0`` (see ``descend``). Returns (stable, iterations)."""
+        done, iterations = self._plain_newton(q0, field_T, tol, scale)
+        if done:
+            return True, iterations
+        done, more = self.descend(q0, field_T, tol, scale)
+        return done, iterations + more
+
+    def descend(self, q0: np.ndarray, field_T: np.ndarray, tol: float, scale: float) -> tuple[bool, int]:
+        """Minimize the energy from ``q0``: modified Newton (the Hessian shifted to positive
+        definite where it is not, so every step goes downhill), steps capped at
+        NEWTON_MAX_STEP_RAD, backtracking (Armijo) on the energy. It follows the energy down
+        the way the relaxation does, so from a far start (a soft joint that folds by 120 deg)
+        it reaches a minimum where plain Newton wanders off to a saddle or cycles; it ends
+        only at a stable point (a positive-definite unshifted Hessian)."""
+        q = np.array(q0, dtype=float)
+        target = 0.1 * tol * max(scale, 1e-300)
+        self.problem.field_T = np.asarray(field_T, dtype=float)
+        energy, grad, hess = self.problem.energy_derivatives(q)
+        for iteration in range(1, DESCENT_MAX_ITERATIONS + 1):
+            lowest = float(np.linalg.eigvalsh(hess)[0]) if hess.size else 0.0
+            if float(np.max(np.abs(grad), initial=0.0)) <= target:
+                self.q = q
+                return lowest > 0.0, iteration
+            shift = 0.0 if lowest > 0.0 else -lowest + 1e-3 * max(float(np.max(np.abs(np.diag(hess)))), 1e-300)
+            try:
+                step = -np.linalg.solve(hess + shift * np.eye(len(q)), grad)
+            except np.linalg.LinAlgError:
+                return False, iteration
+            largest = float(np.max(np.abs(step), initial=0.0))
+            if not math.isfinite(largest):
+                return False, iteration
+            if largest > NEWTON_MAX_STEP_RAD:
+                step *= NEWTON_MAX_STEP_RAD / largest
+            slope = float(grad @ step)
+            alpha = 1.0
+            while True:
+                trial = q + alpha * step
+                e_trial, g_trial, h_trial = self.problem.energy_derivatives(trial)
+                if e_trial <= energy + 1e-4 * alpha * slope or alpha < 1e-6:
+                    break
+                alpha *= 0.5
+            if alpha < 1e-6 and e_trial > energy:
+                return False, iteration
+            q, energy, grad, hess = trial, e_trial, g_trial, h_trial
+        return False, DESCENT_MAX_ITERATIONS
+
+    def _plain_newton(self, q0: np.ndarray, field_T: np.ndarray, tol: float, scale: float) -> tuple[bool, int]:
         q = np.array(q0, dtype=float)
         target = 0.1 * tol * max(scale, 1e-300)
         for iteration in range(1, NEWTON_MAX_ITERATIONS + 1):

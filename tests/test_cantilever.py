@@ -292,14 +292,19 @@ def _scene(joints: str, sides: str, **structure) -> object:
 
 @pytest.mark.parametrize("side", ["+", "-"])
 def test_joint_stiffness_laws_from_literal_numbers(side):
-    """Each joint law of assets/joints.toml, evaluated from the SPEC.md literals:
+    """Each joint law of assets/joints.toml (the default, FE-derived model), evaluated from the
+    SPEC.md literals:
     - cell bending hinge: EI / ds, ds = L / (n - 1) the hinge spacing;
-    - A joint: the fold stiffness of joints.toml (fitted: the calibration test guards the
-      number), free range (0, pi) towards the film side; its stop: EI / T_c ("cell-bending");
+    - A joint: the fold stiffness of joints.toml (a number read from the FE curve: its
+      derivation is tests/test_reference_joints.py's), free range (0, pi) towards the film
+      side; its stop: EI / T_c ("cell-bending");
     - S joint (gap g = 2 mm, the documented default): film bending E_f W T_f^3 / (12 g),
-      free range 2 atan(g / T_f) towards the film, 2 atan(g / (2 T_c + T_f)) away from it."""
+      free range 2 atan(g / T_f) towards the film; away from it the FE's stop angle and
+      stiffness where the file gives them (``outside_stop_deg``), else the geometric
+      2 atan(g / (2 T_c + T_f)) and the A joint's stop law."""
     with (ASSETS_DIR / "joints.toml").open("rb") as f:
         joints = tomllib.load(f)
+    s_stop = joints["symmetric"].get("outside_stop_deg")
     sign = 1.0 if side == "+" else -1.0
     n = PRESETS["fast"].segments_per_cell
     for kind in ("A", "S"):
@@ -311,7 +316,9 @@ def test_joint_stiffness_laws_from_literal_numbers(side):
         assert built.model.jnt_stiffness[built.model.dof_jntid[film.index]] == film.stiffness_Nm_per_rad
         assert built.model.tendon_stiffness[stop.index] == stop.stiffness_Nm_per_rad
         lo, hi = built.model.tendon_lengthspring[stop.index]
-        if joints["asymmetric"]["block_stiffness_Nm_per_rad"] == "cell-bending":
+        if kind == "S" and s_stop is not None:
+            assert stop.stiffness_Nm_per_rad == float(joints["symmetric"]["block_stiffness_Nm_per_rad"])
+        elif joints["asymmetric"]["block_stiffness_Nm_per_rad"] == "cell-bending":
             assert stop.stiffness_Nm_per_rad == pytest.approx(EI_LITERAL / T_CELL, rel=1e-9)
         if kind == "A":
             fold = float(joints["asymmetric"]["fold_stiffness_Nm_per_rad"])
@@ -324,6 +331,8 @@ def test_joint_stiffness_laws_from_literal_numbers(side):
                 k = E_OVER_G * G_FILM * WIDTH * T_FILM**3 / (12 * gap)
                 assert film.stiffness_Nm_per_rad == pytest.approx(k, rel=1e-9)
             inside, outside = 2 * math.atan(gap / T_FILM), 2 * math.atan(gap / (2 * T_CELL + T_FILM))
+            if s_stop is not None:
+                outside = math.radians(float(s_stop))
             expected = (-outside, inside) if sign > 0 else (-inside, outside)
         np.testing.assert_allclose((lo, hi), expected, rtol=1e-12, atol=1e-15)
 

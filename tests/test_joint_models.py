@@ -1,9 +1,9 @@
-"""The joint model is selectable (issue 9): "fitted" (assets/joints.toml, the default, which
-the calibration pins), "fe" (assets/joints-fe.toml, derived from the FE reference) or a
-joints TOML path, through Structure.joint_model, the scene key ``[structure] joint_model``,
+"""The joint model is selectable (issue 9): "fe" (assets/joints.toml, the default, derived
+from the FE reference), "fitted" (assets/joints-fitted.toml, the former default, which the
+calibration record pins) or a joints TOML path, through Structure.joint_model, the scene key ``[structure] joint_model``,
 the API's ``joints=`` and the CLI's ``--joints``.
 
-What this protects: the default is the fitted file, untouched; the option really reaches
+What this protects: the default is the FE-derived file; the option really reaches
 the compiled model's springs (read back from MuJoCo, against the numbers of the files read
 here independently); bad names and bad files fail with one clear error."""
 
@@ -26,8 +26,8 @@ def _file(name: str) -> dict:
         return tomllib.load(f)
 
 
-FITTED_A = float(_file("joints.toml")["asymmetric"]["fold_stiffness_Nm_per_rad"])
-FE_A = float(_file("joints-fe.toml")["asymmetric"]["fold_stiffness_Nm_per_rad"])
+FITTED_A = float(_file("joints-fitted.toml")["asymmetric"]["fold_stiffness_Nm_per_rad"])
+FE_A = float(_file("joints.toml")["asymmetric"]["fold_stiffness_Nm_per_rad"])
 
 
 def _film_stiffness(scene) -> list[float]:
@@ -42,17 +42,33 @@ def test_the_two_files_differ_where_the_fe_derived_a_new_number():
     assert FE_A < 0.5 * FITTED_A
 
 
-def test_default_is_the_fitted_model():
-    scene = load_scene("crawler")
-    assert scene.structure.joint_model == "fitted"
+#: The scenes that pin the fitted joints, each with its reason in its file (the crawlers: their
+#: locomotion was fitted with them; the 2D scenes: measured with them, docs/fidelity.md).
+PINNED_FITTED = {"crawler", "dual-crawler", "ring-outside", "ring-inside", "metamaterial-packed",
+                 "metamaterial-spaced"}
+
+
+def test_every_other_scene_uses_the_fe_derived_default():
+    from magbots.physics.joint_model import DEFAULT_JOINT_MODEL
+    from magbots.scene import scene_names
+
+    assert DEFAULT_JOINT_MODEL == "fe"
+    for name in scene_names():
+        expected = "fitted" if name in PINNED_FITTED else "fe"
+        assert load_scene(name).structure.joint_model == expected, name
+
+
+def test_default_is_the_fe_derived_model():
+    scene = load_scene("eight-cell")
+    assert scene.structure.joint_model == "fe"
     kinds = [j.kind for j in scene.structure.joints]
     springs = _film_stiffness(scene)
     a = [k for kind, k in zip(kinds, springs, strict=True) if kind == "A"]
-    assert a and all(k == pytest.approx(FITTED_A, rel=1e-12) for k in a)
+    assert a and all(k == pytest.approx(FE_A, rel=1e-12) for k in a)
 
 
 def test_fe_option_reaches_the_compiled_springs():
-    fitted, fe = load_scene("four-cell-sas"), magbots.with_joint_model("four-cell-sas", "fe")
+    fitted, fe = magbots.with_joint_model("four-cell-sas", "fitted"), load_scene("four-cell-sas")
     assert fe.structure.joint_model == "fe"
     kinds = [j.kind for j in fe.structure.joints]
     for kind, k_fit, k_fe in zip(kinds, _film_stiffness(fitted), _film_stiffness(fe), strict=True):
@@ -66,7 +82,7 @@ def test_fe_option_reaches_the_compiled_springs():
 def test_a_joints_file_path_and_the_scene_key(tmp_path):
     """A user's file (scene key, relative to the scene's folder) sets the A fold spring."""
     text = (ASSETS_DIR / "joints.toml").read_text().replace(
-        f"fold_stiffness_Nm_per_rad = {_file('joints.toml')['asymmetric']['fold_stiffness_Nm_per_rad']!r}",
+        "fold_stiffness_Nm_per_rad = 1.0e-5",
         "fold_stiffness_Nm_per_rad = 3.0e-5",
     )
     assert "3.0e-5" in text
@@ -82,7 +98,7 @@ def test_a_joints_file_path_and_the_scene_key(tmp_path):
 
 
 def test_bad_joint_models_fail_clearly(tmp_path):
-    with pytest.raises(magbots.InputError, match=r"joints = 'nope'.*'fitted' or 'fe'"):
+    with pytest.raises(magbots.InputError, match=r"joints = 'nope'.*'fe' or 'fitted'"):
         magbots.with_joint_model("crawler", "nope")
     partial = tmp_path / "partial.toml"
     partial.write_text("[asymmetric]\nfold_stiffness_Nm_per_rad = 1e-5\n")
@@ -95,15 +111,15 @@ def test_bad_joint_models_fail_clearly(tmp_path):
 
 
 def test_cli_joints_option(capsys):
-    """``magbots static --joints fe`` answers with the FE joints, the default with the fitted
-    ones (the eight-cell zigzag at +10 mT folds its A joints: the softer FE fold folds it
-    further), and a bad name exits 2 with one error line."""
+    """``magbots static --joints fitted`` answers with the fitted joints, the default with the
+    FE-derived ones (the eight-cell zigzag at +10 mT folds its A joints: the softer FE fold
+    folds it further), and a bad name exits 2 with one error line."""
     out = {}
     for extra in ([], ["--joints", "fitted"], ["--joints", "fe"]):
         assert main(["static", "eight-cell", "--field-mt", "10", "--preset", "fast", "--json", *extra]) == 0
         out[" ".join(extra)] = json.loads(capsys.readouterr().out)["amplitude_mm"]
-    assert out[""] == out["--joints fitted"]
-    assert out["--joints fe"] > 1.3 * out[""]
+    assert out[""] == out["--joints fe"]
+    assert out[""] > 1.3 * out["--joints fitted"]
     rc = main(["crawl", "crawler", "--peak-mt", "28", "--cycles", "1", "--joints", "nope"])
     err = capsys.readouterr().err
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "joints = 'nope'" in err
@@ -111,7 +127,7 @@ def test_cli_joints_option(capsys):
 
 def test_optional_s_joint_stop_keys(tmp_path):
     """A joints file may move the S joint's outside stop (``outside_stop_deg``) and give the
-    S joint its own stop stiffness (joints-fe.toml does, from the FE curve); the fitted file
+    S joint its own stop stiffness (joints.toml does, from the FE curve); the fitted file
     has neither, so its geometric stop (2 atan(g / (2 T_c + T_f)) = 50 deg) stands."""
     import math
 
@@ -119,10 +135,10 @@ def test_optional_s_joint_stop_keys(tmp_path):
     from magbots.physics.joint_model import resolve_joint
 
     cell, film, joint = Cell(), Film(), Joint(kind="S", side=1)
-    fitted = resolve_joint(joint, cell, cell, film)
-    assert "outside_stop_deg" not in _file("joints.toml")["symmetric"]
+    fitted = resolve_joint(joint, cell, cell, film, "fitted")
+    assert "outside_stop_deg" not in _file("joints-fitted.toml")["symmetric"]
     assert fitted.free_range_rad[0] == pytest.approx(-2 * math.atan(2e-3 / 4.3e-3), rel=1e-12)
-    text = (ASSETS_DIR / "joints.toml").read_text().replace(
+    text = (ASSETS_DIR / "joints-fitted.toml").read_text().replace(
         'fold_stiffness_Nm_per_rad = "film-bending"',
         'fold_stiffness_Nm_per_rad = "film-bending"\n'
         "outside_stop_deg = 90\nblock_stiffness_Nm_per_rad = 2e-4",
@@ -144,7 +160,7 @@ def test_optional_s_joint_stop_keys(tmp_path):
 
 
 def test_fe_s_stop_only_at_the_gap_it_was_measured_on():
-    """joints-fe.toml's outside stop was measured at its own 2 mm gap: an S joint with
+    """joints.toml's outside stop was measured at its own 2 mm gap: an S joint with
     another gap (the swimmer control's 0.01 mm legs) keeps the geometric stop."""
     import math
 
@@ -152,7 +168,7 @@ def test_fe_s_stop_only_at_the_gap_it_was_measured_on():
     from magbots.physics.joint_model import resolve_joint
 
     cell, film = Cell(), Film()
-    fe = _file("joints-fe.toml")["symmetric"]
+    fe = _file("joints.toml")["symmetric"]
     std = resolve_joint(Joint(kind="S", side=1), cell, cell, film, "fe")
     assert std.free_range_rad[0] == pytest.approx(-math.radians(fe["outside_stop_deg"]), rel=1e-12)
     assert std.block_stiffness_Nm_per_rad == fe["block_stiffness_Nm_per_rad"]
@@ -172,5 +188,5 @@ def test_sss_is_a_near_mirror_image_with_the_fe_joints():
         amp[b], modes[b] = p.amplitude_mm, p.mode
     assert modes == {10.0: "M", -10.0: "W"}
     assert amp[10.0] / amp[-10.0] == pytest.approx(1.0, rel=0.2)
-    fitted = magbots.static("four-cell-sss", field_mT=10.0).amplitude_mm
+    fitted = magbots.static("four-cell-sss", field_mT=10.0, joints="fitted").amplitude_mm
     assert fitted / amp[-10.0] < 0.8  # control: the fitted model is not (the xfail's case)

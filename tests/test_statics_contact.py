@@ -157,10 +157,13 @@ def test_newton_agrees_with_the_converged_relaxation(field_mT):
 def test_contact_solution_meets_the_kkt_conditions():
     """No penetration beyond the tolerance, nonnegative contact forces carried only where the
     gap is closed, zero net generalized force on the free coordinates, and the contact forces
-    carry exactly the weight (a uniform field exerts no net force)."""
+    carry exactly the weight (a uniform field exerts no net force). Solved to a tight
+    tolerance (1e-8): the solver's own force norm weighs a slide's force (N) by the body
+    length (m), so at the fast preset's 1e-5 a root slide may keep 5e-5 x the load scale in
+    newtons (the FE-derived joints' zigzag does), which the unweighted check below would see."""
     built = build(load_scene("eight-cell"), "fast")
     solver = StaticSolver(built, "newton")
-    result = solver.solve(np.array([0.0, 0.0, 0.01]))
+    result = solver.solve(np.array([0.0, 0.0, 0.01]), tolerance=1e-8)
     assert result.converged and result.method == "newton", result.warnings
     sol = solver.last_contact_solution
     problem = solver._contact_problem

@@ -80,8 +80,9 @@ def add_joints(parser: argparse.ArgumentParser) -> None:
         "--joints",
         default=None,
         metavar="MODEL",
-        help='joint model: "fitted" (assets/joints.toml), "fe" (assets/joints-fe.toml, derived '
-        "from the FE reference) or a joints .toml path (default: the scene's own, fitted)",
+        help='joint model: "fe" (assets/joints.toml, derived from the FE reference), "fitted" '
+        "(assets/joints-fitted.toml, fitted to the paper) or a joints .toml path (default: the "
+        "scene's own: fe, or fitted for the crawlers)",
     )
 
 

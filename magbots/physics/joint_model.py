@@ -1,10 +1,11 @@
 """Resolve a Joint of the description into hinge geometry and stiffness (assets/joints.toml).
 
 Which joint-model file a structure uses is its ``joint_model`` (``Structure.joint_model``,
-the scene key ``[structure] joint_model``, the CLI's ``--joints``): ``"fitted"`` (the
-default, assets/joints.toml: the A fold stiffness fitted to the paper's eight-cell energy),
-``"fe"`` (assets/joints-fe.toml: the numbers derived from the FE continuum reference,
-docs/fidelity.md) or a path to a TOML file of the same schema.
+the scene key ``[structure] joint_model``, the CLI's ``--joints``): ``"fe"`` (the default,
+assets/joints.toml: every number derived from the FE continuum reference, docs/fidelity.md),
+``"fitted"`` (assets/joints-fitted.toml: the former default, the A fold stiffness fitted to
+the paper's eight-cell energy, kept for comparison and for the calibration record
+docs/calibration.json) or a path to a TOML file of the same schema.
 """
 
 from __future__ import annotations
@@ -22,9 +23,10 @@ from magbots.theory import bilayer_bending_stiffness
 
 JOINTS_FILE = ASSETS_DIR / "joints.toml"
 
-#: The named joint models: the default ("fitted") and the FE-derived one (issue 9).
-JOINT_MODELS = {"fitted": JOINTS_FILE, "fe": ASSETS_DIR / "joints-fe.toml"}
-DEFAULT_JOINT_MODEL = "fitted"
+#: The named joint models: the default ("fe", derived from the FE reference, issue 9) and the
+#: former default fitted to the paper ("fitted").
+JOINT_MODELS = {"fe": JOINTS_FILE, "fitted": ASSETS_DIR / "joints-fitted.toml"}
+DEFAULT_JOINT_MODEL = "fe"
 
 #: The keys every joint-model file must hold (the schema of assets/joints.toml).
 _REQUIRED = {
@@ -124,7 +126,7 @@ def resolve_joint(
             0.0, joint.side * thickness / 2.0, fold, block, _signed(easy, joint.side)
         )
     gap = joint.gap_m or float(s["gap_m"])
-    # Optional keys (joints-fe.toml): the outside stop and its stiffness measured on the FE
+    # Optional keys (joints.toml, the FE-derived model): the outside stop and its stiffness measured on the FE
     # curve of the file's own gap; a joint with another gap keeps the geometric rule.
     own_geometry = math.isclose(gap, float(s["gap_m"]), rel_tol=1e-9)
     if own_geometry and "block_stiffness_Nm_per_rad" in s:

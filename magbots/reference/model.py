@@ -37,7 +37,7 @@ from magbots.scene import Scene
 MAX_FIELD_STEP_T = 2.5e-3
 
 
-def default_gap_m(joint_model: str = "fitted") -> float:
+def default_gap_m(joint_model: str = "fe") -> float:
     """The S joint's gap of the joint model (assets/joints.toml), when a joint names none."""
     from magbots.physics.joint_model import joint_defaults
 
