@@ -522,7 +522,8 @@ class _PlanarChainEnergy:
             if float(np.max(np.abs(grad), initial=0.0)) <= target:
                 self.q = q
                 return lowest > 0.0, iteration
-            shift = 0.0 if lowest > 0.0 else -lowest + 1e-3 * max(float(np.max(np.abs(np.diag(hess)))), 1e-300)
+            diagonal = max(float(np.max(np.abs(np.diag(hess)))), 1e-300)
+            shift = 0.0 if lowest > 0.0 else -lowest + 1e-3 * diagonal
             try:
                 step = -np.linalg.solve(hess + shift * np.eye(len(q)), grad)
             except np.linalg.LinAlgError:
@@ -545,7 +546,8 @@ class _PlanarChainEnergy:
             q, energy, grad, hess = trial, e_trial, g_trial, h_trial
         return False, DESCENT_MAX_ITERATIONS
 
-    def _plain_newton(self, q0: np.ndarray, field_T: np.ndarray, tol: float, scale: float) -> tuple[bool, int]:
+    def _plain_newton(self, q0: np.ndarray, field_T: np.ndarray, tol: float,
+                      scale: float) -> tuple[bool, int]:
         q = np.array(q0, dtype=float)
         target = 0.1 * tol * max(scale, 1e-300)
         for iteration in range(1, NEWTON_MAX_ITERATIONS + 1):

@@ -1,7 +1,7 @@
 """The joint model is selectable (issue 9): "fe" (assets/joints.toml, the default, derived
 from the FE reference), "fitted" (assets/joints-fitted.toml, the former default, which the
-calibration record pins) or a joints TOML path, through Structure.joint_model, the scene key ``[structure] joint_model``,
-the API's ``joints=`` and the CLI's ``--joints``.
+calibration record pins) or a joints TOML path, through Structure.joint_model, the scene
+key ``[structure] joint_model``, the API's ``joints=`` and the CLI's ``--joints``.
 
 What this protects: the default is the FE-derived file; the option really reaches
 the compiled model's springs (read back from MuJoCo, against the numbers of the files read
