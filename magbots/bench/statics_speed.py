@@ -57,6 +57,15 @@ DEFAULT_CASES: tuple[tuple, ...] = (  # (scene, field mT[, segment shape])
 #: ``relaxation_converged: false`` and its ratio is a lower bound (``ratio_is_lower_bound``).
 LATTICE_RELAXATION_PRESET = "fast"
 LATTICE_RELAXATION_MAX_STEPS = 4_000
+#: an open chain's relaxation reference runs to this many steps at this fraction of the
+#: preset's shape tolerance: with the FE-derived joints' soft A fold (1e-5 N m/rad) the
+#: relaxation creeps, and at the preset's own 40k steps and tolerance it stopped short (the
+#: eight-cell at +10 mT: 14.36 mm and 0.191 mJ after 40k steps against Newton's 14.83 mm and
+#: 0.250 mJ; converged at the preset's tolerance after 187k steps still 2.5 % low in energy;
+#: at a tenth of it, after 308k steps, 0.06 % / 0.55 %). A reference that has not converged
+#: is flagged (``relaxation_converged``), never a goal met.
+CHAIN_RELAXATION_MAX_STEPS = 600_000
+CHAIN_RELAXATION_TOLERANCE_FACTOR = 0.1
 #: the issue's goal: newton at least this many times faster, amplitudes within 1 %, total
 #: strain energies within 2 % of the converged relaxation
 TARGET_SPEEDUP = 20.0
@@ -64,13 +73,14 @@ TARGET_AMPLITUDE_PCT = 1.0
 TARGET_ENERGY_PCT = 2.0
 
 
-def _timed_solve(built: BuiltModel, method: str, field_T: np.ndarray, max_steps: int | None = None
-                 ) -> tuple[float, StaticResult, StaticSolver]:
+def _timed_solve(built: BuiltModel, method: str, field_T: np.ndarray, max_steps: int | None = None,
+                 tolerance: float | None = None) -> tuple[float, StaticResult, StaticSolver]:
     from magbots.reports_2d import make_solver
 
     solver = make_solver(built, method)
+    options = {k: v for k, v in (("max_steps", max_steps), ("tolerance", tolerance)) if v is not None}
     t0 = time.perf_counter()
-    result = solver.solve(field_T) if max_steps is None else solver.solve(field_T, max_steps=max_steps)
+    result = solver.solve(field_T, **options)
     return time.perf_counter() - t0, result, solver
 
 
@@ -100,8 +110,12 @@ def compare(scene_name: str, field_mT: float, preset: str | None = None, repeats
     from magbots.reports_2d import field_vector_T
 
     lattice = scene.structure.lattice is not None
-    max_steps = LATTICE_RELAXATION_MAX_STEPS if lattice else None
+    chain = not scene.structure.closed
+    max_steps = LATTICE_RELAXATION_MAX_STEPS if lattice else CHAIN_RELAXATION_MAX_STEPS if chain else None
     built = build(scene, LATTICE_RELAXATION_PRESET if lattice and preset is None else preset)
+    tolerance = None
+    if chain and scene.has("substrate"):  # the relaxation's shape tolerance (rad) applies
+        tolerance = CHAIN_RELAXATION_TOLERANCE_FACTOR * built.preset.static_shape_tolerance_rad
     field_T = field_vector_T(scene, field_mT)
     best = {"newton": np.inf, "relaxation": np.inf}
     last: dict[str, tuple[StaticResult, StaticSolver]] = {}
@@ -109,8 +123,9 @@ def compare(scene_name: str, field_mT: float, preset: str | None = None, repeats
         for method in ("newton", "relaxation"):
             if lattice and method == "relaxation" and method in last:
                 continue  # one capped relaxation of a lattice is enough
-            wall, result, solver = _timed_solve(built, method, field_T,
-                                                max_steps if method == "relaxation" else None)
+            relaxing = method == "relaxation"
+            wall, result, solver = _timed_solve(built, method, field_T, max_steps if relaxing else None,
+                                                tolerance if relaxing else None)
             best[method] = min(best[method], wall)
             last[method] = (result, solver)
     shape, energy, modes, area = {}, {}, {}, {}
