@@ -296,7 +296,7 @@ def test_joint_stiffness_laws_from_literal_numbers(side):
     SPEC.md literals:
     - cell bending hinge: EI / ds, ds = L / (n - 1) the hinge spacing;
     - A joint: the fold stiffness of joints.toml (a number read from the FE curve: its
-      derivation is tests/test_reference_joints.py's), free range (0, pi) towards the film
+      derivation is re-run by tests/test_joint_derivation.py), free range (0, pi) towards the film
       side; its stop: EI / T_c ("cell-bending");
     - S joint (gap g = 2 mm, the documented default): film bending E_f W T_f^3 / (12 g),
       free range 2 atan(g / T_f) towards the film; away from it the FE's stop angle and

@@ -104,8 +104,12 @@ _ENV_BANG = "tests/test_stress.py::test_env_bang_bang_at_the_highest_switching_f
 _BANG = "tests/test_stress.py::test_bang_bang_at_the_coil_limit_every_physics_step_on_the_substrate"
 _WARM = "tests/test_statics.py::test_sweep_warm_starts_from_the_previous_equilibrium"
 _TORQUE = "tests/test_cantilever.py::test_torque_is_m_cross_b_at_arbitrary_orientations"
+_DERIVATION = "tests/test_joint_derivation.py"
+_DERIVED_FOLD = f"{_DERIVATION}::test_a_fold_stiffness_is_the_fe_energy_equivalent_spring_at_100_deg"
+_DERIVED_STOP = f"{_DERIVATION}::test_s_outside_stop_and_its_stiffness_are_the_fe_line_past_the_slip"
 _MAT = "magbots/assets/materials.toml"
 _JOINTS = "magbots/assets/joints.toml"
+_JOINTS_FITTED = "magbots/assets/joints-fitted.toml"
 
 
 def _material(section: str, key: str) -> str:
@@ -132,7 +136,11 @@ MUTATIONS: tuple[Mutation, ...] = (
              (_JOINT_LAWS,), "the stop beyond a joint's free range (EI / T_c)",
              replacement=r"return 3.0 * \1"),
     Mutation("A fold stiffness x1.1", _JOINTS, _material("asymmetric", "fold_stiffness_Nm_per_rad"),
-             (_CALIBRATION,), "the fitted A-joint fold stiffness", scale=1.1),
+             (_DERIVED_FOLD,), "the FE-derived A-joint fold stiffness (assets/joints.toml, the default)",
+             scale=1.1),
+    Mutation("fitted A fold stiffness x1.1", _JOINTS_FITTED,
+             _material("asymmetric", "fold_stiffness_Nm_per_rad"),
+             (_CALIBRATION,), "the fitted A-joint fold stiffness (assets/joints-fitted.toml)", scale=1.1),
     Mutation("substrate friction x0.6", "magbots/physics/substrate.py",
              r"return arena\.substrate_friction$", (_CRAWL, _INCLINE), "Coulomb friction of the floor",
              replacement=r"return 0.6 * arena.substrate_friction"),
@@ -165,6 +173,13 @@ MUTATIONS: tuple[Mutation, ...] = (
     # --- every joint number --------------------------------------------------------------
     Mutation("S gap x1.1", _JOINTS, _material("symmetric", "gap_m"), (_JOINT_LAWS,),
              "assets/joints.toml [symmetric] gap_m", scale=1.1),
+    Mutation("S outside stop x1.1", _JOINTS, _material("symmetric", "outside_stop_deg"),
+             (_DERIVED_STOP, _JOINT_LAWS), "assets/joints.toml [symmetric] outside_stop_deg (FE-derived)",
+             scale=1.1),
+    Mutation("S outside stop stiffness x1.1", _JOINTS, _material("symmetric", "block_stiffness_Nm_per_rad"),
+             (_DERIVED_STOP, _JOINT_LAWS),
+             "assets/joints.toml [symmetric] block_stiffness_Nm_per_rad (FE-derived)",
+             scale=1.1),
     Mutation("S film-bending law x1.1", "magbots/physics/joint_model.py",
              r"return (e_f \* width_m \* film\.thickness_m\*\*3 / \(12\.0 \* span_m\))",
              (_JOINT_LAWS,), "k = E_f W T_f^3 / (12 g) of the S joint", replacement=r"return 1.1 * \1"),
@@ -349,6 +364,47 @@ def table(outcomes: Sequence[Outcome], title: str) -> str:
     return "\n".join(lines)
 
 
+def _caught_line(rows: Sequence[str]) -> str:
+    """The count line of a table's rows (their last cell is the status)."""
+    names = [r.split(" | ", 1)[0].removeprefix("| ") for r in rows]
+    status = [r.rstrip(" |").rsplit(" | ", 1)[-1] for r in rows]
+    caught = sum(s.startswith(("caught", "timeout")) for s in status)
+    real = sum(n != NO_OP for n in names)
+    return f"{caught} of {real} mutations caught."
+
+
+def merge_rows(body: str, outcomes: Sequence[Outcome], note: str) -> str:
+    """A section body written by :func:`table`, with the rows of ``outcomes`` in place of the
+    rows of the same mutations (rows in the order of MUTATIONS), the count recomputed
+    for the whole table and ``note`` (what was re-run, how long) added under it (earlier
+    notes stay)."""
+    new = {o.mutation.name: table([o], "").splitlines()[4] for o in outcomes}
+    lines = body.rstrip().splitlines()
+    rows = [i for i, line in enumerate(lines)
+            if line.startswith("| ") and not line.startswith(("| mutation |", "| --- |"))]
+    if not rows:
+        raise ValueError("the section holds no mutation table to update")
+    first, last = rows[0], rows[-1]
+    kept = []
+    for line in lines[first: last + 1]:
+        name = line.split(" | ", 1)[0].removeprefix("| ")
+        kept.append(new.pop(name, line))
+    kept += [new[o.mutation.name] for o in outcomes if o.mutation.name in new]
+    order = {m.name: i for i, m in enumerate(MUTATIONS)}
+    kept.sort(key=lambda r: order.get(r.split(" | ", 1)[0].removeprefix("| "), len(order)))
+    tail = [line for line in lines[last + 1:] if line.strip() and not line.endswith("mutations caught.")]
+    return "\n".join([*lines[:first], *kept, "", _caught_line(kept), *tail, note])
+
+
+def read_section(doc: Path, name: str) -> str | None:
+    """The text between a section's markers in ``doc`` (see write_section), or None."""
+    start, end = f"<!-- mutation:{name} -->", f"<!-- /mutation:{name} -->"
+    text = doc.read_text() if doc.exists() else ""
+    if start not in text or end not in text:
+        return None
+    return text.split(start, 1)[1].split(end, 1)[0].strip("\n")
+
+
 def write_section(doc: Path, name: str, body: str) -> None:
     """Replace the text between ``<!-- mutation:NAME -->`` and ``<!-- /mutation:NAME -->`` in
     ``doc`` (appended if absent), atomically."""
@@ -489,6 +545,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--doc", type=Path, default=None,
                    help="the Markdown file to write (default docs/mutation.md)")
     p.add_argument("--no-doc", action="store_true", help="print the table; write no file")
+    p.add_argument("--update-rows", action="store_true",
+                   help="replace only the rows of the mutations run in the section's table (with --only)")
     p.add_argument("--json", type=Path, default=None, metavar="F.json", help="also write the JSON record")
     p.add_argument("--mutmut", action="store_true", help="also run mutmut on the pure physics modules")
     p.add_argument("--mutmut-only", action="store_true", help="run only mutmut")
@@ -524,6 +582,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(text)
         record["physical"] = [o.as_dict() for o in outcomes]
         if not args.no_doc:
+            old = read_section(doc, args.section) if args.update_rows else None
+            if old is not None:
+                note = (f"Rows re-run with `--only` ({', '.join(o.mutation.name for o in outcomes)}; "
+                        f"{mode}, {wall:.0f} s); the others as in the run above.")
+                text = merge_rows(old, outcomes, note)
             write_section(doc, args.section, text)
     if args.mutmut or args.mutmut_only:
         result = run_mutmut(args.repo, args.mutmut_timeout, log)
