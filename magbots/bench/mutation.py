@@ -173,11 +173,13 @@ MUTATIONS: tuple[Mutation, ...] = (
     # --- every joint number --------------------------------------------------------------
     Mutation("S gap x1.1", _JOINTS, _material("symmetric", "gap_m"), (_JOINT_LAWS,),
              "assets/joints.toml [symmetric] gap_m", scale=1.1),
+    # (test_joint_stiffness_laws reads these two from the file, so it follows them: only the
+    # derivation catches them)
     Mutation("S outside stop x1.1", _JOINTS, _material("symmetric", "outside_stop_deg"),
-             (_DERIVED_STOP, _JOINT_LAWS), "assets/joints.toml [symmetric] outside_stop_deg (FE-derived)",
+             (_DERIVED_STOP,), "assets/joints.toml [symmetric] outside_stop_deg (FE-derived)",
              scale=1.1),
     Mutation("S outside stop stiffness x1.1", _JOINTS, _material("symmetric", "block_stiffness_Nm_per_rad"),
-             (_DERIVED_STOP, _JOINT_LAWS),
+             (_DERIVED_STOP,),
              "assets/joints.toml [symmetric] block_stiffness_Nm_per_rad (FE-derived)",
              scale=1.1),
     Mutation("S film-bending law x1.1", "magbots/physics/joint_model.py",
@@ -393,7 +395,7 @@ def merge_rows(body: str, outcomes: Sequence[Outcome], note: str) -> str:
     order = {m.name: i for i, m in enumerate(MUTATIONS)}
     kept.sort(key=lambda r: order.get(r.split(" | ", 1)[0].removeprefix("| "), len(order)))
     tail = [line for line in lines[last + 1:] if line.strip() and not line.endswith("mutations caught.")]
-    return "\n".join([*lines[:first], *kept, "", _caught_line(kept), *tail, note])
+    return "\n\n".join(["\n".join([*lines[:first], *kept]), _caught_line(kept), *tail, note])
 
 
 def read_section(doc: Path, name: str) -> str | None:
