@@ -12,7 +12,7 @@ at +10, -10 and -150 mT, each in three readings of the set-up:
 Both models follow each sweep by continuation from zero field outward (positive and
 negative fields separately): the FE from the last converged solution, the reduced model from
 the previous equilibrium of one solver (a warm start, as ``magbots sweep``), each with the
-fitted (assets/joints.toml) and the FE-derived joints (assets/joints-fe.toml). A row whose
+fitted (assets/joints-fitted.toml) and the FE-derived joints (assets/joints.toml, the default). A row whose
 FE solve did not converge (or ran past its wall-clock budget) carries nulls for the FE.
 Paper column: the modes and the eight-cell amplitude ratio and energies of SPEC.md section 2
 (the four-cell amplitudes are not given there).
