@@ -123,6 +123,8 @@ def _fe(scene: Scene, fields_mT: tuple[float, ...], time_limit_s: float | None =
                 "from_mT": 0.0 if start is None else start.field_T[1] * 1e3,
                 "warnings": p["warnings"],
                 "joint_turning_deg": p.get("joint_turning_deg"),
+                "stable": p["stable"],
+                "snap_throughs": p["snap_throughs"],
             }
             if sol.path.converged:
                 start = sol

@@ -57,6 +57,8 @@ class Assembly:
         w = np.einsum("aeq,e,eq->ae", self.val, mesh.density, self.dx)
         self.f_gravity = np.zeros(self.n_dofs)
         np.add.at(self.f_gravity, 2 * edofs + 1, -GRAVITY_M_S2 * w)
+        # row-sum lumped mass (kg per dof, x and z alike; positive for the 9-node element)
+        self.lumped_mass = np.repeat(-self.f_gravity[1::2] / GRAVITY_M_S2, 2)
         # constant part of the magnetic energy, -int M . B dV, per unit field component
         self.mag_const = -np.einsum("ke,eq->k", M, self.dx)
         self.volume = self.dx.sum(axis=1)

@@ -91,6 +91,8 @@ class Solution:
     U: np.ndarray
     field_T: tuple[float, float]
     path: PathResult
+    #: the field the load path started from (zero, or a continuation's start)
+    start_field_T: tuple[float, float] = (0.0, 0.0)
 
 
 class ReferenceModel:
@@ -231,10 +233,16 @@ class ReferenceModel:
         start: Solution | None = None,
         max_step_T: float = MAX_FIELD_STEP_T,
         time_limit_s: float | None = None,
+        snap: str = "relax",
+        newton_max_iter: int = 150,
     ) -> Solution:
         """Equilibrium at ``field_T`` (Bx, Bz in T), the field ramped in load steps of at most
         ``max_step_T`` from zero, or from a converged ``start`` (continuation along a sweep).
-        ``time_limit_s``: a wall-clock budget (load_path); past it the result is not converged."""
+        ``time_limit_s``: a wall-clock budget (load_path); past it the result is not converged.
+        ``snap``: "relax" (default) crosses a snap-through where the load stepping stalls by a
+        pseudo-transient relaxation with the lumped mass as its viscous metric; "off" does not
+        (solver.load_path); ``newton_max_iter``: Newton iterations per load step before the
+        step counts as stalled."""
         B = np.asarray(field_T, dtype=float)
         B0 = np.zeros(2) if start is None else np.asarray(start.field_T, dtype=float)
         U0 = np.zeros(self.asm.n_dofs) if start is None else start.U
@@ -247,8 +255,11 @@ class ReferenceModel:
             first_fraction=frac,
             max_fraction_step=frac,
             time_limit_s=time_limit_s,
+            snap=snap,
+            metric=self.asm.lumped_mass,
+            newton_max_iter=newton_max_iter,
         )
-        return Solution(path.U, (float(B[0]), float(B[1])), path)
+        return Solution(path.U, (float(B[0]), float(B[1])), path, (float(B0[0]), float(B0[1])))
 
     # ------------------------------------------------------------------ measures
     def energies_J(self, sol: Solution) -> dict[str, float]:
@@ -308,6 +319,7 @@ def reference_point(
     if not finite:
         warnings.append("non-finite displacement")
     good = ok and finite
+    b0 = sol.start_field_T[1]
     shape = model.centerline(U) if finite else np.zeros((0, 2))
     e = model.energies_J(sol) if good else None
     modes = model.joint_modes(U) if good else []
@@ -335,6 +347,14 @@ def reference_point(
         "load_steps": sol.path.steps,
         "newton_iterations": sol.path.newton_iterations,
         "force_residual": float(sol.path.residual_N) if math.isfinite(sol.path.residual_N) else None,
+        "stable": sol.path.stable,
+        "snap_throughs": [
+            {"field_mT": 1e3 * float(np.interp(s["fraction"], (0, 1), (b0, sol.field_T[1]))),
+             "energy_released_mJ": s["energy_released_J"] * 1e3,
+             "largest_jump_mm": s["largest_jump_m"] * 1e3,
+             "pseudo_steps": s["pseudo_steps"]}
+            for s in sol.path.snaps
+        ],
         "fixed_dof_reaction_N": reaction,
         "warnings": warnings,
         "wall_s": float(sol.path.wall_s if t0 is None else time.perf_counter() - t0),

@@ -9,6 +9,17 @@ descent direction (an indefinite tangent past a snap, or a singular one) is repl
 Levenberg-shifted one; a step that fails (no convergence in ``max_iter`` iterations, an
 inverted element) is halved, down to ``min_fraction`` of the full load; a load that cannot
 be reached is reported as not converged, never as an answer.
+
+Snap-throughs (limit points of the load path): where the load-stepped Newton stalls at a
+step, :func:`relax` takes over at that step's load (``load_path(snap="relax")``, the default):
+pseudo-transient continuation (a viscous relaxation), each pseudo-step
+``(K + mu M) du = -R`` with ``M`` the lumped mass (the viscous term ``(c/dt) M`` of a
+pseudo time step, ``mu = c/dt``), ``mu`` raised until ``K + mu M`` is positive definite
+(checked by its LDL^T pivots), an Armijo line search on the total energy, ``mu`` lowered
+after full steps (SER), down to 0, where the steps are Newton's. It stops at the
+unregularized residual in the stated norm with a positive definite tangent on the free dofs
+(a stable equilibrium of the original problem); the snap is reported with the potential energy
+it released. ``snap="off"``: no relaxation (the stall is reported).
 """
 
 from __future__ import annotations
@@ -22,8 +33,12 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
-#: Newton iterations allowed to follow a snap-through to its distant equilibrium.
-SNAP_MAX_ITER = 2000
+#: Pseudo-steps allowed to the relaxation of one snap-through (each one linear solve).
+RELAX_MAX_STEPS = 3000
+#: Every STALL_STEPS pseudo-steps the relaxation must have halved the residual or lowered the energy.
+STALL_STEPS = 200
+#: What load_path does where the load-stepped Newton stalls (see the module doc).
+SNAP_MODES = ("relax", "off")
 #: The warning of a Newton solve stopped by its deadline (load_path's time_limit_s).
 TIME_LIMIT = "time limit"
 
@@ -115,6 +130,121 @@ def newton(
     return NewtonResult(U, rn <= tol, max_iter, rn, load_norm_N, [] if rn <= tol else ["max iterations"])
 
 
+def positive_definite(A: sp.spmatrix) -> tuple[bool, spla.SuperLU | None]:
+    """Whether the symmetric ``A`` is positive definite: the pivots of its LDL^T (a
+    symmetric-mode LU without row pivoting; by Sylvester's law their signs are those of
+    the eigenvalues) all > 0. Returns the factor too, for solves."""
+    try:
+        lu = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                       options={"SymmetricMode": True})
+    except RuntimeError:  # an exactly zero pivot
+        return False, None
+    if not np.array_equal(lu.perm_r, lu.perm_c):  # not a symmetric factorization: no inertia
+        return False, lu
+    d = lu.U.diagonal()
+    return bool(np.all(np.isfinite(d)) and np.all(d > 0.0)), lu
+
+
+@dataclass
+class RelaxResult:
+    """A pseudo-transient relaxation: ``converged`` means the unregularized residual is
+    within the norm AND the tangent on the free dofs is positive definite (``stable``)."""
+
+    U: NDArray
+    converged: bool
+    steps: int
+    residual_N: float
+    energy_released_J: float
+    largest_jump_m: float
+    stable: bool
+    warnings: list[str] = field(default_factory=list)
+
+
+def relax(
+    energy: EnergyFn,
+    U0: NDArray,
+    free: NDArray,
+    load_norm_N: float,
+    metric: NDArray | None = None,
+    rtol: float = 1e-8,
+    atol: float = 1e-9,
+    max_steps: int = RELAX_MAX_STEPS,
+    max_step_m: float = 5e-4,
+    deadline: float | None = None,
+) -> RelaxResult:
+    """Pseudo-transient continuation of the equilibrium at a fixed load from ``U0`` (see the
+    module doc). ``metric``: the diagonal ``M`` of the viscous term (kg per dof, the lumped
+    mass; ones if None). The starting ``mu`` makes ``mu M`` as large as the tangent's median
+    diagonal (a pseudo time step of the order of the stiffest element's period)."""
+    U = U0.copy()
+    tol = rtol * load_norm_N + atol
+    E, g, K = energy(U, True)
+    if not np.isfinite(E):
+        return RelaxResult(U, False, 0, np.inf, 0.0, 0.0, False, ["inverted element at the start"])
+    E0 = E
+    m = np.ones(len(free)) if metric is None else np.asarray(metric, dtype=float)[free]
+    Kf = K.tocsc()[free][:, free]
+    mu_ref = float(np.median(np.abs(Kf.diagonal())) / np.median(m))
+    mu = mu_ref
+    Mdiag = sp.diags(m, format="csc")
+    rn = float(np.linalg.norm(g[free]))
+    check_r, check_E = rn, E
+    for step in range(1, max_steps + 1):
+        r = g[free]
+        rn = float(np.linalg.norm(r))
+        if step % STALL_STEPS == 0:
+            if rn > 0.5 * check_r and check_E - E <= 1e-9 * abs(E):
+                # neither the residual halved nor the energy dropped: a kink of the energy (a
+                # contact corner) the relaxation cannot smooth, not a snap it can follow
+                return RelaxResult(U, False, step - 1, rn, E0 - E, 0.0, False,
+                                   [f"relaxation stagnated ({STALL_STEPS} pseudo-steps without progress)"])
+            check_r, check_E = rn, E
+        if rn <= tol:
+            stable, _ = positive_definite(Kf)
+            jump = float(np.max(np.abs(U - U0))) if U.size else 0.0
+            w = [] if stable else ["equilibrium not stable (tangent not positive definite on the free dofs)"]
+            return RelaxResult(U, stable, step - 1, rn, E0 - E, jump, stable, w)
+        if deadline is not None and time.perf_counter() > deadline:
+            return RelaxResult(U, False, step - 1, rn, E0 - E, 0.0, False, [TIME_LIMIT])
+        # the smallest tried mu that makes K + mu M positive definite
+        for _ in range(60):
+            ok, lu = positive_definite(Kf + mu * Mdiag if mu > 0.0 else Kf)
+            if ok:
+                break
+            mu = max(4.0 * mu, 1e-6 * mu_ref)
+        else:
+            return RelaxResult(U, False, step, rn, E0 - E, 0.0, False, ["no positive definite shift"])
+        du = -lu.solve(r)
+        biggest = float(np.max(np.abs(du)))
+        if biggest > max_step_m:  # contact must see a penetration before it is too deep
+            du *= max_step_m / biggest
+        slope = float(du @ r)
+        alpha, accepted = 1.0, False
+        for _ in range(30):
+            Ut = U.copy()
+            Ut[free] += alpha * du
+            Et, gt, Kt = energy(Ut, alpha == 1.0)  # the full step usually passes: its tangent now
+            if np.isfinite(Et):
+                drop_ok = Et <= E + 1e-4 * alpha * slope
+                roundoff = abs(Et - E) <= 1e-10 * max(abs(E), 1e-12) and np.linalg.norm(gt[free]) < rn
+                if drop_ok or roundoff:
+                    accepted = True
+                    break
+            alpha *= 0.5
+        if not accepted:  # the quadratic model is wrong at this mu: a shorter pseudo time step
+            mu = max(10.0 * mu, 1e-6 * mu_ref)
+            continue
+        U, E, g, K = Ut, Et, gt, Kt
+        if K is None:
+            E, g, K = energy(U, True)
+        Kf = K.tocsc()[free][:, free]
+        if alpha == 1.0 and biggest <= max_step_m:
+            mu = 0.0 if mu < 1e-9 * mu_ref else mu / 4.0  # a longer pseudo time step (SER)
+        elif alpha < 0.25:
+            mu *= 4.0
+    return RelaxResult(U, False, max_steps, rn, E0 - E, 0.0, False, ["max pseudo-steps"])
+
+
 @dataclass
 class PathResult:
     U: NDArray
@@ -125,6 +255,10 @@ class PathResult:
     reached_fraction: float
     warnings: list[str]
     wall_s: float
+    #: per snap-through crossed by the relaxation: fraction, energy_released_J, largest_jump_m, pseudo_steps
+    snaps: list[dict] = field(default_factory=list)
+    #: the final state's tangent is positive definite on the free dofs (None: not checked)
+    stable: bool | None = None
 
 
 def load_path(
@@ -135,17 +269,28 @@ def load_path(
     max_fraction_step: float = 0.1,
     min_fraction_step: float = 1e-4,
     time_limit_s: float | None = None,
+    snap: str = "relax",
+    metric: NDArray | None = None,
+    newton_max_iter: int = 150,
 ) -> PathResult:
     """Follow the load from fraction 0 to 1: ``make_energy(s)`` gives the energy at load
     fraction s and the norm of its external load. Steps grow x1.5 after an easy success
     (at most ``max_fraction_step``) and halve after a failure. ``time_limit_s``: a wall-clock
-    budget; a path that runs past it stops there, not converged (said in ``warnings``)."""
+    budget; a path that runs past it stops there, not converged (said in ``warnings``).
+    ``snap``: "relax" (default) continues a step whose Newton stalls by :func:`relax` at that
+    step's load (``metric``: its viscous diagonal, the lumped mass), a crossed snap-through
+    recorded in ``snaps`` and ``warnings``; "off" only halves the step. The final state's
+    stability (positive definite tangent on the free dofs) is checked either way.
+    ``newton_max_iter``: Newton iterations per load step before it counts as stalled."""
+    if snap not in SNAP_MODES:
+        raise ValueError(f"snap={snap!r} is invalid; allowed: {', '.join(SNAP_MODES)}")
     t0 = time.perf_counter()
     deadline = None if time_limit_s is None else t0 + time_limit_s
     U = U0.copy()
     s, ds = 0.0, min(first_fraction, max_fraction_step)
     steps = iters = 0
     warnings: list[str] = []
+    snaps: list[dict] = []
     # the state at s = 0 (gravity alone, or nothing)
     fn, norm = make_energy(0.0)
     res = newton(fn, U, free, norm)
@@ -166,24 +311,40 @@ def load_path(
     while s < 1.0 - 1e-12:
         target = min(1.0, s + ds)
         fn, norm = make_energy(target)
-        res = newton(fn, U, free, norm, deadline=deadline)
+        res = newton(fn, U, free, norm, max_iter=newton_max_iter, deadline=deadline)
         iters += res.iterations
         if res.warnings == [TIME_LIMIT]:
             warnings.append(f"wall-clock limit of {time_limit_s:g} s reached at {s:.4f} of the load; "
                             "result not converged")
             return PathResult(U, False, steps, iters, res.residual_N, s, warnings, time.perf_counter() - t0)
-        if not res.converged and res.warnings == ["max iterations"]:
-            # still descending after max_iter steps of at most max_step_m: the equilibrium
-            # has snapped to a distant state; follow the descent there (and say so)
-            res = newton(fn, res.U, free, norm, max_iter=SNAP_MAX_ITER, deadline=deadline)
-            iters += res.iterations
-            if res.warnings == [TIME_LIMIT]:
-                warnings.append(f"wall-clock limit of {time_limit_s:g} s reached following a snap-through "
+        if not res.converged and snap == "relax":
+            # the load-stepped Newton stalls (a limit point: the equilibrium snaps to a distant
+            # state, or the tangent is indefinite): relax at this load from the last converged state
+            # from where Newton's descent stopped (lower in energy than the last converged state)
+            e_pre = fn(U, False)[0]
+            start = res.U if np.isfinite(fn(res.U, False)[0]) else U
+            rel = relax(fn, start, free, norm, metric=metric, deadline=deadline)
+            rel.energy_released_J = float(e_pre - fn(rel.U, False)[0])
+            rel.largest_jump_m = float(np.max(np.abs(rel.U - U)))
+            iters += rel.steps
+            if rel.warnings == [TIME_LIMIT]:
+                warnings.append(f"wall-clock limit of {time_limit_s:g} s reached relaxing a snap-through "
                                 f"at {target:.4f} of the load; result not converged")
-                return PathResult(U, False, steps, iters, res.residual_N, s, warnings,
-                                  time.perf_counter() - t0)
-            if res.converged:
-                warnings.append(f"snap-through at {target:.4f} of the load (the path jumps)")
+                return PathResult(U, False, steps, iters, rel.residual_N, s, warnings,
+                                  time.perf_counter() - t0, snaps)
+            if rel.converged:
+                snaps.append({"fraction": target, "energy_released_J": rel.energy_released_J,
+                              "largest_jump_m": rel.largest_jump_m, "pseudo_steps": rel.steps,
+                              "newton_warnings": list(res.warnings)})
+                warnings.append(
+                    f"snap-through at {target:.4f} of the load crossed by pseudo-transient relaxation "
+                    f"({rel.steps} pseudo-steps; potential energy released "
+                    f"{rel.energy_released_J * 1e3:.4g} mJ, "
+                    f"largest node jump {rel.largest_jump_m * 1e3:.3g} mm; Newton: {';'.join(res.warnings)})"
+                )
+                res = NewtonResult(rel.U, True, 0, rel.residual_N, norm)
+            else:
+                res = NewtonResult(rel.U, False, 0, rel.residual_N, norm, res.warnings + rel.warnings)
         if res.converged:
             U, s, last = res.U, target, res
             steps += 1
@@ -197,6 +358,13 @@ def load_path(
                     "result not converged"
                 )
                 return PathResult(
-                    U, False, steps, iters, res.residual_N, s, warnings, time.perf_counter() - t0
+                    U, False, steps, iters, res.residual_N, s, warnings, time.perf_counter() - t0, snaps
                 )
-    return PathResult(U, True, steps, iters, last.residual_N, 1.0, warnings, time.perf_counter() - t0)
+    fn, _ = make_energy(1.0)
+    K = fn(U, True)[2]
+    stable = positive_definite(K.tocsc()[free][:, free])[0]
+    if not stable:
+        warnings.append("final equilibrium not stable (tangent not positive definite on the free dofs); "
+                        "result not converged")
+    return PathResult(U, stable, steps, iters, last.residual_N, 1.0, warnings, time.perf_counter() - t0,
+                      snaps, stable)
