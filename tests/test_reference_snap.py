@@ -124,3 +124,16 @@ def test_asa_under_an_upward_field_converges_in_two_arcs(capsys):
     assert rc == 0 and p["converged"] and p["stable"] is True
     assert p["mode"] == "two arcs"
     assert isinstance(p["snap_throughs"], list)
+    assert p["cell_overlap_mm"] < 0.01  # the contact holds the blocked cells apart
+
+
+def test_cell_overlap_measures_a_penetration():
+    """Protects the overlap diagnostic (a fold that brings two cells' faces together outside
+    the contact zone is flagged, not returned silently): the right cell of the two-cell S
+    joint moved 2.3 mm to the left (its 2 mm gap closed, 0.3 mm into the left cell) overlaps
+    by 0.3 mm; at rest, by nothing."""
+    model = ReferenceModel.from_scene(load_scene("two-cell-s"), mesh=COARSE)
+    U = np.zeros(model.asm.n_dofs)
+    assert model.cell_overlap_m(U) == 0.0
+    U[2 * model._cell_dofs[1]] = -2.3e-3  # the measure looks at the cells' outlines only
+    assert model.cell_overlap_m(U) == pytest.approx(0.3e-3, rel=1e-6)

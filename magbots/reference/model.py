@@ -33,6 +33,12 @@ from magbots.reference.mesh import FILM_BODY, CellBlock, FilmPatch, Layout, Mesh
 from magbots.reference.solver import PathResult, load_path
 from magbots.scene import Scene
 
+#: The joint contact zone: each cell's boundary within this fraction of a cell's length of
+#: its end face (was one cell thickness, 2/15: an S joint folded far with its film outside
+#: brings the cells' bottom faces together beyond it, cell_overlap_m).
+CONTACT_REACH = 0.5
+#: Cell overlap (m) past which a result carries a warning (a contact penetration is ~1e-7 m).
+OVERLAP_WARN_M = 1e-5
 #: Largest field increment of one load step (T): larger fields take more steps.
 MAX_FIELD_STEP_T = 2.5e-3
 
@@ -115,6 +121,7 @@ class ReferenceModel:
         substrate: bool = True,
         clamped: bool = False,
         penalty: float = PENALTY,
+        contact_reach: float = CONTACT_REACH,
         full_film: int = 0,
         bulk_ratio: float = 100.0,
     ):
@@ -132,6 +139,7 @@ class ReferenceModel:
         e_c = 3.0 * float(self.mesh.shear_Pa[self.mesh.body != FILM_BODY].max())
         self.k_node = penalty * e_c * self.width_m
         self.t_c = self.layout.cells[0].thickness_m
+        self.contact_reach_m = contact_reach * min(c.length_m for c in self.layout.cells)
         self._cell_dofs = self._nodes_by_cell()
         self.faces = [self._faces(j) for j in self.layout.joints]
         self.fixed = self._fixed_dofs()
@@ -145,11 +153,11 @@ class ReferenceModel:
         return out
 
     def _end_boundary(self, ci: int, right_end: bool) -> np.ndarray:
-        """Boundary nodes of cell ci within one cell thickness of its right (or left) end
+        """Boundary nodes of cell ci within contact_reach_m of its right (or left) end
         face: bottom face, end face, top face, in counter-clockwise order."""
         c = self.layout.cells[ci]
         nodes = self._cell_dofs[ci]
-        X, tol, reach = self.X, 1e-9, self.t_c
+        X, tol, reach = self.X, 1e-9, self.contact_reach_m
         xe = c.x0_m + c.length_m if right_end else c.x0_m
         near = np.abs(X[0, nodes] - xe) <= reach + tol
         bottom = nodes[near & (np.abs(X[1, nodes]) < tol)]
@@ -161,6 +169,42 @@ class ReferenceModel:
         end = end[np.argsort((1.0 if right_end else -1.0) * X[1, end])]
         seq = [bottom, end[1:-1], top] if right_end else [top, end[1:-1], bottom]
         return np.concatenate(seq)
+
+    def _outline(self, ci: int) -> np.ndarray:
+        """Boundary nodes of cell ci, counter-clockwise (bottom, right end, top, left end)."""
+        c, nodes, X, tol = self.layout.cells[ci], self._cell_dofs[ci], self.X, 1e-9
+        x0, x1 = c.x0_m, c.x0_m + c.length_m
+        bottom = nodes[np.abs(X[1, nodes]) < tol]
+        top = nodes[np.abs(X[1, nodes] - self.t_c) < tol]
+        right = nodes[(np.abs(X[0, nodes] - x1) < tol) & (X[1, nodes] > tol) & (X[1, nodes] < self.t_c - tol)]
+        left = nodes[(np.abs(X[0, nodes] - x0) < tol) & (X[1, nodes] > tol) & (X[1, nodes] < self.t_c - tol)]
+        return np.concatenate([bottom[np.argsort(X[0, bottom])], right[np.argsort(X[1, right])],
+                               top[np.argsort(-X[0, top])], left[np.argsort(-X[1, left])]])
+
+    def cell_overlap_m(self, U: np.ndarray) -> float:
+        """The deepest a node of one cell of a joint lies inside the other cell (m; 0 when they
+        do not overlap). The penalty contact covers only each cell's boundary within one cell
+        thickness of the joint: a fold that brings the cells' faces together beyond it (an S
+        joint folded far with its film outside) is not held apart there, and shows here."""
+        from matplotlib.path import Path as Polygon
+
+        x = self.X + U.reshape(-1, 2).T
+        deepest = 0.0
+        for j in self.layout.joints:
+            for a, b in ((j, j + 1), (j + 1, j)):
+                ring = self._outline(a)
+                pts = np.setdiff1d(self._outline(b), ring)
+                poly = x[:, ring].T
+                inside = pts[Polygon(poly).contains_points(x[:, pts].T)]
+                if inside.size == 0:
+                    continue
+                p0, p1 = poly, np.roll(poly, -1, axis=0)
+                t = p1 - p0
+                q = x[:, inside].T[:, None, :] - p0[None]
+                xi = np.clip(np.sum(q * t, axis=2) / np.sum(t * t, axis=1), 0.0, 1.0)
+                d = np.linalg.norm(q - xi[..., None] * t[None], axis=2).min(axis=1)
+                deepest = max(deepest, float(d.max()))
+        return deepest
 
     def _faces(self, j: int) -> tuple[np.ndarray, np.ndarray]:
         return self._end_boundary(j, True), self._end_boundary(j + 1, False)
@@ -319,6 +363,10 @@ def reference_point(
     if not finite:
         warnings.append("non-finite displacement")
     good = ok and finite
+    overlap = model.cell_overlap_m(U) if good else None
+    if overlap is not None and overlap > OVERLAP_WARN_M:
+        warnings.append(f"the cells of a joint overlap by {overlap * 1e3:.3g} mm (their faces meet beyond "
+                        "the contact zone)")
     b0 = sol.start_field_T[1]
     shape = model.centerline(U) if finite else np.zeros((0, 2))
     e = model.energies_J(sol) if good else None
@@ -348,6 +396,7 @@ def reference_point(
         "newton_iterations": sol.path.newton_iterations,
         "force_residual": float(sol.path.residual_N) if math.isfinite(sol.path.residual_N) else None,
         "stable": sol.path.stable,
+        "cell_overlap_mm": None if overlap is None else overlap * 1e3,
         "snap_throughs": [
             {"field_mT": 1e3 * float(np.interp(s["fraction"], (0, 1), (b0, sol.field_T[1]))),
              "energy_released_mJ": s["energy_released_J"] * 1e3,
