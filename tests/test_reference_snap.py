@@ -111,6 +111,9 @@ def test_relaxation_crosses_the_snap_where_load_stepped_newton_stalls():
     assert plain.path.converged
     assert np.abs(sol.U - plain.U).max() < 1e-7  # m: one equilibrium
     assert model.joint_modes(sol.U) == ["valley-fold"]
+    # folded shut with the film inside: the two film halves pass through each other (film
+    # self-contact is not modelled), which the result says
+    assert model.film_overlap_m(sol.U) > 0.1e-3 and model.film_overlap_m(0 * sol.U) == 0.0
 
 
 def test_asa_under_an_upward_field_converges_in_two_arcs(capsys):

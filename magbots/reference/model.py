@@ -206,6 +206,28 @@ class ReferenceModel:
                 deepest = max(deepest, float(d.max()))
         return deepest
 
+    def film_overlap_m(self, U: np.ndarray) -> float:
+        """How far the films of a folded joint pass through each other (m; 0 when they do
+        not): per joint, twice the film thickness less the closest approach of its two cells'
+        film-side faces, away from the crease (farther than one cell thickness from the
+        joint). Film self-contact is not modelled: a joint folded shut with its film inside
+        (beyond ~170 deg) shows here."""
+        x = self.X + U.reshape(-1, 2).T
+        t_f = self.structure.film.thickness_m
+        worst = 0.0
+        for j, jt in zip(self.layout.joints, self.structure.joints, strict=True):
+            z_face = self.t_c if jt.side > 0 else 0.0
+            sets = []
+            for ci, right_end in ((j, True), (j + 1, False)):
+                c, nodes = self.layout.cells[ci], self._cell_dofs[ci]
+                x_end = c.x0_m + c.length_m if right_end else c.x0_m
+                face = nodes[np.abs(self.X[1, nodes] - z_face) < 1e-9]
+                sets.append(face[np.abs(self.X[0, face] - x_end) > self.t_c])
+            a, b = x[:, sets[0]], x[:, sets[1]]
+            closest = float(np.min(np.linalg.norm(a[:, :, None] - b[:, None, :], axis=0)))
+            worst = max(worst, 2.0 * t_f - closest)
+        return worst
+
     def _faces(self, j: int) -> tuple[np.ndarray, np.ndarray]:
         return self._end_boundary(j, True), self._end_boundary(j + 1, False)
 
@@ -367,6 +389,10 @@ def reference_point(
     if overlap is not None and overlap > OVERLAP_WARN_M:
         warnings.append(f"the cells of a joint overlap by {overlap * 1e3:.3g} mm (their faces meet beyond "
                         "the contact zone)")
+    film_overlap = model.film_overlap_m(U) if good else None
+    if film_overlap is not None and film_overlap > OVERLAP_WARN_M:
+        warnings.append(f"the films of a folded joint pass {film_overlap * 1e3:.3g} mm through each other "
+                        "(film self-contact is not modelled)")
     b0 = sol.start_field_T[1]
     shape = model.centerline(U) if finite else np.zeros((0, 2))
     e = model.energies_J(sol) if good else None
@@ -397,6 +423,7 @@ def reference_point(
         "force_residual": float(sol.path.residual_N) if math.isfinite(sol.path.residual_N) else None,
         "stable": sol.path.stable,
         "cell_overlap_mm": None if overlap is None else overlap * 1e3,
+        "film_overlap_mm": None if film_overlap is None else max(0.0, film_overlap * 1e3),
         "snap_throughs": [
             {"field_mT": 1e3 * float(np.interp(s["fraction"], (0, 1), (b0, sol.field_T[1]))),
              "energy_released_mJ": s["energy_released_J"] * 1e3,
