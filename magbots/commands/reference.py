@@ -4,8 +4,12 @@ at one field (issue 9; needs the optional extra ``pip install -e ".[fe]"``).
 Prints the keys of ``magbots static --json`` (amplitude_mm, shape_mm, strain_energy_mJ,
 magnetic_energy_mJ, mode, joint_modes, converged, warnings, wall_s) plus ``mesh``
 {elements, nodes, dofs, element, plane}, ``load_steps``, ``newton_iterations``,
-``force_residual``, ``joint_turning_deg`` and ``fixed_dof_reaction_N``. A solve that does not
-converge prints nulls for every measure, says why in ``warnings`` and exits with status 1.
+``force_residual``, ``joint_turning_deg`` and ``fixed_dof_reaction_N``; ``stable`` (the final
+tangent positive definite on the free dofs), ``snap_throughs`` (each snap the pseudo-transient
+relaxation crossed: field_mT, energy_released_mJ, largest_jump_mm, pseudo_steps),
+``cell_overlap_mm`` and ``film_overlap_mm`` (what the contact does not hold apart). A solve
+that does not converge prints nulls for every measure, says why in ``warnings`` and exits
+with status 1.
 """
 
 from __future__ import annotations
