@@ -123,6 +123,10 @@ def _fe(scene: Scene, fields_mT: tuple[float, ...], time_limit_s: float | None =
                 "from_mT": 0.0 if start is None else start.field_T[1] * 1e3,
                 "warnings": p["warnings"],
                 "joint_turning_deg": p.get("joint_turning_deg"),
+                "stable": p["stable"],
+                "cell_overlap_mm": p["cell_overlap_mm"],
+                "film_overlap_mm": p["film_overlap_mm"],
+                "snap_throughs": p["snap_throughs"],
             }
             if sol.path.converged:
                 start = sol

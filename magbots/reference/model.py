@@ -33,6 +33,12 @@ from magbots.reference.mesh import FILM_BODY, CellBlock, FilmPatch, Layout, Mesh
 from magbots.reference.solver import PathResult, load_path
 from magbots.scene import Scene
 
+#: The joint contact zone: each cell's boundary within this fraction of a cell's length of
+#: its end face (was one cell thickness, 2/15: an S joint folded far with its film outside
+#: brings the cells' bottom faces together beyond it, cell_overlap_m).
+CONTACT_REACH = 0.5
+#: Cell overlap (m) past which a result carries a warning (a contact penetration is ~1e-7 m).
+OVERLAP_WARN_M = 1e-5
 #: Largest field increment of one load step (T): larger fields take more steps.
 MAX_FIELD_STEP_T = 2.5e-3
 
@@ -91,6 +97,8 @@ class Solution:
     U: np.ndarray
     field_T: tuple[float, float]
     path: PathResult
+    #: the field the load path started from (zero, or a continuation's start)
+    start_field_T: tuple[float, float] = (0.0, 0.0)
 
 
 class ReferenceModel:
@@ -113,6 +121,7 @@ class ReferenceModel:
         substrate: bool = True,
         clamped: bool = False,
         penalty: float = PENALTY,
+        contact_reach: float = CONTACT_REACH,
         full_film: int = 0,
         bulk_ratio: float = 100.0,
     ):
@@ -130,6 +139,7 @@ class ReferenceModel:
         e_c = 3.0 * float(self.mesh.shear_Pa[self.mesh.body != FILM_BODY].max())
         self.k_node = penalty * e_c * self.width_m
         self.t_c = self.layout.cells[0].thickness_m
+        self.contact_reach_m = contact_reach * min(c.length_m for c in self.layout.cells)
         self._cell_dofs = self._nodes_by_cell()
         self.faces = [self._faces(j) for j in self.layout.joints]
         self.fixed = self._fixed_dofs()
@@ -143,11 +153,11 @@ class ReferenceModel:
         return out
 
     def _end_boundary(self, ci: int, right_end: bool) -> np.ndarray:
-        """Boundary nodes of cell ci within one cell thickness of its right (or left) end
+        """Boundary nodes of cell ci within contact_reach_m of its right (or left) end
         face: bottom face, end face, top face, in counter-clockwise order."""
         c = self.layout.cells[ci]
         nodes = self._cell_dofs[ci]
-        X, tol, reach = self.X, 1e-9, self.t_c
+        X, tol, reach = self.X, 1e-9, self.contact_reach_m
         xe = c.x0_m + c.length_m if right_end else c.x0_m
         near = np.abs(X[0, nodes] - xe) <= reach + tol
         bottom = nodes[near & (np.abs(X[1, nodes]) < tol)]
@@ -159,6 +169,64 @@ class ReferenceModel:
         end = end[np.argsort((1.0 if right_end else -1.0) * X[1, end])]
         seq = [bottom, end[1:-1], top] if right_end else [top, end[1:-1], bottom]
         return np.concatenate(seq)
+
+    def _outline(self, ci: int) -> np.ndarray:
+        """Boundary nodes of cell ci, counter-clockwise (bottom, right end, top, left end)."""
+        c, nodes, X, tol = self.layout.cells[ci], self._cell_dofs[ci], self.X, 1e-9
+        x0, x1 = c.x0_m, c.x0_m + c.length_m
+        bottom = nodes[np.abs(X[1, nodes]) < tol]
+        top = nodes[np.abs(X[1, nodes] - self.t_c) < tol]
+        right = nodes[(np.abs(X[0, nodes] - x1) < tol) & (X[1, nodes] > tol) & (X[1, nodes] < self.t_c - tol)]
+        left = nodes[(np.abs(X[0, nodes] - x0) < tol) & (X[1, nodes] > tol) & (X[1, nodes] < self.t_c - tol)]
+        return np.concatenate([bottom[np.argsort(X[0, bottom])], right[np.argsort(X[1, right])],
+                               top[np.argsort(-X[0, top])], left[np.argsort(-X[1, left])]])
+
+    def cell_overlap_m(self, U: np.ndarray) -> float:
+        """The deepest a node of one cell of a joint lies inside the other cell (m; 0 when they
+        do not overlap). The penalty contact covers only each cell's boundary within one cell
+        thickness of the joint: a fold that brings the cells' faces together beyond it (an S
+        joint folded far with its film outside) is not held apart there, and shows here."""
+        from matplotlib.path import Path as Polygon
+
+        x = self.X + U.reshape(-1, 2).T
+        deepest = 0.0
+        for j in self.layout.joints:
+            for a, b in ((j, j + 1), (j + 1, j)):
+                ring = self._outline(a)
+                pts = np.setdiff1d(self._outline(b), ring)
+                poly = x[:, ring].T
+                inside = pts[Polygon(poly).contains_points(x[:, pts].T)]
+                if inside.size == 0:
+                    continue
+                p0, p1 = poly, np.roll(poly, -1, axis=0)
+                t = p1 - p0
+                q = x[:, inside].T[:, None, :] - p0[None]
+                xi = np.clip(np.sum(q * t, axis=2) / np.sum(t * t, axis=1), 0.0, 1.0)
+                d = np.linalg.norm(q - xi[..., None] * t[None], axis=2).min(axis=1)
+                deepest = max(deepest, float(d.max()))
+        return deepest
+
+    def film_overlap_m(self, U: np.ndarray) -> float:
+        """How far the films of a folded joint pass through each other (m; 0 when they do
+        not): per joint, twice the film thickness less the closest approach of its two cells'
+        film-side faces, away from the crease (farther than one cell thickness from the
+        joint). Film self-contact is not modelled: a joint folded shut with its film inside
+        (beyond ~170 deg) shows here."""
+        x = self.X + U.reshape(-1, 2).T
+        t_f = self.structure.film.thickness_m
+        worst = 0.0
+        for j, jt in zip(self.layout.joints, self.structure.joints, strict=True):
+            z_face = self.t_c if jt.side > 0 else 0.0
+            sets = []
+            for ci, right_end in ((j, True), (j + 1, False)):
+                c, nodes = self.layout.cells[ci], self._cell_dofs[ci]
+                x_end = c.x0_m + c.length_m if right_end else c.x0_m
+                face = nodes[np.abs(self.X[1, nodes] - z_face) < 1e-9]
+                sets.append(face[np.abs(self.X[0, face] - x_end) > self.t_c])
+            a, b = x[:, sets[0]], x[:, sets[1]]
+            closest = float(np.min(np.linalg.norm(a[:, :, None] - b[:, None, :], axis=0)))
+            worst = max(worst, 2.0 * t_f - closest)
+        return worst
 
     def _faces(self, j: int) -> tuple[np.ndarray, np.ndarray]:
         return self._end_boundary(j, True), self._end_boundary(j + 1, False)
@@ -231,10 +299,16 @@ class ReferenceModel:
         start: Solution | None = None,
         max_step_T: float = MAX_FIELD_STEP_T,
         time_limit_s: float | None = None,
+        snap: str = "relax",
+        newton_max_iter: int = 150,
     ) -> Solution:
         """Equilibrium at ``field_T`` (Bx, Bz in T), the field ramped in load steps of at most
         ``max_step_T`` from zero, or from a converged ``start`` (continuation along a sweep).
-        ``time_limit_s``: a wall-clock budget (load_path); past it the result is not converged."""
+        ``time_limit_s``: a wall-clock budget (load_path); past it the result is not converged.
+        ``snap``: "relax" (default) crosses a snap-through where the load stepping stalls by a
+        pseudo-transient relaxation with the lumped mass as its viscous metric; "off" does not
+        (solver.load_path); ``newton_max_iter``: Newton iterations per load step before the
+        step counts as stalled."""
         B = np.asarray(field_T, dtype=float)
         B0 = np.zeros(2) if start is None else np.asarray(start.field_T, dtype=float)
         U0 = np.zeros(self.asm.n_dofs) if start is None else start.U
@@ -247,8 +321,11 @@ class ReferenceModel:
             first_fraction=frac,
             max_fraction_step=frac,
             time_limit_s=time_limit_s,
+            snap=snap,
+            metric=self.asm.lumped_mass,
+            newton_max_iter=newton_max_iter,
         )
-        return Solution(path.U, (float(B[0]), float(B[1])), path)
+        return Solution(path.U, (float(B[0]), float(B[1])), path, (float(B0[0]), float(B0[1])))
 
     # ------------------------------------------------------------------ measures
     def energies_J(self, sol: Solution) -> dict[str, float]:
@@ -308,6 +385,15 @@ def reference_point(
     if not finite:
         warnings.append("non-finite displacement")
     good = ok and finite
+    overlap = model.cell_overlap_m(U) if good else None
+    if overlap is not None and overlap > OVERLAP_WARN_M:
+        warnings.append(f"the cells of a joint overlap by {overlap * 1e3:.3g} mm (their faces meet beyond "
+                        "the contact zone)")
+    film_overlap = model.film_overlap_m(U) if good else None
+    if film_overlap is not None and film_overlap > OVERLAP_WARN_M:
+        warnings.append(f"the films of a folded joint pass {film_overlap * 1e3:.3g} mm through each other "
+                        "(film self-contact is not modelled)")
+    b0 = sol.start_field_T[1]
     shape = model.centerline(U) if finite else np.zeros((0, 2))
     e = model.energies_J(sol) if good else None
     modes = model.joint_modes(U) if good else []
@@ -335,6 +421,16 @@ def reference_point(
         "load_steps": sol.path.steps,
         "newton_iterations": sol.path.newton_iterations,
         "force_residual": float(sol.path.residual_N) if math.isfinite(sol.path.residual_N) else None,
+        "stable": sol.path.stable,
+        "cell_overlap_mm": None if overlap is None else overlap * 1e3,
+        "film_overlap_mm": None if film_overlap is None else max(0.0, film_overlap * 1e3),
+        "snap_throughs": [
+            {"field_mT": 1e3 * float(np.interp(s["fraction"], (0, 1), (b0, sol.field_T[1]))),
+             "energy_released_mJ": s["energy_released_J"] * 1e3,
+             "largest_jump_mm": s["largest_jump_m"] * 1e3,
+             "pseudo_steps": s["pseudo_steps"]}
+            for s in sol.path.snaps
+        ],
         "fixed_dof_reaction_N": reaction,
         "warnings": warnings,
         "wall_s": float(sol.path.wall_s if t0 is None else time.perf_counter() - t0),
