@@ -145,6 +145,12 @@ class Joint:
                 _positive(f"joint.{name}", value)
 
 
+#: a packed lattice's default gap between neighbouring rings (m) and the largest allowed
+#: (docs/metamaterials.md, "Cell contact in the lattices": the reading and its alternatives)
+PACKED_RING_GAP_M = 1e-4
+MAX_RING_GAP_M = 2e-3
+
+
 @dataclass(frozen=True)
 class Lattice:
     """Copies of one closed ring on a rectangular grid (SPEC.md section 2, items 8-9).
@@ -157,11 +163,17 @@ class Lattice:
             to corner by bridges; see docs/metamaterials.md for the readings).
         bridge_stiffness_Nm_per_rad: a spaced lattice's bridge hinge stiffness (None: the
             film fold stiffness of the ring's joints).
+        ring_gap_m: a packed lattice's gap between the facing outer sides of neighbouring
+            rings at rest (m; 0: touching). The facing corners are bonded across it at its
+            middle. A small gap keeps cell contact well posed: at zero gap every corner of
+            the touching sides lies on a face of the neighbour (docs/metamaterials.md, "Cell
+            contact in the lattices").
     """
 
     rows: int
     cols: int
     spacing: Literal["packed", "spaced"] = "packed"
+    ring_gap_m: float = PACKED_RING_GAP_M
 
     def __post_init__(self) -> None:
         for name in ("rows", "cols"):
@@ -170,6 +182,9 @@ class Lattice:
                 raise InputError(f"lattice.{name}", v, "an integer 1..8")
         if self.spacing not in ("packed", "spaced"):
             raise InputError("lattice.spacing", self.spacing, '"packed" or "spaced"')
+        gap = self.ring_gap_m
+        if not (isinstance(gap, (int, float)) and math.isfinite(gap) and 0.0 <= gap <= MAX_RING_GAP_M):
+            raise InputError("lattice.ring_gap_m", gap, f"a number of metres in [0, {MAX_RING_GAP_M}]")
 
     @property
     def n_rings(self) -> int:

@@ -18,6 +18,7 @@ Schema (units in the key names; mm and mT at this user-facing surface, SI inside
     magnetization_frame = "cell"        # or "world" (rings: "+x" "-x" "+y" "-y" world words)
     [structure.lattice]                 # optional (rings only): a grid of identical rings
     shape = [4, 4]; spacing = "packed"  # or "spaced"
+    ring_gap_mm = 0.1                   # packed only: gap between neighbouring rings at rest
     gap_mm = 2.0                        # optional S-joint gap override (or one per joint)
     fold_stiffness_Nm_per_rad = ...     # optional overrides of the joint model (a number,
     block_stiffness_Nm_per_rad = ...    #   or a list: one per joint)
@@ -55,6 +56,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 from magbots.design import (
+    MAX_RING_GAP_M,
+    PACKED_RING_GAP_M,
     Cell,
     Film,
     Joint,
@@ -288,7 +291,7 @@ def _joint_model(t: _Table) -> str:
 
 
 def _lattice(t: _Table) -> Lattice:
-    t.check_keys({"shape", "spacing"})
+    t.check_keys({"shape", "spacing", "ring_gap_mm"})
     shape = t.data.get("shape")
     ok = (isinstance(shape, list) and len(shape) == 2
           and all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 8 for v in shape))
@@ -297,7 +300,19 @@ def _lattice(t: _Table) -> Lattice:
     spacing = t.get("spacing", "packed", str)
     if spacing not in ("packed", "spaced"):
         raise t.fail("spacing", spacing, '"packed" or "spaced"')
-    return Lattice(rows=shape[0], cols=shape[1], spacing=spacing)  # type: ignore[arg-type]
+    gap_m = PACKED_RING_GAP_M
+    if "ring_gap_mm" in t.data:
+        gap_mm = t.data["ring_gap_mm"]
+        if spacing != "packed":
+            raise t.fail("ring_gap_mm", gap_mm,
+                         'only with spacing = "packed" (spaced rings are joined by bars)')
+        ok = (isinstance(gap_mm, (int, float)) and not isinstance(gap_mm, bool)
+              and math.isfinite(gap_mm) and 0.0 <= gap_mm <= MAX_RING_GAP_M * 1e3)
+        if not ok:
+            raise t.fail("ring_gap_mm", gap_mm, f"a number of mm in [0, {MAX_RING_GAP_M * 1e3:g}]")
+        gap_m = float(gap_mm) * 1e-3
+    return Lattice(rows=shape[0], cols=shape[1], spacing=spacing,  # type: ignore[arg-type]
+                   ring_gap_m=gap_m)
 
 
 def _per_joint(t: _Table, key: str, n_joints: int) -> list[float | None]:

@@ -87,6 +87,9 @@ AT_REST_J = 1e-6
 GAP_TOLERANCE_M = 1e-9
 CONTACT_REACH_FACTOR = 0.5
 CONTACT_ROUNDS = 4
+#: with cell contact, the largest field step (T) the energy solve takes in one go
+#: (docs/metamaterials.md, "Cell contact in the lattices")
+CONTACT_FIELD_STEP_T = 0.01
 #: fixed-point rounds of the magnetic interaction's load per energy solve
 INTERACTION_ROUNDS = 30
 
@@ -304,6 +307,7 @@ class _EnergyNewton:
         if sol.converged and float(np.linalg.norm(field_T)) > 0.0 and \
                 abs(float(sol.mu[-1])) > settings.force_tol_Nm:  # a net torque: let it turn
             problem.linear = None
+            self._keep_contact_forces(sol)  # the turned solve starts from these
             more = self._solve_rounds(sol.q, settings, sol.mu[:-1])
             more.iterations += sol.iterations
             sol = more
@@ -316,11 +320,15 @@ class _EnergyNewton:
             rows = self.holds.jacobian(sol.q)
             self._hold_load = float(np.max(np.abs(rows.T @ sol.mu[start:start + k]), initial=0.0))
         if sol.converged:
-            # no floor on a 2D structure: every inequality is a cell-contact candidate
-            self._lam = {k: float(v) for k, v in zip(self._keys, sol.lam, strict=True) if v > 0.0}
+            self._keep_contact_forces(sol)
             self._mu = sol.mu.copy()
         self.last = sol
         return sol
+
+    def _keep_contact_forces(self, sol: statics_contact.Solution) -> None:
+        """Remember the solution's contact multipliers by (corner, face) for warm starts (no
+        floor on a 2D structure: every inequality is a cell-contact candidate)."""
+        self._lam = {k: float(v) for k, v in zip(self._keys, sol.lam, strict=True) if v > 0.0}
 
     def _solve_rounds(self, q: np.ndarray, settings: statics_contact.Settings,
                       mu0: np.ndarray | None) -> statics_contact.Solution:
@@ -789,21 +797,25 @@ class PlanarStaticSolver:
         start = d.qpos.copy()
         mujoco.mj_fwdPosition(m, d)
         start_strain_J = measure.energies(self.built, d).strain_J
-        sol = self.energy_newton.solve(start, field_T, tol, self._released, max_steps)
-        iterations = sol.iterations
-        if not sol.converged:  # follow the branch from the last field in smaller steps
-            origin = self._last_field.copy()
-            for n in CONTINUATION_STEPS:
-                q = start
-                for k in range(1, n + 1):
-                    sol = self.energy_newton.solve(q, origin + (field_T - origin) * k / n, tol,
-                                                   self._released, max_steps)
-                    iterations += sol.iterations
-                    if not sol.converged:
-                        break
-                    q = sol.q
-                if sol.converged:
+        # follow the branch from the last field: in one step, else in smaller ones; with cell
+        # contact in steps of at most CONTACT_FIELD_STEP_T from the start (a jump from rest
+        # into the close-packed states otherwise starts on every facing side's corners at once)
+        origin = self._last_field.copy()
+        first = 1
+        if self.contact:
+            first = max(1, math.ceil(float(np.linalg.norm(field_T - origin)) / CONTACT_FIELD_STEP_T - 1e-9))
+        iterations = 0
+        for n in (first, *[c for c in CONTINUATION_STEPS if c > first]):
+            q = start
+            for k in range(1, n + 1):
+                sol = self.energy_newton.solve(q, origin + (field_T - origin) * k / n, tol,
+                                               self._released, max_steps)
+                iterations += sol.iterations
+                if not sol.converged:
                     break
+                q = sol.q
+            if sol.converged:
+                break
         sol.iterations = iterations
         warnings: list[str] = []
         converged = bool(sol.converged and np.all(np.isfinite(sol.q)))

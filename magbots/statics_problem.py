@@ -261,6 +261,12 @@ class PointSet:
         self._slides_v = self.slides[:, 1].copy()  # (n, nv)
         self._lx, self._lz = self.local[:, 0].copy(), self.local[:, 1].copy()
         self._mask_t = self.mask.T.copy()
+        #: the path mask's nonzeros (point, hinge): a lattice point rides on its own ring's
+        #: hinges only, so the directional and projected derivatives run over these
+        self._mask_csr = scipy.sparse.csr_matrix(self.mask)
+        #: the slide columns any point moves with, and the slides on them (n, 2, ns)
+        self._slide_cols = np.flatnonzero(np.any(self.slides != 0.0, axis=(0, 1)))
+        self._slides_on = self.slides[:, :, self._slide_cols].copy()
 
     def _at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(positions (n, 2), hinge angles, anchors), cached for the last q."""
@@ -303,6 +309,35 @@ class PointSet:
         rel_v = pos[rows, 1][:, None] - anchors[None, :, 1]
         out[:, 0, kin.hinge_dofs] += -mask * rel_v  # perp(p - A) = (-dv, du)
         out[:, 1, kin.hinge_dofs] += mask * rel_u
+        return out
+
+    def projected_jacobian(self, q: np.ndarray, rows: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """(k, nv): w_i . d p_i / d q of the points ``rows`` for in-plane weights ``w``
+        (k, 2), without forming the (k, 2, nv) Jacobian."""
+        pos, _, anchors = self._at(q)
+        kin = self.kinematics
+        rows = np.asarray(rows, dtype=int)
+        out = np.zeros((len(rows), kin.nv))
+        if len(self._slide_cols):
+            out[:, self._slide_cols] = np.einsum("kc,kcs->ks", w, self._slides_on[rows])
+        sub = self._mask_csr[rows].tocoo()
+        i, h = sub.row, sub.col
+        p = pos[rows]
+        # w . perp(p - A_h) on the hinges of each point's path
+        out[i, kin.hinge_dofs[h]] += sub.data * kin.sign[h] * (
+            w[i, 1] * (p[i, 0] - anchors[h, 0]) - w[i, 0] * (p[i, 1] - anchors[h, 1]))
+        return out
+
+    def directional(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """(n, 2): d p / d q . dq of every point, without forming the Jacobian."""
+        pos, _, anchors = self._at(q)
+        kin = self.kinematics
+        turn = kin.sign * dq[kin.hinge_dofs]  # (nh,)
+        mask = self._mask_csr
+        spin = mask @ turn  # (n,) the total turn of each point's path
+        out = self._slides_on @ dq[self._slide_cols] if len(self._slide_cols) else np.zeros((len(pos), 2))
+        out[:, 0] -= spin * pos[:, 1] - mask @ (turn * anchors[:, 1])
+        out[:, 1] += spin * pos[:, 0] - mask @ (turn * anchors[:, 0])
         return out
 
     def height_jacobian(self, q: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
@@ -610,20 +645,26 @@ class CellContact:
         rel, n = self._parts(q)
         return np.sum(rel * n, axis=1)
 
-    def _rel_jacobian(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    def _rel_projected(self, q: np.ndarray, rows: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """(k, nv): w_i . d (p_c - a_f) / d q of the candidates ``rows``."""
         o = self.outlines
-        return (o.corners.jacobian(q, self.corner[rows]) - o.faces.jacobian(q, self.face[rows]))
+        return (o.corners.projected_jacobian(q, self.corner[rows], w)
+                - o.faces.projected_jacobian(q, self.face[rows], w))
 
     def jacobian(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
         rows = np.asarray(rows, dtype=int)
         rel, n = self._parts(q)
         rel, n = rel[rows], n[rows]
-        jrel = self._rel_jacobian(q, rows)  # (k, 2, nv)
-        out = np.einsum("kc,kcn->kn", n, jrel)
+        out = self._rel_projected(q, rows, n)
         return out + np.sum(_perp(n) * rel, axis=1)[:, None] * self.outlines.angle_rows[self.face[rows]]
 
     def directional(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        return self.jacobian(q, np.arange(len(self.corner))) @ dq
+        """d g / d q . dq of every gap (k,), without forming the Jacobian."""
+        o = self.outlines
+        rel, n = self._parts(q)
+        drel = o.corners.directional(q, dq)[self.corner] - o.faces.directional(q, dq)[self.face]
+        turn = o.angle_rows[self.face] @ dq
+        return np.sum(n * drel, axis=1) + np.sum(_perp(n) * rel, axis=1) * turn
 
     def curvature(self, q: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """sum_i lam_i d2 g_i / dq2 (nv, nv): n . d2(p - a) + the turning normal's cross
@@ -641,7 +682,7 @@ class CellContact:
         np.add.at(wf, self.face[rows], -w[:, None] * n)
         out += o.corners.weighted_hessian(q, wc) + o.faces.weighted_hessian(q, wf)
         theta = o.angle_rows[self.face[rows]]  # (k, nv)
-        cross = np.einsum("kc,kcn->kn", _perp(n), self._rel_jacobian(q, rows)) * w[:, None]
+        cross = self._rel_projected(q, rows, _perp(n)) * w[:, None]
         sym = theta.T @ cross
         out += sym + sym.T
         out -= (theta.T * (w * np.sum(rel * n, axis=1))) @ theta

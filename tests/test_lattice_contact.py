@@ -1,6 +1,9 @@
 """Cell contact in the 4 x 4 lattices (magbots.statics_planar._EnergyNewton with the
-"cell-contact" effect): the box pairs it considers are the ones MuJoCo's model lets collide,
-and its per-cell broad phase loses no candidate of the box-pair search over all pairs."""
+"cell-contact" effect, which both lattice scenes name): the box pairs it considers are the
+ones MuJoCo's model lets collide, its per-cell broad phase loses no candidate of the box-pair
+search over all pairs, the packed reading's ring gap and bonds are as documented, and on a
+2 x 2 packed lattice pushed together (+30 mT) the contact solve converges honestly with the
+cells apart, where without contact they pass through each other."""
 
 from __future__ import annotations
 
@@ -20,6 +23,16 @@ def _with_contact(name: str):
     return dataclasses.replace(scene, effects=scene.effects | {"cell-contact"})
 
 
+def _without_contact(scene):
+    return dataclasses.replace(scene, effects=scene.effects - {"cell-contact"})
+
+
+def _small(scene, rows: int = 2, cols: int = 2, **lattice):
+    """The scene's lattice cut to rows x cols rings (other lattice keys replaced)."""
+    shape = dataclasses.replace(scene.structure.lattice, rows=rows, cols=cols, **lattice)
+    return dataclasses.replace(scene, structure=dataclasses.replace(scene.structure, lattice=shape))
+
+
 @pytest.fixture(scope="module")
 def packed():
     built = build(_with_contact("metamaterial-packed"), "fast")
@@ -35,7 +48,8 @@ def test_contact_pairs_are_the_models_and_only_where_named(packed):
     newton = solver.energy_newton
     m, d = solver.model, mujoco.MjData(solver.model)
     ring = build(_with_contact("ring-outside"), "fast").model
-    assert len(m.exclude_signature) == 16 * len(ring.exclude_signature) > 0
+    bonds = solver.built.scene.structure.lattice
+    assert bonds is not None and len(m.exclude_signature) > 16 * len(ring.exclude_signature) > 0
     d.qpos[:] = solver.data.qpos
     d.qpos[solver._hinge_qpos] += np.random.default_rng(3).uniform(-0.15, 0.15, len(solver._hinge_qpos))
     mujoco.mj_forward(m, d)
@@ -45,9 +59,11 @@ def test_contact_pairs_are_the_models_and_only_where_named(packed):
     for c in d.contact[: d.ncon]:
         a, b = sorted((index[int(c.geom1)], index[int(c.geom2)]))
         assert (a, b) in pairs
-    shipped = build(load_scene("metamaterial-packed"), "fast")
-    assert shipped.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
-    assert PlanarStaticSolver(shipped, "newton").energy_newton.outlines is None
+    for name in ("metamaterial-packed", "metamaterial-spaced"):
+        assert load_scene(name).has("cell-contact")
+        bare = build(_without_contact(load_scene(name)), "fast")
+        assert bare.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
+        assert PlanarStaticSolver(bare, "newton").energy_newton.outlines is None
 
 
 @pytest.mark.parametrize("spread", [0.0, 0.15])
@@ -65,3 +81,104 @@ def test_per_cell_broad_phase_keeps_every_candidate(packed, spread):
     full = newton.outlines.candidates(q, newton.box_pairs, newton.reach_m)
     assert len(full[0]) > 0
     assert sorted(zip(*map(list, fast), strict=True)) == sorted(zip(*map(list, full), strict=True))
+
+
+def test_packed_reading_ring_gap_and_bonds(tmp_path):
+    """The packed rings' facing outer sides lie ring_gap_m apart at rest (no candidate gap
+    below it between rings), the bonds across the gap hold exactly at rest, the bond
+    exclusions are between different rings only and near a bond, and a bad gap is one clear
+    error."""
+    from magbots.design import PACKED_RING_GAP_M
+    from magbots.errors import InputError
+    from magbots.statics_problem import CellContact
+
+    scene = _small(load_scene("metamaterial-packed"))
+    assert scene.structure.lattice.ring_gap_m == PACKED_RING_GAP_M > 0.0
+    built = build(scene, "fast")
+    solver = PlanarStaticSolver(built, "newton")
+    assert solver.closure_gap_m() < 1e-12
+    newton = solver.energy_newton
+    q = built.model.qpos0.copy()
+    corner, face = newton.outlines.candidates(q, newton.box_pairs, 2 * PACKED_RING_GAP_M)
+    ring = built.model.body_rootid[built.model.geom_bodyid[newton.outlines.geoms]]
+    between = ring[corner // 4] != ring[face // 4]
+    gaps = CellContact(newton.outlines, corner[between], face[between]).values(q)
+    assert len(gaps) > 0
+    np.testing.assert_allclose(gaps.min(), PACKED_RING_GAP_M, atol=1e-12)
+    touching = build(_small(load_scene("metamaterial-packed"), ring_gap_m=0.0), "fast")
+    assert len(touching.model.exclude_signature) == len(built.model.exclude_signature)
+    with pytest.raises(InputError, match="ring_gap"):
+        _small(load_scene("metamaterial-packed"), ring_gap_m=-1e-4)
+    from magbots.errors import SceneError
+    from magbots.scene import SCENES_DIR
+
+    for name, value in (("metamaterial-spaced", "0.1"), ("metamaterial-packed", "3.0")):
+        lines = [line for line in (SCENES_DIR / f"{name}.toml").read_text().splitlines()
+                 if not line.startswith("ring_gap_mm")]
+        text = "\n".join(lines).replace("[structure.lattice]", f"[structure.lattice]\nring_gap_mm = {value}")
+        path = tmp_path / f"{name}.toml"
+        path.write_text(text)
+        with pytest.raises(SceneError, match="ring_gap_mm"):
+            load_scene(path)
+
+
+@pytest.fixture(scope="module")
+def pushed():
+    """The 2 x 2 packed lattice at +30 mT (the flowers' lobes pushed into the neighbours),
+    balanced preset, from rest: with cell contact and without."""
+    scene = _small(load_scene("metamaterial-packed"))
+    field = np.array([0.0, 0.03, 0.0])
+    out = {}
+    for label, s in (("with", scene), ("without", _without_contact(scene))):
+        built = build(s, "balanced")
+        solver = PlanarStaticSolver(built, "newton")
+        out[label] = (built, solver, solver.solve(field))
+    return out
+
+
+def _deepest_overlap_m(newton, q) -> float:
+    """The deepest corner of one box inside another, over every box pair of different rings
+    or of one ring that the contact considers (bond-excluded pairs included)."""
+    from magbots.statics_problem import CellContact
+
+    outlines = newton.outlines
+    corner, face = outlines.candidates(q, newton.box_pairs, 0.0)
+    depth = 0.0
+    if len(corner):
+        depth = max(depth, -float(np.min(CellContact(outlines, corner, face).values(q))))
+    return depth
+
+
+def test_packed_lattice_pushed_together_stays_apart_with_contact(pushed):
+    """+30 mT on the packed lattice: without contact neighbouring rings' cells pass about
+    0.1 mm into each other (beyond their 0.1 mm gap); with it the converged, stable solve
+    leaves no overlap beyond the solve's gap tolerance (1e-9 m) among the pairs it
+    considers, stores less strain energy than the free rings (the neighbours hold the lobes
+    back) and carries contact force."""
+    from magbots import measure
+    from magbots.statics_planar import GAP_TOLERANCE_M
+
+    built, solver, result = pushed["with"]
+    assert result.converged and result.method == "newton", result.warnings
+    sol = solver.energy_newton.last
+    assert sol.converged and sol.stable and sol.stationarity_Nm <= 10 * solver.energy_newton._force_tol
+    assert np.sum(sol.lam > 0.0) > 0
+    q = solver.data.qpos.copy()
+    assert _deepest_overlap_m(solver.energy_newton, q) <= 2 * GAP_TOLERANCE_M
+    assert solver.closure_gap_m() < 1e-9
+    fbuilt, fsolver, fresult = pushed["without"]
+    assert fresult.converged
+    probe = solver.energy_newton  # the same geometry, with the contact's box pairs
+    assert _deepest_overlap_m(probe, fsolver.data.qpos.copy()) > 5e-5  # 0.1 mm measured
+    assert measure.energies(built, solver.data).strain_J < measure.energies(fbuilt, fsolver.data).strain_J
+
+
+def test_contact_solve_reports_a_cut_budget_as_not_converged(pushed):
+    """A contact solve stopped early (3 Newton iterations from rest at +30 mT) says so and
+    leaves the state where it started: the converged flag is not a default."""
+    built, _, _ = pushed["with"]
+    solver = PlanarStaticSolver(built, "newton")
+    start = solver.data.qpos.copy()
+    result = solver.solve(np.array([0.0, 0.03, 0.0]), max_steps=3)
+    assert not result.converged and result.warnings
+    np.testing.assert_array_equal(solver.data.qpos, start)

@@ -496,16 +496,32 @@ class _Ring(_Chain):
         self.outer_min_m = box.min(axis=0)
         return out
 
-    def corner_site(self, joint: int, tag: str) -> tuple[str, np.ndarray]:
-        """A site at joint ``joint``'s hinge point (on the last segment of the cell before
-        it); returns its name and its rest position in the world plane (m)."""
+    def corner_point(self, joint: int) -> np.ndarray:
+        """Joint ``joint``'s hinge point at rest in the world plane (m)."""
+        return np.asarray(self.offset_m) + self.hinge_points[joint]
+
+    def corner_site(self, joint: int, tag: str, shift_m: np.ndarray | None = None) -> tuple[str, np.ndarray]:
+        """A site at joint ``joint``'s hinge point plus ``shift_m`` (world plane, m; default
+        none), on the last segment of the cell before it; returns its name and its rest
+        position in the world plane (m)."""
         n = self.preset.segments_per_cell
         rj = self.joints[joint]
         length = float(segment_lengths(self.scene.structure.cells[joint].length_m, n)[-1])
+        shift = np.zeros(2) if shift_m is None else np.asarray(shift_m, dtype=float)
+        heading = self.poses[(joint, n - 1)][1]
+        along, across = float(shift @ _e(heading)), float(shift @ _n(heading))
         name = f"{self.prefix}corner{joint}_{tag}"
         self.spec.body(f"{self.prefix}c{joint}s{n - 1}").add_site(
-            name=name, pos=[length + rj.gap_m / 2.0, 0.0, rj.hinge_z_m], size=[2e-4] * 3, group=5)
-        return name, np.asarray(self.offset_m) + self.hinge_points[joint]
+            name=name, pos=[length + rj.gap_m / 2.0 + along, 0.0, rj.hinge_z_m + across],
+            size=[2e-4] * 3, group=5)
+        return name, self.corner_point(joint) + shift
+
+    def segments_near(self, point_m: np.ndarray, reach_m: float) -> list[str]:
+        """Names of this ring's segments whose centreline passes within ``reach_m`` of
+        ``point_m`` (world plane, m) at rest."""
+        local = np.asarray(point_m) - np.asarray(self.offset_m)
+        return [f"{self.prefix}c{ci}s{si}" for ci, si in self.poses
+                if self._distance(ci, si, local) < reach_m]
 
     def build(self) -> None:
         structure = self.scene.structure
@@ -618,6 +634,7 @@ class _Rings:
         self.spec, self.scene, self.preset, self.joints = spec, scene, preset, joints
         self.rings: list[_Ring] = []
         self.bridge_hinges: list[tuple[str, float]] = []
+        self.link_exclusions: list[tuple[str, str]] = []
 
     def build(self) -> None:
         lattice = self.scene.structure.lattice
@@ -627,14 +644,14 @@ class _Rings:
             self.rings = [ring]
             return
         probe = _Ring(mujoco.MjSpec(), self.scene, self.preset, self.joints, 0)
-        pitch = lattice_pitch_m(probe.outer_size_m, lattice.spacing)
+        pitch = lattice_pitch_m(probe.outer_size_m, lattice.spacing, lattice.ring_gap_m)
         for r in range(lattice.rows):
             for c in range(lattice.cols):
                 ring = _Ring(self.spec, self.scene, self.preset, self.joints, r * lattice.cols + c,
                              (c * pitch, r * pitch))
                 ring.build()
                 self.rings.append(ring)
-        self.bridge_hinges = lattice_links(self.spec, self.rings, lattice)
+        self.bridge_hinges, self.link_exclusions = lattice_links(self.spec, self.rings, lattice)
 
     def _concat(self, attr: str) -> list:
         return [item for ring in self.rings for item in getattr(ring, attr)]
@@ -652,7 +669,7 @@ class _Rings:
     stops = property(lambda self: self._concat("stops"))
     root_joints = property(lambda self: self._concat("root_joints"))
     closing_films = property(lambda self: self._concat("closing_films"))
-    contact_exclusions = property(lambda self: self._concat("contact_exclusions"))
+    contact_exclusions = property(lambda self: self._concat("contact_exclusions") + self.link_exclusions)
 
     @property
     def pitch_paths(self) -> dict[str, list[tuple[str, float]]]:
@@ -662,19 +679,26 @@ class _Rings:
         return [m for ring in self.rings for m in ring.solid_masses()]
 
 
-def lattice_pitch_m(ring_size_m: float, spacing: str) -> float:
-    """Centre-to-centre distance of neighbouring rings: their outer size (packed: the facing
-    outer faces touch) or twice it (spaced: "placed at intervals of its own size")."""
-    return ring_size_m if spacing == "packed" else 2.0 * ring_size_m
+def lattice_pitch_m(ring_size_m: float, spacing: str, ring_gap_m: float = 0.0) -> float:
+    """Centre-to-centre distance of neighbouring rings: their outer size plus the ring gap
+    (packed: the facing outer faces ``ring_gap_m`` apart) or twice it (spaced: "placed at
+    intervals of its own size")."""
+    return ring_size_m + ring_gap_m if spacing == "packed" else 2.0 * ring_size_m
 
 
-def lattice_links(spec: mujoco.MjSpec, rings: list[_Ring], lattice) -> list[tuple[str, float]]:
+def lattice_links(spec: mujoco.MjSpec, rings: list[_Ring], lattice
+                  ) -> tuple[list[tuple[str, float]], list[tuple[str, str]]]:
     """Join neighbouring rings at their facing corners (the corner joints' hinge points):
-    "packed": the two corner points coincide at rest and are pinned together by a connect
-    equality (the rings' films bonded there); "spaced": a straight non-magnetic bar of the
-    cells' cross-section spans the gap, hinged on the first ring's corner with the film fold
-    stiffness and pinned by a connect equality to the second's. Returns the bar hinges'
-    (name, stiffness), which count as film springs."""
+    "packed": the two corner points lie ``lattice.ring_gap_m`` apart at rest (0: they
+    coincide) and are pinned together at their middle by a connect equality (the rings'
+    films bonded there); "spaced": a straight non-magnetic bar of the cells' cross-section
+    spans the gap, hinged on the first ring's corner with the film fold stiffness and pinned
+    by a connect equality to the second's. Returns the bar hinges' (name, stiffness), which
+    count as film springs, and a packed lattice's bond exclusions: no cell contact between
+    segments of different rings within LINK_CONTACT_REACH cell thicknesses of the corner
+    point where they are bonded (the bond is a joint, as _Ring._exclude_joint_neighbours
+    reads a ring's own corners: pivoting on it, the cells' ends there touch at first order
+    in the turn, and a contact there only restates the pin)."""
     p = rings[0].scene.structure.cells_per_side or 1
     br, tr, tl, bl = p - 1, 2 * p - 1, 3 * p - 1, 4 * p - 1
     pairs = []
@@ -683,11 +707,12 @@ def lattice_links(spec: mujoco.MjSpec, rings: list[_Ring], lattice) -> list[tupl
             a = rings[r * lattice.cols + c]
             if c + 1 < lattice.cols:
                 b = rings[r * lattice.cols + c + 1]
-                pairs += [(a, br, b, bl), (a, tr, b, tl)]
+                pairs += [(a, br, b, bl, (1.0, 0.0)), (a, tr, b, tl, (1.0, 0.0))]
             if r + 1 < lattice.rows:
                 b = rings[(r + 1) * lattice.cols + c]
-                pairs += [(a, tl, b, bl), (a, tr, b, br)]
-    hinges = []
+                pairs += [(a, tl, b, bl, (0.0, 1.0)), (a, tr, b, br, (0.0, 1.0))]
+    hinges: list[tuple[str, float]] = []
+    exclusions: list[tuple[str, str]] = []
     if lattice.spacing == "packed":  # one pin per shared point: where four rings meet, three
         parent: dict[tuple[int, int], tuple[int, int]] = {}  # links (a cycle would be redundant)
 
@@ -697,29 +722,61 @@ def lattice_links(spec: mujoco.MjSpec, rings: list[_Ring], lattice) -> list[tupl
             return node
 
         kept = []
-        for a, ja, b, jb in pairs:
+        for a, ja, b, jb, direction in pairs:
             ra, rb = root((a.index, ja)), root((b.index, jb))
             if ra != rb:
                 parent[ra] = rb
-                kept.append((a, ja, b, jb))
+                kept.append((a, ja, b, jb, direction))
+        groups: dict[tuple[int, int], set[tuple[int, int]]] = {}
+        for a, ja, b, jb, _ in pairs:
+            for node in ((a.index, ja), (b.index, jb)):
+                groups.setdefault(root(node), set()).add(node)
         pairs = kept
-    for k, (a, ja, b, jb) in enumerate(pairs):
-        sa, pa = a.corner_site(ja, f"link{k}")
-        sb, pb = b.corner_site(jb, f"link{k}")
+        exclusions = _bond_exclusions(rings, groups.values())
+    for k, (a, ja, b, jb, direction) in enumerate(pairs):
         if lattice.spacing == "spaced":
+            sa, pa = a.corner_site(ja, f"link{k}")
+            sb, pb = b.corner_site(jb, f"link{k}")
             sa, hinge = _bridge(spec, a, ja, pa, pb, k)
             hinges.append(hinge)
-        elif np.linalg.norm(pa - pb) > CLOSURE_TOLERANCE_M:
-            raise InputError("structure.lattice.spacing", "packed",
-                             f"rings whose corners meet (their facing corners miss by "
-                             f"{np.linalg.norm(pa - pb) * 1e3:.3g} mm; packed rings need outside films)")
+        else:
+            pa, pb = a.corner_point(ja), b.corner_point(jb)
+            miss = float(np.linalg.norm(pb - pa - lattice.ring_gap_m * np.asarray(direction)))
+            if miss > CLOSURE_TOLERANCE_M:
+                raise InputError("structure.lattice.spacing", "packed",
+                                 f"rings whose corners meet (their facing corners miss by "
+                                 f"{miss * 1e3:.3g} mm; packed rings need outside films)")
+            sa, _ = a.corner_site(ja, f"link{k}", (pb - pa) / 2.0)
+            sb, _ = b.corner_site(jb, f"link{k}", (pa - pb) / 2.0)
         eq = spec.add_equality(name=f"link{k}")
         eq.type = mujoco.mjtEq.mjEQ_CONNECT
         eq.objtype = mujoco.mjtObj.mjOBJ_SITE
         eq.name1, eq.name2 = sa, sb
         eq.solref[:] = list(CLOSURE_SOLREF)
         eq.solimp[:] = list(CLOSURE_SOLIMP)
-    return hinges
+    return hinges, exclusions
+
+
+#: a packed lattice's bond exclusions reach this many cell thicknesses from the bond (as a
+#: ring's own joint-neighbour exclusions, _Ring._exclude_joint_neighbours)
+LINK_CONTACT_REACH = 1.5
+
+
+def _bond_exclusions(rings: list[_Ring], groups) -> list[tuple[str, str]]:
+    """Segment pairs of different rings near one bond point (each group: the (ring, corner
+    joint) nodes bonded together there, up to four rings)."""
+    structure = rings[0].scene.structure
+    reach = LINK_CONTACT_REACH * max(c.thickness_m for c in structure.cells)
+    out: list[tuple[str, str]] = []
+    for group in groups:
+        nodes = sorted(group)
+        near = {node: rings[node[0]].segments_near(rings[node[0]].corner_point(node[1]), reach)
+                for node in nodes}
+        for i, u in enumerate(nodes):
+            for v in nodes[i + 1:]:
+                if u[0] != v[0]:
+                    out += [(x, y) for x in near[u] for y in near[v]]
+    return out
 
 
 def _bridge(spec: mujoco.MjSpec, ring: _Ring, joint: int, start: np.ndarray, end: np.ndarray,
