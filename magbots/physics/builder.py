@@ -688,17 +688,18 @@ def lattice_pitch_m(ring_size_m: float, spacing: str, ring_gap_m: float = 0.0) -
 
 def lattice_links(spec: mujoco.MjSpec, rings: list[_Ring], lattice
                   ) -> tuple[list[tuple[str, float]], list[tuple[str, str]]]:
-    """Join neighbouring rings at their facing corners (the corner joints' hinge points):
-    "packed": the two corner points lie ``lattice.ring_gap_m`` apart at rest (0: they
-    coincide) and are pinned together at their middle by a connect equality (the rings'
-    films bonded there); "spaced": a straight non-magnetic bar of the cells' cross-section
-    spans the gap, hinged on the first ring's corner with the film fold stiffness and pinned
-    by a connect equality to the second's. Returns the bar hinges' (name, stiffness), which
-    count as film springs, and a packed lattice's bond exclusions: no cell contact between
-    segments of different rings within LINK_CONTACT_REACH cell thicknesses of the corner
-    point where they are bonded (the bond is a joint, as _Ring._exclude_joint_neighbours
-    reads a ring's own corners: pivoting on it, the cells' ends there touch at first order
-    in the turn, and a contact there only restates the pin)."""
+    """Join neighbouring rings at their facing corners (the corner joints' hinge points).
+    "packed": the facing corner points lie ``lattice.ring_gap_m`` apart at rest (0: they
+    coincide) and are pinned by connect equalities at the centroid of the corner points
+    that meet there (two rings, or four; the rings' films bonded there). "spaced": a
+    straight non-magnetic bar of the cells' cross-section spans the gap, hinged on the first
+    ring's corner with the film fold stiffness and pinned by a connect equality to the
+    second's. Returns the bar hinges' (name, stiffness), which count as film springs, and a
+    packed lattice's bond exclusions: no cell contact between segments of different rings
+    within LINK_CONTACT_REACH cell thicknesses of the corner point where they are bonded
+    (the bond is a joint, as _Ring._exclude_joint_neighbours reads a ring's own corners:
+    pivoting on it, the cells' ends there touch at first order in the turn, and a contact
+    there only restates the pin)."""
     p = rings[0].scene.structure.cells_per_side or 1
     br, tr, tl, bl = p - 1, 2 * p - 1, 3 * p - 1, 4 * p - 1
     pairs = []
@@ -731,6 +732,11 @@ def lattice_links(spec: mujoco.MjSpec, rings: list[_Ring], lattice
         for a, ja, b, jb, _ in pairs:
             for node in ((a.index, ja), (b.index, jb)):
                 groups.setdefault(root(node), set()).add(node)
+        # every bond of a meeting point sits at the centroid of its rings' corner points, so
+        # that up to four rings turn about one point, as at zero gap (bonds at the middle of
+        # each pair would chain the rings through 0.1 mm levers: a soft shear mode)
+        centre = {key: np.mean([rings[r].corner_point(j) for r, j in nodes], axis=0)
+                  for key, nodes in groups.items()}
         pairs = kept
         exclusions = _bond_exclusions(rings, groups.values())
     for k, (a, ja, b, jb, direction) in enumerate(pairs):
@@ -746,8 +752,9 @@ def lattice_links(spec: mujoco.MjSpec, rings: list[_Ring], lattice
                 raise InputError("structure.lattice.spacing", "packed",
                                  f"rings whose corners meet (their facing corners miss by "
                                  f"{miss * 1e3:.3g} mm; packed rings need outside films)")
-            sa, _ = a.corner_site(ja, f"link{k}", (pb - pa) / 2.0)
-            sb, _ = b.corner_site(jb, f"link{k}", (pa - pb) / 2.0)
+            bond = centre[root((a.index, ja))]
+            sa, _ = a.corner_site(ja, f"link{k}", bond - pa)
+            sb, _ = b.corner_site(jb, f"link{k}", bond - pb)
         eq = spec.add_equality(name=f"link{k}")
         eq.type = mujoco.mjtEq.mjEQ_CONNECT
         eq.objtype = mujoco.mjtObj.mjOBJ_SITE
