@@ -138,6 +138,7 @@ class _EnergyNewton:
         self.kinematics = self.problem.kinematics
         self.n_closure_rows = 2 * len(pairs)
         self.outlines, self.box_pairs = None, []
+        self._chosen: tuple[bytes, np.ndarray, np.ndarray] | None = None
         if built.scene.has("cell-contact"):
             self._contact_geometry()
         # the magnetic interaction: its generalized force (surface-charge quadrature) is not
@@ -346,18 +347,26 @@ class _EnergyNewton:
         sol.iterations = iterations
         return sol
 
+    def _candidate_pairs(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The (corner, face) candidates at q (broad phase, then BoxOutlines.candidates),
+        remembered for the last q: _settled's choice at a solution is the next round's."""
+        key = q.tobytes()
+        if self._chosen is None or self._chosen[0] != key:
+            self._chosen = (key, *self.outlines.candidates(q, self._box_pairs_near(q), self.reach_m))
+        return self._chosen[1], self._chosen[2]
+
     def _candidates(self, q: np.ndarray) -> list[tuple[int, int]]:
         if self.outlines is None:
             self._keys = []
             return []
-        corner, face = self.outlines.candidates(q, self._box_pairs_near(q), self.reach_m)
+        corner, face = self._candidate_pairs(q)
         self.problem.cells = CellContact(self.outlines, corner, face) if len(corner) else None
         self._keys = list(zip(corner.tolist(), face.tolist(), strict=True))
         return self._keys
 
     def _settled(self, q: np.ndarray, keys: list[tuple[int, int]]) -> bool:
         """No candidate pair at q outside ``keys`` penetrates."""
-        corner, face = self.outlines.candidates(q, self._box_pairs_near(q), self.reach_m)
+        corner, face = self._candidate_pairs(q)
         known = set(keys)
         new = [i for i, k in enumerate(zip(corner.tolist(), face.tolist(), strict=True))
                if k not in known]
