@@ -105,7 +105,8 @@ def compress(
     solver: PlanarStaticSolver | None = None,
 ) -> Compression:
     """One compression test (see the module docstring); ``solver`` may hold the
-    equilibrium already (it is solved again at the field, warm-started)."""
+    equilibrium already (it is solved again at the field, warm-started), and is left at the
+    uncompressed equilibrium."""
     check_strain(strain)
     if not built.scene.structure.closed:
         raise InputError("scene", built.scene.name, "a 2D scene (ring or lattice) for a compression test")
@@ -115,6 +116,7 @@ def compress(
     solver = solver or PlanarStaticSolver(built)
     field_T = field_vector_T(built.scene, field_mT)
     base = solver.solve(field_T)
+    base_q = solver.data.qpos.copy()
     warnings = list(base.warnings)
     platens = _Platens(built, ax)
     lo, hi = platens.extent(solver.data)
@@ -149,6 +151,9 @@ def compress(
     finally:
         solver.release_points()
         solver.release_dofs([])
+        solver.data.qpos[:] = base_q
+        solver.data.qvel[:] = 0.0
+        mujoco.mj_forward(solver.model, solver.data)
     if not converged:
         warnings.append("a compression step did not reach a stable Newton balance")
     side = _rest_side_m(built, 1 - ax if ax < 2 else 0)
@@ -192,8 +197,9 @@ def _rest_side_m(built: BuiltModel, axis: int) -> float:
 
 def stiffness_report(built: BuiltModel, field_mT: float, axis: str, strain: float) -> dict:
     """The `magbots stiffness --json` object."""
-    main = compress(built, field_mT, axis, strain)
-    half = compress(built, field_mT, axis, strain / 2.0)
+    solver = PlanarStaticSolver(built)  # one solver: the second test starts at the equilibrium
+    main = compress(built, field_mT, axis, strain, solver)
+    half = compress(built, field_mT, axis, strain / 2.0, solver)
     spread = abs(main.stiffness_kPa - half.stiffness_kPa) / max(abs(main.stiffness_kPa), 1e-300)
     warnings = list(dict.fromkeys(main.warnings + half.warnings))
     if spread > STRAIN_AGREEMENT:
