@@ -100,9 +100,14 @@ def outer_vertices(built: BuiltModel, data: mujoco.MjData) -> np.ndarray:
     return np.array(out)
 
 
-def _rest_data(built: BuiltModel) -> mujoco.MjData:
-    rest = mujoco.MjData(built.model)
-    mujoco.mj_kinematics(built.model, rest)
+def rest_data(built: BuiltModel) -> mujoco.MjData:
+    """An MjData at the model's rest pose (qpos0), kinematics computed; read it, do not
+    change it (one per built model, kept on it)."""
+    rest = getattr(built, "_rest_data", None)
+    if rest is None:
+        rest = mujoco.MjData(built.model)
+        mujoco.mj_kinematics(built.model, rest)
+        built._rest_data = rest  # type: ignore[attr-defined]
     return rest
 
 
@@ -119,7 +124,7 @@ def area_ratio(built: BuiltModel, data: mujoco.MjData) -> float | None:
         return None
     rest = getattr(built, "_rest_area_m2", None)
     if rest is None:
-        rest = area_m2(built, _rest_data(built))
+        rest = area_m2(built, rest_data(built))
         built._rest_area_m2 = rest  # type: ignore[attr-defined]
     return area_m2(built, data) / rest
 

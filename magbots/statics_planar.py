@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from magbots import measure, statics_contact
+from magbots import measure, measure_2d, statics_contact
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
 from magbots.errors import InputError
 from magbots.physics import cell_contact
@@ -124,8 +124,7 @@ class _EnergyNewton:
     def __init__(self, built: BuiltModel, model: mujoco.MjModel, fixed_slides: list[int]):
         self.built, self.model = built, model
         m = model
-        ref = mujoco.MjData(m)
-        mujoco.mj_kinematics(m, ref)
+        ref = measure_2d.rest_data(built)
         pairs = []
         for e in range(m.neq):
             if m.eq_type[e] != mujoco.mjtEq.mjEQ_CONNECT or m.eq_objtype[e] != mujoco.mjtObj.mjOBJ_SITE:
@@ -490,8 +489,7 @@ class PlanarStaticSolver:
 
         self.extra_constraints = constraints
         if self.energy_newton is not None:
-            ref = mujoco.MjData(self.model)
-            mujoco.mj_kinematics(self.model, ref)
+            ref = measure_2d.rest_data(self.built)
             world = [ref.xpos[b] + ref.xmat[b].reshape(3, 3) @ local for b, local in points]
             self.energy_newton.hold([b for b, _ in points], world, axis, self._hold_targets)
 

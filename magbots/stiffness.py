@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from magbots import measure_2d
 from magbots.errors import InputError
 from magbots.physics.model import BuiltModel
 from magbots.reports_2d import AXIS_INDEX, field_vector_T
@@ -189,9 +190,7 @@ def _touching(platens: _Platens, x: np.ndarray, mask: np.ndarray, lowest: bool, 
 
 
 def _rest_side_m(built: BuiltModel, axis: int) -> float:
-    rest = mujoco.MjData(built.model)
-    mujoco.mj_kinematics(built.model, rest)
-    lo, hi = _Platens(built, axis).extent(rest)
+    lo, hi = _Platens(built, axis).extent(measure_2d.rest_data(built))
     return hi - lo
 
 
