@@ -145,20 +145,22 @@ def cell_turnings(built: BuiltModel, data: mujoco.MjData) -> np.ndarray:
     return (turn + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def shape_name(built: BuiltModel, data: mujoco.MjData, in_contact: bool) -> str:
+def shape_name(built: BuiltModel, data: mujoco.MjData, in_contact: bool,
+               turn: np.ndarray | None = None, folds: list[str] | None = None) -> str:
     """The ring's shape in SPEC.md's words, from its joints' chord turnings (rad, beyond
     rest; SHAPE_TURNING_RAD is "visibly turned"): the side middles' vertices moved in:
     "star", and "close-packed X" once cells touch; moved out with the films folding:
     "octagon", "close-packed cross" once cells touch; corners opened (or the middles bent
-    out): "flower"; else "flat"."""
-    turn = cell_turnings(built, data)
+    out): "flower"; else "flat". ``turn`` and ``folds``: cell_turnings and joint_folds at
+    ``data`` where the caller has them."""
+    turn = cell_turnings(built, data) if turn is None else turn
     p = built.scene.structure.cells_per_side or 1
     corner = np.array([(i + 1) % p == 0 for i in range(len(turn))])
     mid = float(turn[~corner].mean()) if (~corner).any() else 0.0
     cor = float(turn[corner].mean())
     if mid < -SHAPE_TURNING_RAD:
         return "close-packed X" if in_contact else "star"
-    if mid > SHAPE_TURNING_RAD and _folded(built, data):
+    if mid > SHAPE_TURNING_RAD and _folded(built, data, turn, folds):
         return "close-packed cross" if in_contact else "octagon"
     if mid > SHAPE_TURNING_RAD or cor < -SHAPE_TURNING_RAD:
         return "flower"
@@ -170,20 +172,22 @@ def shape_name(built: BuiltModel, data: mujoco.MjData, in_contact: bool) -> str:
 SHAPE_TURNING_RAD = 0.05
 
 
-def _folded(built: BuiltModel, data: mujoco.MjData) -> bool:
+def _folded(built: BuiltModel, data: mujoco.MjData, turn: np.ndarray | None = None,
+            folds: list[str] | None = None) -> bool:
     """True when the side middles' joints fold (their film hinges carry the turning)."""
     p = built.scene.structure.cells_per_side or 1
-    folds = joint_folds(built, data)
+    folds = joint_folds(built, data, turn) if folds is None else folds
     mids = [f for i, f in enumerate(folds) if (i + 1) % p != 0]
     return bool(mids) and all(f == "fold" for f in mids)
 
 
-def joint_folds(built: BuiltModel, d: mujoco.MjData) -> list[str]:
+def joint_folds(built: BuiltModel, d: mujoco.MjData, turn: np.ndarray | None = None) -> list[str]:
     """Per joint of the first ring: "fold" when its film hinge (within the free range)
-    carries more of the turning than the stop and the cells, else "bend"."""
+    carries more of the turning than the stop and the cells, else "bend" (``turn``:
+    cell_turnings at ``d`` where the caller has it)."""
     adr = built.model.jnt_qposadr[built.model.dof_jntid]
     n = built.scene.structure.n_cells
-    turn = cell_turnings(built, d)
+    turn = cell_turnings(built, d) if turn is None else turn
     out = []
     for j in range(n):
         if j < n - 1:

@@ -78,7 +78,7 @@ def planar_point(built: BuiltModel, solver, result) -> dict[str, Any]:
     e = measure.energies(built, d) if finite else None
     interaction = built.interaction.energy_J(d) if (finite and built.interaction is not None) else None
     turn = measure_2d.cell_turnings(built, d) if finite else np.zeros(0)
-    folded = measure_2d.joint_folds(built, d) if finite else []
+    folded = measure_2d.joint_folds(built, d, turn) if finite else []
     extent = (float(np.ptp(np.vstack(outlines)[:, drive])) * 1e3) if finite else None
     return {
         "scene": scene.name,
@@ -91,7 +91,7 @@ def planar_point(built: BuiltModel, solver, result) -> dict[str, Any]:
         else {"film": None, "cells": None, "total": None},
         "magnetic_energy_mJ": e.magnetic_J * 1e3 if e else None,
         "interaction_energy_mJ": interaction * 1e3 if interaction is not None else None,
-        "mode": measure_2d.shape_name(built, d, d.ncon > 0) if finite else None,
+        "mode": measure_2d.shape_name(built, d, d.ncon > 0, turn, folded) if finite else None,
         "joint_modes": [
             f"{'in' if t < 0 else 'out'}-{f}" if abs(t) > 1e-3 else "flat"
             for t, f in zip(turn, folded, strict=False)
