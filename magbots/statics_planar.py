@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from magbots import measure, statics_contact
+from magbots import measure, measure_2d, statics_contact
 from magbots.diagnostics import collect_warnings, reset_warnings, state_is_finite
 from magbots.errors import InputError
 from magbots.physics import cell_contact
@@ -87,6 +87,9 @@ AT_REST_J = 1e-6
 GAP_TOLERANCE_M = 1e-9
 CONTACT_REACH_FACTOR = 0.5
 CONTACT_ROUNDS = 4
+#: with cell contact, the largest field step (T) the energy solve takes in one go
+#: (docs/metamaterials.md, "Cell contact in the lattices")
+CONTACT_FIELD_STEP_T = 0.01
 #: fixed-point rounds of the magnetic interaction's load per energy solve
 INTERACTION_ROUNDS = 30
 
@@ -121,8 +124,7 @@ class _EnergyNewton:
     def __init__(self, built: BuiltModel, model: mujoco.MjModel, fixed_slides: list[int]):
         self.built, self.model = built, model
         m = model
-        ref = mujoco.MjData(m)
-        mujoco.mj_kinematics(m, ref)
+        ref = measure_2d.rest_data(built)
         pairs = []
         for e in range(m.neq):
             if m.eq_type[e] != mujoco.mjtEq.mjEQ_CONNECT or m.eq_objtype[e] != mujoco.mjtObj.mjOBJ_SITE:
@@ -135,6 +137,7 @@ class _EnergyNewton:
         self.kinematics = self.problem.kinematics
         self.n_closure_rows = 2 * len(pairs)
         self.outlines, self.box_pairs = None, []
+        self._chosen: tuple[bytes, np.ndarray, np.ndarray] | None = None
         if built.scene.has("cell-contact"):
             self._contact_geometry()
         # the magnetic interaction: its generalized force (surface-charge quadrature) is not
@@ -304,6 +307,7 @@ class _EnergyNewton:
         if sol.converged and float(np.linalg.norm(field_T)) > 0.0 and \
                 abs(float(sol.mu[-1])) > settings.force_tol_Nm:  # a net torque: let it turn
             problem.linear = None
+            self._keep_contact_forces(sol)  # the turned solve starts from these
             more = self._solve_rounds(sol.q, settings, sol.mu[:-1])
             more.iterations += sol.iterations
             sol = more
@@ -316,11 +320,15 @@ class _EnergyNewton:
             rows = self.holds.jacobian(sol.q)
             self._hold_load = float(np.max(np.abs(rows.T @ sol.mu[start:start + k]), initial=0.0))
         if sol.converged:
-            # no floor on a 2D structure: every inequality is a cell-contact candidate
-            self._lam = {k: float(v) for k, v in zip(self._keys, sol.lam, strict=True) if v > 0.0}
+            self._keep_contact_forces(sol)
             self._mu = sol.mu.copy()
         self.last = sol
         return sol
+
+    def _keep_contact_forces(self, sol: statics_contact.Solution) -> None:
+        """Remember the solution's contact multipliers by (corner, face) for warm starts (no
+        floor on a 2D structure: every inequality is a cell-contact candidate)."""
+        self._lam = {k: float(v) for k, v in zip(self._keys, sol.lam, strict=True) if v > 0.0}
 
     def _solve_rounds(self, q: np.ndarray, settings: statics_contact.Settings,
                       mu0: np.ndarray | None) -> statics_contact.Solution:
@@ -338,18 +346,26 @@ class _EnergyNewton:
         sol.iterations = iterations
         return sol
 
+    def _candidate_pairs(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The (corner, face) candidates at q (broad phase, then BoxOutlines.candidates),
+        remembered for the last q: _settled's choice at a solution is the next round's."""
+        key = q.tobytes()
+        if self._chosen is None or self._chosen[0] != key:
+            self._chosen = (key, *self.outlines.candidates(q, self._box_pairs_near(q), self.reach_m))
+        return self._chosen[1], self._chosen[2]
+
     def _candidates(self, q: np.ndarray) -> list[tuple[int, int]]:
         if self.outlines is None:
             self._keys = []
             return []
-        corner, face = self.outlines.candidates(q, self._box_pairs_near(q), self.reach_m)
+        corner, face = self._candidate_pairs(q)
         self.problem.cells = CellContact(self.outlines, corner, face) if len(corner) else None
         self._keys = list(zip(corner.tolist(), face.tolist(), strict=True))
         return self._keys
 
     def _settled(self, q: np.ndarray, keys: list[tuple[int, int]]) -> bool:
         """No candidate pair at q outside ``keys`` penetrates."""
-        corner, face = self.outlines.candidates(q, self._box_pairs_near(q), self.reach_m)
+        corner, face = self._candidate_pairs(q)
         known = set(keys)
         new = [i for i, k in enumerate(zip(corner.tolist(), face.tolist(), strict=True))
                if k not in known]
@@ -473,8 +489,7 @@ class PlanarStaticSolver:
 
         self.extra_constraints = constraints
         if self.energy_newton is not None:
-            ref = mujoco.MjData(self.model)
-            mujoco.mj_kinematics(self.model, ref)
+            ref = measure_2d.rest_data(self.built)
             world = [ref.xpos[b] + ref.xmat[b].reshape(3, 3) @ local for b, local in points]
             self.energy_newton.hold([b for b, _ in points], world, axis, self._hold_targets)
 
@@ -789,21 +804,25 @@ class PlanarStaticSolver:
         start = d.qpos.copy()
         mujoco.mj_fwdPosition(m, d)
         start_strain_J = measure.energies(self.built, d).strain_J
-        sol = self.energy_newton.solve(start, field_T, tol, self._released, max_steps)
-        iterations = sol.iterations
-        if not sol.converged:  # follow the branch from the last field in smaller steps
-            origin = self._last_field.copy()
-            for n in CONTINUATION_STEPS:
-                q = start
-                for k in range(1, n + 1):
-                    sol = self.energy_newton.solve(q, origin + (field_T - origin) * k / n, tol,
-                                                   self._released, max_steps)
-                    iterations += sol.iterations
-                    if not sol.converged:
-                        break
-                    q = sol.q
-                if sol.converged:
+        # follow the branch from the last field: in one step, else in smaller ones; with cell
+        # contact in steps of at most CONTACT_FIELD_STEP_T from the start (a jump from rest
+        # into the close-packed states otherwise starts on every facing side's corners at once)
+        origin = self._last_field.copy()
+        first = 1
+        if self.contact:
+            first = max(1, math.ceil(float(np.linalg.norm(field_T - origin)) / CONTACT_FIELD_STEP_T - 1e-9))
+        iterations = 0
+        for n in (first, *[c for c in CONTINUATION_STEPS if c > first]):
+            q = start
+            for k in range(1, n + 1):
+                sol = self.energy_newton.solve(q, origin + (field_T - origin) * k / n, tol,
+                                               self._released, max_steps)
+                iterations += sol.iterations
+                if not sol.converged:
                     break
+                q = sol.q
+            if sol.converged:
+                break
         sol.iterations = iterations
         warnings: list[str] = []
         converged = bool(sol.converged and np.all(np.isfinite(sol.q)))

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from magbots import measure_2d
 from magbots.errors import InputError
 from magbots.physics.model import BuiltModel
 from magbots.reports_2d import AXIS_INDEX, field_vector_T
@@ -105,7 +106,8 @@ def compress(
     solver: PlanarStaticSolver | None = None,
 ) -> Compression:
     """One compression test (see the module docstring); ``solver`` may hold the
-    equilibrium already (it is solved again at the field, warm-started)."""
+    equilibrium already (it is solved again at the field, warm-started), and is left at the
+    uncompressed equilibrium."""
     check_strain(strain)
     if not built.scene.structure.closed:
         raise InputError("scene", built.scene.name, "a 2D scene (ring or lattice) for a compression test")
@@ -115,6 +117,7 @@ def compress(
     solver = solver or PlanarStaticSolver(built)
     field_T = field_vector_T(built.scene, field_mT)
     base = solver.solve(field_T)
+    base_q = solver.data.qpos.copy()
     warnings = list(base.warnings)
     platens = _Platens(built, ax)
     lo, hi = platens.extent(solver.data)
@@ -149,6 +152,9 @@ def compress(
     finally:
         solver.release_points()
         solver.release_dofs([])
+        solver.data.qpos[:] = base_q
+        solver.data.qvel[:] = 0.0
+        mujoco.mj_forward(solver.model, solver.data)
     if not converged:
         warnings.append("a compression step did not reach a stable Newton balance")
     side = _rest_side_m(built, 1 - ax if ax < 2 else 0)
@@ -184,16 +190,15 @@ def _touching(platens: _Platens, x: np.ndarray, mask: np.ndarray, lowest: bool,
 
 
 def _rest_side_m(built: BuiltModel, axis: int) -> float:
-    rest = mujoco.MjData(built.model)
-    mujoco.mj_kinematics(built.model, rest)
-    lo, hi = _Platens(built, axis).extent(rest)
+    lo, hi = _Platens(built, axis).extent(measure_2d.rest_data(built))
     return hi - lo
 
 
 def stiffness_report(built: BuiltModel, field_mT: float, axis: str, strain: float) -> dict:
     """The `magbots stiffness --json` object."""
-    main = compress(built, field_mT, axis, strain)
-    half = compress(built, field_mT, axis, strain / 2.0)
+    solver = PlanarStaticSolver(built)  # one solver: the second test starts at the equilibrium
+    main = compress(built, field_mT, axis, strain, solver)
+    half = compress(built, field_mT, axis, strain / 2.0, solver)
     spread = abs(main.stiffness_kPa - half.stiffness_kPa) / max(abs(main.stiffness_kPa), 1e-300)
     warnings = list(dict.fromkeys(main.warnings + half.warnings))
     if spread > STRAIN_AGREEMENT:
