@@ -524,15 +524,9 @@ class _PlanarChainEnergy:
                 return lowest > 0.0, iteration
             diagonal = max(float(np.max(np.abs(np.diag(hess)))), 1e-300)
             shift = 0.0 if lowest > 0.0 else -lowest + 1e-3 * diagonal
-            try:
-                step = -np.linalg.solve(hess + shift * np.eye(len(q)), grad)
-            except np.linalg.LinAlgError:
+            step = _capped_newton_step(hess + shift * np.eye(len(q)), grad)
+            if step is None:
                 return False, iteration
-            largest = float(np.max(np.abs(step), initial=0.0))
-            if not math.isfinite(largest):
-                return False, iteration
-            if largest > NEWTON_MAX_STEP_RAD:
-                step *= NEWTON_MAX_STEP_RAD / largest
             slope = float(grad @ step)
             alpha = 1.0
             while True:
@@ -555,17 +549,26 @@ class _PlanarChainEnergy:
             if float(np.max(np.abs(grad), initial=0.0)) <= target:
                 self.q = q
                 return bool(np.all(np.linalg.eigvalsh(hess) > 0.0)), iteration
-            try:
-                step = -np.linalg.solve(hess, grad)
-            except np.linalg.LinAlgError:
+            step = _capped_newton_step(hess, grad)
+            if step is None:
                 return False, iteration
-            largest = float(np.max(np.abs(step), initial=0.0))
-            if not math.isfinite(largest):
-                return False, iteration
-            if largest > NEWTON_MAX_STEP_RAD:
-                step *= NEWTON_MAX_STEP_RAD / largest
             q = q + step
         return False, NEWTON_MAX_ITERATIONS
+
+
+def _capped_newton_step(hess: np.ndarray, grad: np.ndarray) -> np.ndarray | None:
+    """-hess^-1 grad, scaled down so that no angle moves more than NEWTON_MAX_STEP_RAD; None
+    where the matrix is singular or the step is not finite."""
+    try:
+        step = -np.linalg.solve(hess, grad)
+    except np.linalg.LinAlgError:
+        return None
+    largest = float(np.max(np.abs(step), initial=0.0))
+    if not math.isfinite(largest):
+        return None
+    if largest > NEWTON_MAX_STEP_RAD:
+        step *= NEWTON_MAX_STEP_RAD / largest
+    return step
 
 
 def force_residual(data: mujoco.MjData, reference_scale: float = 0.0) -> float:
