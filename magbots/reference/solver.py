@@ -98,23 +98,9 @@ def newton(
         if du is None:
             return NewtonResult(U, False, it, rn, load_norm_N, ["no descent direction"])
         shift = shift / 100.0 if shift > 1e-8 else 0.0
-        biggest = float(np.max(np.abs(du)))
-        if biggest > max_step_m:  # contact must see a penetration before it is too deep
-            du *= max_step_m / biggest
-        slope = float(du @ r)
-        alpha, accepted = 1.0, False
-        for _ in range(30):
-            Ut = U.copy()
-            Ut[free] += alpha * du
-            Et, gt, Kt = energy(Ut, False)
-            if np.isfinite(Et):
-                drop_ok = Et <= E + 1e-4 * alpha * slope
-                # near the minimum the energy change is round-off: accept a smaller residual
-                roundoff = abs(Et - E) <= 1e-10 * max(abs(E), 1e-12) and np.linalg.norm(gt[free]) < rn
-                if drop_ok or roundoff:
-                    accepted = True
-                    break
-            alpha *= 0.5
+        _cap_step(du, max_step_m)
+        accepted, _alpha, Ut, Et, gt, Kt = _backtrack(energy, U, free, du, E, float(du @ r), rn,
+                                                     tangent_at_full_step=False)
         if not accepted:
             Ut = U.copy()
             Ut[free] += du
@@ -215,22 +201,10 @@ def relax(
         else:
             return RelaxResult(U, False, step, rn, E0 - E, 0.0, False, ["no positive definite shift"])
         du = -lu.solve(r)
-        biggest = float(np.max(np.abs(du)))
-        if biggest > max_step_m:  # contact must see a penetration before it is too deep
-            du *= max_step_m / biggest
-        slope = float(du @ r)
-        alpha, accepted = 1.0, False
-        for _ in range(30):
-            Ut = U.copy()
-            Ut[free] += alpha * du
-            Et, gt, Kt = energy(Ut, alpha == 1.0)  # the full step usually passes: its tangent now
-            if np.isfinite(Et):
-                drop_ok = Et <= E + 1e-4 * alpha * slope
-                roundoff = abs(Et - E) <= 1e-10 * max(abs(E), 1e-12) and np.linalg.norm(gt[free]) < rn
-                if drop_ok or roundoff:
-                    accepted = True
-                    break
-            alpha *= 0.5
+        biggest = _cap_step(du, max_step_m)
+        # the full step usually passes: its tangent is computed with it
+        accepted, alpha, Ut, Et, gt, Kt = _backtrack(energy, U, free, du, E, float(du @ r), rn,
+                                                     tangent_at_full_step=True)
         if not accepted:  # the quadratic model is wrong at this mu: a shorter pseudo time step
             mu = max(10.0 * mu, 1e-6 * mu_ref)
             continue
@@ -243,6 +217,37 @@ def relax(
         elif alpha < 0.25:
             mu *= 4.0
     return RelaxResult(U, False, max_steps, rn, E0 - E, 0.0, False, ["max pseudo-steps"])
+
+
+def _cap_step(du: NDArray, max_step_m: float) -> float:
+    """Scale ``du`` (in place) so that no node moves more than ``max_step_m``: contact must see
+    a penetration before it is too deep. Returns the largest move before the cap (m)."""
+    biggest = float(np.max(np.abs(du)))
+    if biggest > max_step_m:
+        du *= max_step_m / biggest
+    return biggest
+
+
+def _backtrack(energy, U: NDArray, free: NDArray, du: NDArray, E: float, slope: float, rn: float,
+               tangent_at_full_step: bool):
+    """Armijo backtracking along ``du`` from ``U`` (energy ``E``, slope ``slope``, free-dof
+    residual norm ``rn``), at most 30 halvings. Near the minimum the energy change is
+    round-off, so a step that lowers the residual is accepted too. The tangent is computed at
+    the trial point only for the full step when ``tangent_at_full_step``. Returns
+    (accepted, alpha, U, E, gradient, tangent or None) at the last trial."""
+    alpha = 1.0
+    Ut, Et, gt, Kt = U, E, None, None
+    for _ in range(30):
+        Ut = U.copy()
+        Ut[free] += alpha * du
+        Et, gt, Kt = energy(Ut, tangent_at_full_step and alpha == 1.0)
+        if np.isfinite(Et):
+            drop_ok = Et <= E + 1e-4 * alpha * slope
+            roundoff = abs(Et - E) <= 1e-10 * max(abs(E), 1e-12) and np.linalg.norm(gt[free]) < rn
+            if drop_ok or roundoff:
+                return True, alpha, Ut, Et, gt, Kt
+        alpha *= 0.5
+    return False, alpha, Ut, Et, gt, Kt
 
 
 @dataclass
