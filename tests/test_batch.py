@@ -99,6 +99,18 @@ def test_scale_model_leaves_the_original_alone_and_refuses_the_unknown():
         UnitScale(length=0.0)
 
 
+def test_mujoco_and_mujoco_warp_must_share_a_release_line():
+    """The batch refuses a MuJoCo Warp of another major.minor line than MuJoCo's (mujoco 4.1.0
+    under mujoco-warp 4.0.0 moved the batched swimmer 20x past the match tolerance), naming
+    both versions and the pinned extra; the same line passes."""
+    from magbots.batch.newton import check_versions
+
+    check_versions("4.0.1", "4.0.0")
+    expected = r"mujoco-warp 4\.0\.0 does not pair with mujoco 4\.1\.0.*magbots\[gpu\]"
+    with pytest.raises(RuntimeError, match=expected):
+        check_versions("4.1.0", "4.0.0")
+
+
 def test_buffers_come_from_the_scene():
     """4 floor contacts per segment (what MuJoCo C makes at rest), 4 pyramid rows each."""
     built = _built("crawler")

@@ -55,8 +55,28 @@ def _solver_module():
 
 
 def check_available() -> None:
-    """Raise RuntimeError now if this mujoco_warp cannot rebuild its Hessian."""
+    """Raise RuntimeError now if this mujoco_warp cannot rebuild its Hessian, or if it is not
+    the release line of the installed MuJoCo (see check_versions)."""
+    check_versions()
     _solver_module()
+
+
+def check_versions(mujoco_version: str | None = None, warp_version: str | None = None) -> None:
+    """Raise RuntimeError unless MuJoCo and MuJoCo Warp share a major.minor release line.
+    mujoco-warp 4.0.x mirrors mujoco 4.0.x: under mujoco 4.1.0 with mujoco-warp 4.0.0, a
+    batched swimmer's centre of mass drifted 4.5e-3 mm from MuJoCo C over its match (against
+    2e-4 mm within one line; tests/test_batch.py). Defaults: the installed versions."""
+    from importlib.metadata import version as installed
+
+    from packaging.version import Version
+
+    mj = Version(mujoco_version or installed("mujoco"))
+    mjw = Version(warp_version or installed("mujoco-warp"))
+    if (mj.major, mj.minor) != (mjw.major, mjw.minor):
+        raise RuntimeError(
+            f"magbots.batch: mujoco-warp {mjw} does not pair with mujoco {mj} (the batch's match "
+            f"with MuJoCo C holds within one release line, {mjw.major}.{mjw.minor}.x); install "
+            f"the pinned extra: pip install 'magbots[gpu]' (mujoco {mjw.major}.{mjw.minor}.x)")
 
 
 @contextlib.contextmanager
