@@ -29,6 +29,10 @@ from typing import Literal
 from magbots.errors import InputError
 from magbots.materials import get_material
 
+#: The joint model a structure's joints take their defaults from unless it names another:
+#: "fe", assets/joints.toml, derived from the FE reference (magbots.physics.joint_model).
+DEFAULT_JOINT_MODEL = "fe"
+
 JointKind = Literal["S", "A"]
 
 _MAGNETIZATION_WORDS: dict[str, tuple[float, float] | None] = {
@@ -208,10 +212,10 @@ class Structure:
     cells_per_side: int | None = None
     lattice: Lattice | None = None
     #: The joint model its joints' defaults come from: "fe" (assets/joints.toml, derived
-    #: from the FE reference; the default, = joint_model.DEFAULT_JOINT_MODEL), "fitted"
+    #: from the FE reference; the default, DEFAULT_JOINT_MODEL), "fitted"
     #: (assets/joints-fitted.toml, fitted to the paper) or the path of a joints TOML file
     #: (magbots.physics.joint_model.joints_file).
-    joint_model: str = "fe"
+    joint_model: str = DEFAULT_JOINT_MODEL
 
     def __post_init__(self) -> None:
         if not isinstance(self.joint_model, str):

@@ -609,7 +609,7 @@ class _Ring(_Chain):
         close-packed states) still touch."""
         structure = self.scene.structure
         n = self.preset.segments_per_cell
-        reach = 1.5 * max(c.thickness_m for c in structure.cells)
+        reach = joint_contact_reach_m(structure)
         for ji, hinge in enumerate(self.hinge_points):
             a, b = ji, (ji + 1) % structure.n_cells
             near_a = [si for si in range(n) if self._distance(a, si, hinge) < reach]
@@ -707,7 +707,7 @@ def lattice_links(spec: mujoco.MjSpec, rings: list[_Ring], lattice
     ring's corner with the film fold stiffness and pinned by a connect equality to the
     second's. Returns the bar hinges' (name, stiffness), which count as film springs, and a
     packed lattice's bond exclusions: no cell contact between segments of different rings
-    within LINK_CONTACT_REACH cell thicknesses of the corner point where they are bonded
+    within JOINT_CONTACT_REACH cell thicknesses of the corner point where they are bonded
     (the bond is a joint, as _Ring._exclude_joint_neighbours reads a ring's own corners:
     pivoting on it, the cells' ends there touch at first order in the turn, and a contact
     there only restates the pin)."""
@@ -775,16 +775,21 @@ def lattice_links(spec: mujoco.MjSpec, rings: list[_Ring], lattice
     return hinges, exclusions
 
 
-#: a packed lattice's bond exclusions reach this many cell thicknesses from the bond (as a
-#: ring's own joint-neighbour exclusions, _Ring._exclude_joint_neighbours)
-LINK_CONTACT_REACH = 1.5
+#: No cell contact between segments within this many cell thicknesses of a joint's hinge
+#: point: a ring's own joints (_Ring._exclude_joint_neighbours) and a packed lattice's bonds
+#: (_bond_exclusions), which act as joints.
+JOINT_CONTACT_REACH = 1.5
+
+
+def joint_contact_reach_m(structure: Structure) -> float:
+    """JOINT_CONTACT_REACH in metres: that many of the thickest cell's thickness."""
+    return JOINT_CONTACT_REACH * max(c.thickness_m for c in structure.cells)
 
 
 def _bond_exclusions(rings: list[_Ring], groups) -> list[tuple[str, str]]:
     """Segment pairs of different rings near one bond point (each group: the (ring, corner
     joint) nodes bonded together there, up to four rings)."""
-    structure = rings[0].scene.structure
-    reach = LINK_CONTACT_REACH * max(c.thickness_m for c in structure.cells)
+    reach = joint_contact_reach_m(rings[0].scene.structure)
     out: list[tuple[str, str]] = []
     for group in groups:
         nodes = sorted(group)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
-from magbots.design import Cell, Film, Joint
+from magbots.design import DEFAULT_JOINT_MODEL, Cell, Film, Joint
 from magbots.errors import InputError
 from magbots.materials import ASSETS_DIR, get_material
 from magbots.theory import bilayer_bending_stiffness
@@ -26,7 +26,6 @@ JOINTS_FILE = ASSETS_DIR / "joints.toml"
 #: The named joint models: the default ("fe", derived from the FE reference, issue 9) and the
 #: former default fitted to the paper ("fitted").
 JOINT_MODELS = {"fe": JOINTS_FILE, "fitted": ASSETS_DIR / "joints-fitted.toml"}
-DEFAULT_JOINT_MODEL = "fe"
 
 #: The keys every joint-model file must hold (the schema of assets/joints.toml).
 _REQUIRED = {

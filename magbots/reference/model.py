@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from magbots.design import Structure
+from magbots.design import DEFAULT_JOINT_MODEL, Structure
 from magbots.materials import get_material
 from magbots.reference.assembly import Assembly
 from magbots.reference.contact import PENALTY, face_contact, floor_penalty
@@ -43,7 +43,7 @@ OVERLAP_WARN_M = 1e-5
 MAX_FIELD_STEP_T = 2.5e-3
 
 
-def default_gap_m(joint_model: str = "fe") -> float:
+def default_gap_m(joint_model: str = DEFAULT_JOINT_MODEL) -> float:
     """The S joint's gap of the joint model (assets/joints.toml), when a joint names none."""
     from magbots.physics.joint_model import joint_defaults
 
@@ -183,9 +183,10 @@ class ReferenceModel:
 
     def cell_overlap_m(self, U: np.ndarray) -> float:
         """The deepest a node of one cell of a joint lies inside the other cell (m; 0 when they
-        do not overlap). The penalty contact covers only each cell's boundary within one cell
-        thickness of the joint: a fold that brings the cells' faces together beyond it (an S
-        joint folded far with its film outside) is not held apart there, and shows here."""
+        do not overlap). The penalty contact covers only each cell's boundary within
+        ``contact_reach_m`` of the joint: a fold that brings the cells' faces together beyond
+        it (an S joint folded far with its film outside) is not held apart there, and shows
+        here."""
         from matplotlib.path import Path as Polygon
 
         x = self.X + U.reshape(-1, 2).T

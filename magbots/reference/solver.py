@@ -324,8 +324,9 @@ def load_path(
             return PathResult(U, False, steps, iters, res.residual_N, s, warnings, time.perf_counter() - t0)
         if not res.converged and snap == "relax":
             # the load-stepped Newton stalls (a limit point: the equilibrium snaps to a distant
-            # state, or the tangent is indefinite): relax at this load from the last converged state
-            # from where Newton's descent stopped (lower in energy than the last converged state)
+            # state, or the tangent is indefinite): relax at this load, starting where Newton's
+            # descent stopped (lower in energy than the last converged state U); the energy
+            # released and the jump are measured from U
             e_pre = fn(U, False)[0]
             start = res.U if np.isfinite(fn(res.U, False)[0]) else U
             rel = relax(fn, start, free, norm, metric=metric, deadline=deadline)
