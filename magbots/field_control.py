@@ -33,7 +33,7 @@ from magbots.physics.model import BuiltModel
 
 #: How far the tendons' anchors sit from the origin (m); see the module docstring.
 ANCHOR_DISTANCE_M = 1.0e9
-_AXES = {"x": np.array([1.0, 0.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
+_AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
 HIDDEN_GROUP = 5
 
 

@@ -61,6 +61,32 @@ def test_exported_field_control_reproduces_the_torque(tmp_path, scene, capsys):
             assert np.abs(d_exp.qfrc_actuator[root[:2]]).max() < bound
 
 
+def test_exported_in_plane_field_controls_reproduce_the_torque(tmp_path, capsys):
+    """A ring lies in the x-y plane under an in-plane field: one control per in-plane axis
+    (the export once failed on the y axis), and together they give the built model's m x B."""
+    out = tmp_path / "ring.xml"
+    assert main(["export", "ring-outside", "-o", str(out), "--preset", "fast"]) == 0
+    assert "field_Bx_mT, field_By_mT" in capsys.readouterr().out
+    exported = mujoco.MjModel.from_xml_path(str(out))
+    built = build(load_scene("ring-outside"), "fast")
+    bx, by = (exported.actuator(field_actuator_name(a)).id for a in ("x", "y"))
+    rng = np.random.default_rng(5)
+    for b_mT in ((-30.0, 10.0), (4.0, -25.0)):
+        q = built.model.qpos0 + rng.normal(0.0, 0.2, built.model.nq)
+        d_exp, d_mem = mujoco.MjData(exported), mujoco.MjData(built.model)
+        d_exp.qpos[:] = q
+        d_mem.qpos[:] = q
+        d_exp.ctrl[[bx, by]] = b_mT
+        built.set_field(d_mem, np.array([b_mT[0], b_mT[1], 0.0]) * 1e-3)
+        mujoco.mj_forward(exported, d_exp)
+        mujoco.mj_forward(built.model, d_mem)
+        hinges = built.hinge_dofs
+        tau = d_mem.qfrc_actuator[hinges]
+        assert np.abs(tau).max() > 0
+        # MJCF's printed digits and the anchors' finite distance, as above
+        assert np.abs(d_exp.qfrc_actuator[hinges] - tau).max() < 1e-4 * np.abs(tau).max(), b_mT
+
+
 def test_exported_model_steps_and_frames_the_robot(tmp_path):
     out = tmp_path / "c.xml"
     assert main(["export", "crawler", "-o", str(out), "--preset", "fast"]) == 0
