@@ -1,5 +1,6 @@
-"""``magbots bench accuracy|speed|effects|elastica``: what accuracy costs in time, raw speed,
-the cost of each effect, and the PyElastica peer on the cantilever."""
+"""``magbots bench accuracy|speed|effects|elastica|fidelity|locomotion``: what accuracy costs in
+time, raw speed, the cost of each effect, the PyElastica peer on the cantilever, the reduced
+model against the FE, and the A fold stiffness the crawlers call for."""
 
 from __future__ import annotations
 
@@ -12,11 +13,12 @@ from magbots.commands._common import emit
 from magbots.errors import MagbotsError
 
 NAME = "bench"
-HELP = "benchmarks: accuracy against cost, speed, cost of each effect, PyElastica peer"
+HELP = ("benchmarks: accuracy against cost, speed, cost of each effect, PyElastica peer, "
+        "reduced model against FE, the crawlers' A fold stiffness")
 
-KINDS = ("accuracy", "speed", "effects", "elastica", "fidelity")
+KINDS = ("accuracy", "speed", "effects", "elastica", "fidelity", "locomotion")
 #: The benchmarks that write a plot with --plot.
-PLOTTED = ("accuracy", "speed", "effects", "fidelity")
+PLOTTED = ("accuracy", "speed", "effects", "fidelity", "locomotion")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -101,6 +103,10 @@ def run(args: argparse.Namespace) -> int:
         from magbots.bench import fidelity as mod
 
         result = mod.run_fidelity(quick=args.quick, progress=_progress)
+    elif args.kind == "locomotion":  # which A fold stiffness the crawlers call for, issue 9
+        from magbots.bench import locomotion as mod
+
+        result = mod.run_locomotion(quick=args.quick, progress=_progress)
     else:
         from magbots.bench import elastica_peer as mod
 
