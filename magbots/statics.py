@@ -26,7 +26,10 @@ Methods (``StaticSolver(built, method=...)``, CLI ``--method``):
   magbots.statics_contact on the closed-form problem of magbots.statics_problem: the total
   potential energy with the floor gaps as unilateral constraints (augmented Lagrangian),
   frictionless, the horizontal translation held where the solve starts, and only stable
-  equilibria accepted (docs/statics.md). No fallback: a failure is reported.
+  equilibria accepted (docs/statics.md). The free reading (a free structure with no floor,
+  no gravity and no cell contact: issue 9's "free" set-up) is the same solve with no
+  constraint and every root translation held (none changes the energy in a uniform field);
+  the root's rotation stays free. No fallback: a failure is reported.
 - ``auto`` (default): ``newton`` where it applies, the relaxation where it does not or
   where it fails (``StaticResult.fallback`` says why).
 """
@@ -73,6 +76,10 @@ NEWTON_MAX_STEP_RAD = 0.5
 DESCENT_MAX_ITERATIONS = 300
 #: The static methods (module docstring).
 METHODS = ("auto", "newton", "relaxation")
+#: The effects a free structure may have for the energy solve of its free reading: the
+#: torque, and the fluid (no static force: its drag is zero at rest). Gravity would need a
+#: floor; anything else is not in the closed-form energy.
+FREE_READING_EFFECTS = frozenset({"magnetic-torque", "fluid"})
 #: Contact solver (magbots.statics_contact): the largest penetration and the largest gap of
 #: a contact that carries force (MuJoCo's soft contact rests about 5 um deep here), and the
 #: augmented-Lagrangian penalty rho = CONTACT_PENALTY_FACTOR x (the stiffest spring or field
@@ -123,6 +130,11 @@ class StaticSolver:
         self.model = _static_model(built)
         self.data = mujoco.MjData(self.model)
         self.has_contact = built.scene.has("substrate") or built.scene.has("cell-contact")
+        #: the free reading (issue 9): a free structure with neither floor nor gravity nor cell
+        #: contact. Its energy solve is the contact solver's with no constraint and the root's
+        #: translations held (they carry no energy in a uniform field).
+        self._free_reading = (scene.arena.support == "free" and not self.has_contact
+                              and scene.effects <= FREE_READING_EFFECTS)
         self.base_timestep_s = float(self.model.opt.timestep)
         self._base_damping = self.model.dof_damping.copy()
         self._inertia, self._carried_moment = _inertia_and_carried_moment(self.model, built)
@@ -202,7 +214,7 @@ class StaticSolver:
         reset_warnings(d)
         d.qvel[:] = 0.0
         method, fallback, early = "relaxation", None, []
-        if self.method != "relaxation" and self.has_contact:
+        if self.method != "relaxation" and (self.has_contact or self._free_reading):
             tol = preset.static_tolerance if tolerance is None else tolerance
             if self._contact_problem is not None:
                 result = self._solve_contact(field_T, tol, t0, max_steps)
@@ -237,7 +249,7 @@ class StaticSolver:
                     # converged. Nudge the state along the unstable mode, as any disturbance
                     # would, so that the relaxation leaves it.
                     d.qpos[:] += UNSTABLE_NUDGE_RAD * self._unstable_direction
-            elif self.method == "auto":
+            elif self.method == "auto" and fallback is None:
                 fallback = ("no energy solver for this scene (Newton covers clamped chains "
                             "without contact and structures on a floor)")
             if not converged and method != "newton":
@@ -272,12 +284,13 @@ class StaticSolver:
             return None, "the relaxation was asked for"
         if scene.has("cell-contact"):
             return None, "cell-cell contact is not modelled by the energy solver"
-        if not scene.has("substrate"):
+        if not scene.has("substrate") and not self._free_reading:
             return None, "no floor"
         moments = [(s.body_id, s.moment_body_Am2) for s in self.built.segments
                    if np.any(s.moment_body_Am2)]
+        floor = self.model.geom("floor").id if scene.has("substrate") else None
         try:
-            problem = ChainProblem.of_model(self.model, moments, self.model.geom("floor").id)
+            problem = ChainProblem.of_model(self.model, moments, floor)
         except (NotPlanar, KeyError) as e:
             return None, str(e)
         return problem, ""
@@ -288,9 +301,10 @@ class StaticSolver:
         length = self.built.scene.structure.cells[0].length_m
         scale = np.where(slide, length, 1.0)
         # frictionless: the energy does not change under a horizontal translation, so the
-        # horizontal slides stay where the solve starts (docs/statics.md, "Friction")
+        # horizontal slides stay where the solve starts (docs/statics.md, "Friction"); in the
+        # free reading no translation changes it, so every slide stays
         axes = m.jnt_axis[m.dof_jntid]
-        free = ~(slide & (np.abs(axes[:, 2]) < 1e-12))
+        free = ~slide if self._free_reading else ~(slide & (np.abs(axes[:, 2]) < 1e-12))
         stiffest = max(float(np.max(problem.stiffness, initial=0.0)),
                        float(np.max(problem.tendon_stiffness, initial=0.0)),
                        field_magnitude_T * self._max_segment_moment)

@@ -262,3 +262,45 @@ def test_closed_form_newton_agrees_with_relaxation_on_a_clamped_chain():
     r2 = relax.solve(field, max_steps=100_000)
     assert r1.method == "newton" and r1.converged and r2.residual < 1e-5
     np.testing.assert_allclose(newton.data.qpos, relax.data.qpos, atol=2e-5)
+
+
+def _free_reading(name: str):
+    """The scene with neither floor nor gravity (issue 9's "free" reading)."""
+    import dataclasses
+
+    return dataclasses.replace(load_scene(name), effects=frozenset({"magnetic-torque"}))
+
+
+def test_free_reading_newton_agrees_with_the_converged_relaxation():
+    """A free chain with no floor and no gravity is solved by the energy Newton (translations
+    held, the root's rotation free) and lands where the relaxation converges."""
+    built = build(_free_reading("four-cell-sas"), "balanced")
+    field = np.array([0.0, 0.0, -0.03])
+    newton, relax = StaticSolver(built), StaticSolver(built, "relaxation")
+    r1, r2 = newton.solve(field), relax.solve(field)
+    assert (r1.method, r2.method) == ("newton", "relaxation") and r1.fallback is None
+    assert r1.converged and r2.converged
+    a1 = measure.amplitude_m(measure.centerline(built, newton.data))
+    a2 = measure.amplitude_m(measure.centerline(built, relax.data))
+    assert a1 == pytest.approx(a2, rel=1e-5)
+    e1, e2 = measure.energies(built, newton.data), measure.energies(built, relax.data)
+    assert e1.cells_J == pytest.approx(e2.cells_J, rel=1e-5)
+    assert e1.magnetic_J == pytest.approx(e2.magnetic_J, rel=1e-6)
+    slides = built.root_dofs[:2]  # the planar root's two translations are held
+    np.testing.assert_array_equal(newton.data.qpos[slides], built.model.qpos0[slides])
+
+
+def test_free_reading_newton_converges_where_the_relaxation_runs_out_of_steps():
+    built = build(_free_reading("eight-cell"), "balanced")
+    field = np.array([0.0, 0.0, 0.01])
+    newton, relax = StaticSolver(built), StaticSolver(built, "relaxation")
+    r1 = newton.solve(field)
+    r2 = relax.solve(field, max_steps=4000)
+    assert r1.converged and r1.method == "newton" and not r2.converged
+    # the zigzag of the +10 mT fold (FE joints): every A joint folded (docs/fidelity.md)
+    assert measure.amplitude_m(measure.centerline(built, newton.data)) * 1e3 == pytest.approx(15.0, abs=0.3)
+
+
+def test_free_reading_is_only_the_torque_alone():
+    assert StaticSolver(build(_free_reading("four-cell-sss"), "fast"))._free_reading
+    assert not StaticSolver(build(load_scene("four-cell-sss"), "fast"))._free_reading
