@@ -13,7 +13,8 @@ added (one zero-gear carrier actuator per field axis keeps ctrl = B_axis in tesl
    generalized force at the actuator model's state (actuators: moment^T actuator_force of
    the couples; plugin: the change it makes to qfrc_passive), max |difference| / max |force|;
    and the two trajectories under the same controls, beside the actuator model's own
-   trajectory with the field 1 ulp larger (how far rounding alone carries it).
+   trajectory with the field 1 ulp larger (how far rounding alone carries it); and 400
+   steps under each of MuJoCo's five integrators.
 2. cost at fixed states (mj_forward on the recorded states: no trajectory effect), with
    contact and with contact disabled: actuators, plugin, and no couple at all (the plugin
    model at B = 0: no implementation of the couple can be cheaper).
@@ -198,6 +199,28 @@ def main() -> None:
         mujoco.mj_step(m, d, n)
     out["trajectory_qpos_diff_1ulp_field"] = float(np.abs(d.qpos - end).max())
     out["trajectory_steps"] = args.check_steps * int(raw.frame_skip)
+
+    # every integrator: 400 steps of the fixed action from the same state (dt 1e-5 where the
+    # 0.5 ms step is not stable), the two models' qpos
+    env.reset(seed=0)
+    env.step(np.asarray(0.5 * env.action_space.high, dtype=env.action_space.dtype))
+    saved = np.empty_like(start)
+    mujoco.mj_getState(m, d, saved, spec_i)
+    dt0, integrator0 = m.opt.timestep, m.opt.integrator
+    per_integrator = {}
+    for name in ("EULER", "IMPLICITFAST", "IMPLICIT", "RK4", "DISCRETE"):
+        m.opt.integrator = m2.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{name}")
+        m.opt.timestep = m2.opt.timestep = dt0 if name == "DISCRETE" else 1e-5
+        mujoco.mj_resetData(m, d)
+        mujoco.mj_resetData(m2, d2)
+        mujoco.mj_setState(m, d, saved, spec_i)
+        sync()
+        mujoco.mj_step(m, d, 400)
+        mujoco.mj_step(m2, d2, 400)
+        per_integrator[name] = float(np.abs(d.qpos - d2.qpos).max())
+    m.opt.timestep = m2.opt.timestep = dt0
+    m.opt.integrator = m2.opt.integrator = integrator0
+    out["integrators_qpos_diff_400_steps"] = per_integrator
 
     def best(fn, prepare) -> float:
         t = float("inf")
