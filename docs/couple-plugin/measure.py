@@ -283,11 +283,16 @@ def main() -> None:
         def prep2():
             restore()
             sync()
+        def once(fn, prepare) -> float:
+            prepare()
+            s = time.process_time()
+            fn()
+            return time.process_time() - s
         t_env = t_act = t_plug = float("inf")
-        for _ in range(args.repeats):  # interleaved
-            t_env = min(t_env, best(lambda: [env.step(a) for a in actions], restore))
-            t_act = min(t_act, best(physics(m, d, lambda c: c), restore))
-            t_plug = min(t_plug, best(physics(m2, d2, lambda c: c[source]), prep2))
+        for _ in range(args.repeats):  # interleaved, best of each
+            t_env = min(t_env, once(lambda: [env.step(a) for a in actions], restore))
+            t_act = min(t_act, once(physics(m, d, lambda c: c), restore))
+            t_plug = min(t_plug, once(physics(m2, d2, lambda c: c[source]), prep2))
         n = len(actions)
         sim_s = n * raw.dt
         est = t_env - t_act + t_plug
