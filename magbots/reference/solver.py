@@ -157,17 +157,21 @@ def relax(
     max_steps: int = RELAX_MAX_STEPS,
     max_step_m: float = 5e-4,
     deadline: float | None = None,
+    reference: NDArray | None = None,
 ) -> RelaxResult:
     """Pseudo-transient continuation of the equilibrium at a fixed load from ``U0`` (see the
     module doc). ``metric``: the diagonal ``M`` of the viscous term (kg per dof, the lumped
     mass; ones if None). The starting ``mu`` makes ``mu M`` as large as the tangent's median
-    diagonal (a pseudo time step of the order of the stiffest element's period)."""
+    diagonal (a pseudo time step of the order of the stiffest element's period).
+    ``reference``: the state the energy released and the largest jump are measured from
+    (load_path: the last converged state; ``U0`` if None)."""
     U = U0.copy()
     tol = rtol * load_norm_N + atol
     E, g, K = energy(U, True)
     if not np.isfinite(E):
         return RelaxResult(U, False, 0, np.inf, 0.0, 0.0, False, ["inverted element at the start"])
-    E0 = E
+    U_ref = U0 if reference is None else reference
+    E0 = E if reference is None else energy(reference, False)[0]
     m = np.ones(len(free)) if metric is None else np.asarray(metric, dtype=float)[free]
     Kf = K.tocsc()[free][:, free]
     mu_ref = float(np.median(np.abs(Kf.diagonal())) / np.median(m))
@@ -187,9 +191,9 @@ def relax(
             check_r, check_E = rn, E
         if rn <= tol:
             stable, _ = positive_definite(Kf)
-            jump = float(np.max(np.abs(U - U0))) if U.size else 0.0
+            jump = float(np.max(np.abs(U - U_ref))) if U.size else 0.0
             w = [] if stable else ["equilibrium not stable (tangent not positive definite on the free dofs)"]
-            return RelaxResult(U, stable, step - 1, rn, E0 - E, jump, stable, w)
+            return RelaxResult(U, stable, step - 1, rn, float(E0 - E), jump, stable, w)
         if deadline is not None and time.perf_counter() > deadline:
             return RelaxResult(U, False, step - 1, rn, E0 - E, 0.0, False, [TIME_LIMIT])
         # the smallest tried mu that makes K + mu M positive definite
@@ -327,11 +331,8 @@ def load_path(
             # state, or the tangent is indefinite): relax at this load, starting where Newton's
             # descent stopped (lower in energy than the last converged state U); the energy
             # released and the jump are measured from U
-            e_pre = fn(U, False)[0]
             start = res.U if np.isfinite(fn(res.U, False)[0]) else U
-            rel = relax(fn, start, free, norm, metric=metric, deadline=deadline)
-            rel.energy_released_J = float(e_pre - fn(rel.U, False)[0])
-            rel.largest_jump_m = float(np.max(np.abs(rel.U - U)))
+            rel = relax(fn, start, free, norm, metric=metric, deadline=deadline, reference=U)
             iters += rel.steps
             if rel.warnings == [TIME_LIMIT]:
                 warnings.append(f"wall-clock limit of {time_limit_s:g} s reached relaxing a snap-through "
