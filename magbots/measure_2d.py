@@ -103,12 +103,11 @@ def outer_vertices(built: BuiltModel, data: mujoco.MjData) -> np.ndarray:
 def rest_data(built: BuiltModel) -> mujoco.MjData:
     """An MjData at the model's rest pose (qpos0), kinematics computed; read it, do not
     change it (one per built model, kept on it)."""
-    rest = getattr(built, "_rest_data", None)
-    if rest is None:
+    if built.rest_data_cache is None:
         rest = mujoco.MjData(built.model)
         mujoco.mj_kinematics(built.model, rest)
-        built._rest_data = rest  # type: ignore[attr-defined]
-    return rest
+        built.rest_data_cache = rest
+    return built.rest_data_cache
 
 
 def area_m2(built: BuiltModel, data: mujoco.MjData) -> float:
@@ -122,11 +121,9 @@ def area_ratio(built: BuiltModel, data: mujoco.MjData) -> float | None:
     """Deformed over initial area (None for an open chain)."""
     if not built.scene.structure.closed:
         return None
-    rest = getattr(built, "_rest_area_m2", None)
-    if rest is None:
-        rest = area_m2(built, rest_data(built))
-        built._rest_area_m2 = rest  # type: ignore[attr-defined]
-    return area_m2(built, data) / rest
+    if built.rest_area_cache_m2 is None:
+        built.rest_area_cache_m2 = area_m2(built, rest_data(built))
+    return area_m2(built, data) / built.rest_area_cache_m2
 
 
 def cell_turnings(built: BuiltModel, data: mujoco.MjData) -> np.ndarray:

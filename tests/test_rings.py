@@ -16,6 +16,7 @@ import pytest
 from magbots import measure_2d
 from magbots.errors import InputError, SceneError
 from magbots.physics import build
+from magbots.physics.model import BuiltModel
 from magbots.reports_2d import make_solver, point
 from magbots.scene import load_scene, scene_from_dict
 from magbots.statics_planar import PlanarStaticSolver
@@ -82,6 +83,11 @@ def test_rest_ring_inner_area_is_the_square_inside_the_cells():
     # outside films: the cells' centrelines span 28 mm (30 mm outer, 2 mm thick), so the
     # inner faces bound a 26 mm square
     assert measure_2d.inner_area_m2(built, d) == pytest.approx(0.026**2, rel=1e-9)
+    # the rest pose and area are the model's declared caches, filled once: a copy through the
+    # constructor (as field_control_model makes) keeps them (an attribute set on the side broke it)
+    assert built.rest_area_cache_m2 == pytest.approx(0.026**2, rel=1e-9)
+    copy = BuiltModel(**built.__dict__)
+    assert measure_2d.rest_data(copy) is measure_2d.rest_data(built) is built.rest_data_cache
 
 
 def test_spec_shapes_outside_and_inside():

@@ -68,6 +68,10 @@ class BuiltModel:
     closing_springs: list[Spring] = field(default_factory=list)
     #: the "magnetic-interaction" effect (magbots.physics.magnetic_interaction), or None
     interaction: object | None = None
+    #: caches of magbots.measure_2d, filled on first use (read them through it): an MjData at
+    #: the rest pose (rest_data) and the rest area (area_ratio's denominator, m^2)
+    rest_data_cache: mujoco.MjData | None = field(default=None, repr=False, compare=False)
+    rest_area_cache_m2: float | None = field(default=None, repr=False, compare=False)
 
     @property
     def hinge_dofs(self) -> np.ndarray:
