@@ -140,3 +140,30 @@ def test_cell_overlap_measures_a_penetration():
     assert model.cell_overlap_m(U) == 0.0
     U[2 * model._cell_dofs[1]] = -2.3e-3  # the measure looks at the cells' outlines only
     assert model.cell_overlap_m(U) == pytest.approx(0.3e-3, rel=1e-6)
+
+
+def test_snap_field_is_interpolated_on_the_path_fraction_not_on_bz():
+    """Protects the field a snap-through is reported at: the field vector at the snap's
+    fraction of the load path, as one signed number (Bz for the chains' vertical field, the
+    magnitude signed by Bz otherwise, Bx for a field along x). A path in the plane along x
+    has Bz = 0 throughout: interpolating Bz alone reports every snap at 0 mT."""
+    from magbots.reference.model import Solution, reference_point
+    from magbots.reference.solver import PathResult
+
+    model = ReferenceModel.from_scene(load_scene("two-cell-a"), mesh=COARSE)
+    U = np.zeros(model.asm.n_dofs)
+
+    def snap_fields(start_T, end_T, fractions):
+        snaps = [{"fraction": f, "energy_released_J": 1e-6, "largest_jump_m": 1e-3, "pseudo_steps": 1}
+                 for f in fractions]
+        path = PathResult(U, True, 1, 0, 0.0, 1.0, [], 0.0, snaps, True)
+        p = reference_point(model, Solution(U, end_T, path, start_T), "two-cell-a")
+        return p["field_mT"], [s["field_mT"] for s in p["snap_throughs"]]
+
+    end, snaps = snap_fields((2e-3, 0.0), (-8e-3, 0.0), (0.4, 1.0))  # in-plane, along x
+    assert snaps == pytest.approx([-2.0, -8.0], rel=1e-12)
+    assert end == pytest.approx(-8.0, rel=1e-12)
+    end, snaps = snap_fields((0.0, 0.0), (6e-3, -8e-3), (0.5,))  # tilted: |B| = 5 mT, Bz < 0
+    assert end == pytest.approx(-10.0, rel=1e-12) and snaps == pytest.approx([-5.0], rel=1e-12)
+    end, snaps = snap_fields((0.0, 5e-3), (0.0, -10e-3), (0.4, 1.0))  # vertical: Bz itself
+    assert end == -10.0 and snaps == pytest.approx([-1.0, -10.0], rel=1e-12)

@@ -100,6 +100,22 @@ class Solution:
     #: the field the load path started from (zero, or a continuation's start)
     start_field_T: tuple[float, float] = (0.0, 0.0)
 
+    def field_at(self, fraction: float) -> tuple[float, float]:
+        """The field (Bx, Bz in T) at a fraction of the load path, which runs straight from
+        ``start_field_T`` to ``field_T`` (a snap's ``fraction``)."""
+        return tuple(float(np.interp(fraction, (0, 1), (b0, b1)))
+                     for b0, b1 in zip(self.start_field_T, self.field_T, strict=True))
+
+
+def signed_field_mT(field_T: tuple[float, float]) -> float:
+    """A field (Bx, Bz in T) as the one number ``field_mT`` reports (mT): Bz itself where
+    Bx = 0 (the chains' vertical field, the CLI's ``--field-mt``), else the magnitude with
+    the sign of Bz (of Bx where Bz = 0: an in-plane field along x is Bx)."""
+    bx, bz = field_T
+    if bx == 0.0:
+        return float(bz * 1e3)
+    return math.copysign(math.hypot(bx, bz), bz if bz != 0.0 else bx) * 1e3
+
 
 class ReferenceModel:
     """The FE problem of one structure (SI units; field as (Bx, Bz) in T)."""
@@ -394,7 +410,6 @@ def reference_point(
     if film_overlap is not None and film_overlap > OVERLAP_WARN_M:
         warnings.append(f"the films of a folded joint pass {film_overlap * 1e3:.3g} mm through each other "
                         "(film self-contact is not modelled)")
-    b0 = sol.start_field_T[1]
     shape = model.centerline(U) if finite else np.zeros((0, 2))
     e = model.energies_J(sol) if good else None
     modes = model.joint_modes(U) if good else []
@@ -404,7 +419,7 @@ def reference_point(
         reaction = float(np.abs(g[model.fixed]).max())
     return {
         "scene": scene_name,
-        "field_mT": float(sol.field_T[1] * 1e3),
+        "field_mT": signed_field_mT(sol.field_T),
         "amplitude_mm": amplitude_m(shape) * 1e3 if good else None,
         "shape_mm": (shape * 1e3).round(6).tolist() if good else [],
         "strain_energy_mJ": (
@@ -426,7 +441,7 @@ def reference_point(
         "cell_overlap_mm": None if overlap is None else overlap * 1e3,
         "film_overlap_mm": None if film_overlap is None else max(0.0, film_overlap * 1e3),
         "snap_throughs": [
-            {"field_mT": 1e3 * float(np.interp(s["fraction"], (0, 1), (b0, sol.field_T[1]))),
+            {"field_mT": signed_field_mT(sol.field_at(s["fraction"])),
              "energy_released_mJ": s["energy_released_J"] * 1e3,
              "largest_jump_mm": s["largest_jump_m"] * 1e3,
              "pseudo_steps": s["pseudo_steps"]}
