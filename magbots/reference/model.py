@@ -168,34 +168,31 @@ class ReferenceModel:
             out.append(np.unique(self.asm.edofs[:, self.mesh.body == ci]))
         return out
 
-    def _end_boundary(self, ci: int, right_end: bool) -> np.ndarray:
-        """Boundary nodes of cell ci within contact_reach_m of its right (or left) end
-        face: bottom face, end face, top face, in counter-clockwise order."""
-        c = self.layout.cells[ci]
-        nodes = self._cell_dofs[ci]
-        X, tol, reach = self.X, 1e-9, self.contact_reach_m
-        xe = c.x0_m + c.length_m if right_end else c.x0_m
-        near = np.abs(X[0, nodes] - xe) <= reach + tol
-        bottom = nodes[near & (np.abs(X[1, nodes]) < tol)]
-        top = nodes[near & (np.abs(X[1, nodes] - self.t_c) < tol)]
-        end = nodes[np.abs(X[0, nodes] - xe) < tol]
-        # counter-clockwise: +x along the bottom, -x along the top, up a right end, down a left end
-        bottom = bottom[np.argsort(X[0, bottom])]
-        top = top[np.argsort(-X[0, top])]
-        end = end[np.argsort((1.0 if right_end else -1.0) * X[1, end])]
-        seq = [bottom, end[1:-1], top] if right_end else [top, end[1:-1], bottom]
-        return np.concatenate(seq)
-
-    def _outline(self, ci: int) -> np.ndarray:
-        """Boundary nodes of cell ci, counter-clockwise (bottom, right end, top, left end)."""
+    def _sides(self, ci: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Boundary nodes of cell ci, each side counter-clockwise: bottom (+x), right end (up),
+        top (-x), left end (down); the end faces without the corners (bottom's and top's)."""
         c, nodes, X, tol = self.layout.cells[ci], self._cell_dofs[ci], self.X, 1e-9
         x0, x1 = c.x0_m, c.x0_m + c.length_m
         bottom = nodes[np.abs(X[1, nodes]) < tol]
         top = nodes[np.abs(X[1, nodes] - self.t_c) < tol]
-        right = nodes[(np.abs(X[0, nodes] - x1) < tol) & (X[1, nodes] > tol) & (X[1, nodes] < self.t_c - tol)]
-        left = nodes[(np.abs(X[0, nodes] - x0) < tol) & (X[1, nodes] > tol) & (X[1, nodes] < self.t_c - tol)]
-        return np.concatenate([bottom[np.argsort(X[0, bottom])], right[np.argsort(X[1, right])],
-                               top[np.argsort(-X[0, top])], left[np.argsort(-X[1, left])]])
+        inner = (X[1, nodes] > tol) & (X[1, nodes] < self.t_c - tol)
+        right = nodes[(np.abs(X[0, nodes] - x1) < tol) & inner]
+        left = nodes[(np.abs(X[0, nodes] - x0) < tol) & inner]
+        return (bottom[np.argsort(X[0, bottom])], right[np.argsort(X[1, right])],
+                top[np.argsort(-X[0, top])], left[np.argsort(-X[1, left])])
+
+    def _end_boundary(self, ci: int, right_end: bool) -> np.ndarray:
+        """Boundary nodes of cell ci within contact_reach_m of its right (or left) end
+        face: bottom face, end face, top face, in counter-clockwise order."""
+        c = self.layout.cells[ci]
+        bottom, right, top, left = self._sides(ci)
+        xe = c.x0_m + c.length_m if right_end else c.x0_m
+        bottom, top = (f[np.abs(self.X[0, f] - xe) <= self.contact_reach_m + 1e-9] for f in (bottom, top))
+        return np.concatenate([bottom, right, top] if right_end else [top, left, bottom])
+
+    def _outline(self, ci: int) -> np.ndarray:
+        """Boundary nodes of cell ci, counter-clockwise (bottom, right end, top, left end)."""
+        return np.concatenate(self._sides(ci))
 
     def cell_overlap_m(self, U: np.ndarray) -> float:
         """The deepest a node of one cell of a joint lies inside the other cell (m; 0 when they
