@@ -100,6 +100,22 @@ class Solution:
     #: the field the load path started from (zero, or a continuation's start)
     start_field_T: tuple[float, float] = (0.0, 0.0)
 
+    def field_at(self, fraction: float) -> tuple[float, float]:
+        """The field (Bx, Bz in T) at a fraction of the load path, which runs straight from
+        ``start_field_T`` to ``field_T`` (a snap's ``fraction``)."""
+        return tuple(float(np.interp(fraction, (0, 1), (b0, b1)))
+                     for b0, b1 in zip(self.start_field_T, self.field_T, strict=True))
+
+
+def signed_field_mT(field_T: tuple[float, float]) -> float:
+    """A field (Bx, Bz in T) as the one number ``field_mT`` reports (mT): Bz itself where
+    Bx = 0 (the chains' vertical field, the CLI's ``--field-mt``), else the magnitude with
+    the sign of Bz (of Bx where Bz = 0: an in-plane field along x is Bx)."""
+    bx, bz = field_T
+    if bx == 0.0:
+        return float(bz * 1e3)
+    return math.copysign(math.hypot(bx, bz), bz if bz != 0.0 else bx) * 1e3
+
 
 class ReferenceModel:
     """The FE problem of one structure (SI units; field as (Bx, Bz) in T)."""
@@ -152,34 +168,31 @@ class ReferenceModel:
             out.append(np.unique(self.asm.edofs[:, self.mesh.body == ci]))
         return out
 
-    def _end_boundary(self, ci: int, right_end: bool) -> np.ndarray:
-        """Boundary nodes of cell ci within contact_reach_m of its right (or left) end
-        face: bottom face, end face, top face, in counter-clockwise order."""
-        c = self.layout.cells[ci]
-        nodes = self._cell_dofs[ci]
-        X, tol, reach = self.X, 1e-9, self.contact_reach_m
-        xe = c.x0_m + c.length_m if right_end else c.x0_m
-        near = np.abs(X[0, nodes] - xe) <= reach + tol
-        bottom = nodes[near & (np.abs(X[1, nodes]) < tol)]
-        top = nodes[near & (np.abs(X[1, nodes] - self.t_c) < tol)]
-        end = nodes[np.abs(X[0, nodes] - xe) < tol]
-        # counter-clockwise: +x along the bottom, -x along the top, up a right end, down a left end
-        bottom = bottom[np.argsort(X[0, bottom])]
-        top = top[np.argsort(-X[0, top])]
-        end = end[np.argsort((1.0 if right_end else -1.0) * X[1, end])]
-        seq = [bottom, end[1:-1], top] if right_end else [top, end[1:-1], bottom]
-        return np.concatenate(seq)
-
-    def _outline(self, ci: int) -> np.ndarray:
-        """Boundary nodes of cell ci, counter-clockwise (bottom, right end, top, left end)."""
+    def _sides(self, ci: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Boundary nodes of cell ci, each side counter-clockwise: bottom (+x), right end (up),
+        top (-x), left end (down); the end faces without the corners (bottom's and top's)."""
         c, nodes, X, tol = self.layout.cells[ci], self._cell_dofs[ci], self.X, 1e-9
         x0, x1 = c.x0_m, c.x0_m + c.length_m
         bottom = nodes[np.abs(X[1, nodes]) < tol]
         top = nodes[np.abs(X[1, nodes] - self.t_c) < tol]
-        right = nodes[(np.abs(X[0, nodes] - x1) < tol) & (X[1, nodes] > tol) & (X[1, nodes] < self.t_c - tol)]
-        left = nodes[(np.abs(X[0, nodes] - x0) < tol) & (X[1, nodes] > tol) & (X[1, nodes] < self.t_c - tol)]
-        return np.concatenate([bottom[np.argsort(X[0, bottom])], right[np.argsort(X[1, right])],
-                               top[np.argsort(-X[0, top])], left[np.argsort(-X[1, left])]])
+        inner = (X[1, nodes] > tol) & (X[1, nodes] < self.t_c - tol)
+        right = nodes[(np.abs(X[0, nodes] - x1) < tol) & inner]
+        left = nodes[(np.abs(X[0, nodes] - x0) < tol) & inner]
+        return (bottom[np.argsort(X[0, bottom])], right[np.argsort(X[1, right])],
+                top[np.argsort(-X[0, top])], left[np.argsort(-X[1, left])])
+
+    def _end_boundary(self, ci: int, right_end: bool) -> np.ndarray:
+        """Boundary nodes of cell ci within contact_reach_m of its right (or left) end
+        face: bottom face, end face, top face, in counter-clockwise order."""
+        c = self.layout.cells[ci]
+        bottom, right, top, left = self._sides(ci)
+        xe = c.x0_m + c.length_m if right_end else c.x0_m
+        bottom, top = (f[np.abs(self.X[0, f] - xe) <= self.contact_reach_m + 1e-9] for f in (bottom, top))
+        return np.concatenate([bottom, right, top] if right_end else [top, left, bottom])
+
+    def _outline(self, ci: int) -> np.ndarray:
+        """Boundary nodes of cell ci, counter-clockwise (bottom, right end, top, left end)."""
+        return np.concatenate(self._sides(ci))
 
     def cell_overlap_m(self, U: np.ndarray) -> float:
         """The deepest a node of one cell of a joint lies inside the other cell (m; 0 when they
@@ -394,7 +407,6 @@ def reference_point(
     if film_overlap is not None and film_overlap > OVERLAP_WARN_M:
         warnings.append(f"the films of a folded joint pass {film_overlap * 1e3:.3g} mm through each other "
                         "(film self-contact is not modelled)")
-    b0 = sol.start_field_T[1]
     shape = model.centerline(U) if finite else np.zeros((0, 2))
     e = model.energies_J(sol) if good else None
     modes = model.joint_modes(U) if good else []
@@ -404,7 +416,7 @@ def reference_point(
         reaction = float(np.abs(g[model.fixed]).max())
     return {
         "scene": scene_name,
-        "field_mT": float(sol.field_T[1] * 1e3),
+        "field_mT": signed_field_mT(sol.field_T),
         "amplitude_mm": amplitude_m(shape) * 1e3 if good else None,
         "shape_mm": (shape * 1e3).round(6).tolist() if good else [],
         "strain_energy_mJ": (
@@ -426,7 +438,7 @@ def reference_point(
         "cell_overlap_mm": None if overlap is None else overlap * 1e3,
         "film_overlap_mm": None if film_overlap is None else max(0.0, film_overlap * 1e3),
         "snap_throughs": [
-            {"field_mT": 1e3 * float(np.interp(s["fraction"], (0, 1), (b0, sol.field_T[1]))),
+            {"field_mT": signed_field_mT(sol.field_at(s["fraction"])),
              "energy_released_mJ": s["energy_released_J"] * 1e3,
              "largest_jump_mm": s["largest_jump_m"] * 1e3,
              "pseudo_steps": s["pseudo_steps"]}
