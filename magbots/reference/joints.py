@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from magbots.design import Cell, Joint, Structure
+from magbots.errors import InputError
 from magbots.materials import get_material
 from magbots.physics.joint_model import JOINTS_FILE
 from magbots.reference.mesh import FILM_BODY, MeshParams
@@ -49,7 +50,14 @@ class JointCurve:
     joint_rad: list[float] = field(default_factory=list)
     film_J: list[float] = field(default_factory=list)
     cells_J: list[float] = field(default_factory=list)
+    #: per point: how far from the joint (m, reference) the film's free surface crosses
+    #: itself (0: it does not; film self-contact is not modelled), film_surface_crossing_m
+    film_crossing_m: list[float] = field(default_factory=list)
     failed_at_mT: list[float] = field(default_factory=list)
+    #: fold_to_closing only: the lowest field (mT) found with the crease closed (the joint
+    #: snapped, or the film's free surface crossing itself) and which of the two it was
+    closed_at_mT: float | None = None
+    closed_by: str | None = None
 
     def as_dict(self) -> dict:
         return self.__dict__.copy()
@@ -75,6 +83,75 @@ def right_cell_torque_Nm(model: ReferenceModel, U: np.ndarray, field_T: tuple[fl
     return float(np.sum(tau * asm.dx))
 
 
+def film_surface_crossing_m(model: ReferenceModel, U: np.ndarray) -> float:
+    """How far the film's free surface (the face away from the cells) at the first joint
+    crosses itself: the larger reference distance from the joint of the two crossing
+    segments' far ends (m); 0 when it does not cross. Folded with its film inside, the film
+    is squeezed into the crease and its free surface folds in; film self-contact is not
+    modelled, so past the touching point the FE lets it pass through itself."""
+    jt, t_f = model.structure.joints[0], model.structure.film.thickness_m
+    z_free = model.t_c + t_f if jt.side > 0 else -t_f
+    X = model.X
+    nodes = np.nonzero(np.abs(X[1] - z_free) < 1e-9)[0]
+    nodes = nodes[np.argsort(X[0, nodes])]
+    p = X[:, nodes] + U.reshape(-1, 2).T[:, nodes]
+    a, d = p[:, :-1], np.diff(p, axis=1)  # segments a_i + s d_i
+
+    def cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return u[0] * v[1] - u[1] * v[0]
+
+    ai, di, aj, dj = a[:, :, None], d[:, :, None], a[:, None, :], d[:, None, :]
+    hit = ((cross(di, aj - ai) * cross(di, aj + dj - ai) < 0)
+           & (cross(dj, ai - aj) * cross(dj, ai + di - aj) < 0))
+    hit &= np.triu(np.ones(hit.shape, dtype=bool), k=2)  # distinct, non-adjacent segments
+    if not hit.any():
+        return 0.0
+    i, j = np.nonzero(hit)
+    left, right = (model.layout.cells[k] for k in (model.layout.joints[0], model.layout.joints[0] + 1))
+    x_joint = 0.5 * (left.x0_m + left.length_m + right.x0_m)  # the middle of the gap
+    far = np.maximum(np.abs(X[0, nodes[i]] - x_joint), np.abs(X[0, nodes[j + 1]] - x_joint))
+    return float(far.max())
+
+
+class _Recorder:
+    """The model of one two-cell joint and the measures of joint_curve's points."""
+
+    def __init__(self, kind: str, gap_m: float | None, mesh: MeshParams | None, penalty: float | None,
+                 structure: Structure | None):
+        st = structure or joint_structure(kind, gap_m)
+        if len(st.cells) != 2 or st.joints[0].kind != kind or st.joints[0].side != 1:
+            raise ValueError(f"structure: two cells joined by one {kind} joint with its film on top "
+                             "(side +1)")
+        kw = {} if penalty is None else {"penalty": penalty}
+        self.model = ReferenceModel(st, mesh=mesh, gravity=False, substrate=False, clamped=True, **kw)
+        cell, film = st.cells[0], st.film
+        e_c = get_material(cell.material).youngs_modulus_Pa
+        e_f = get_material(film.material).youngs_modulus_Pa
+        self.ei = bilayer_bending_stiffness(e_c, cell.thickness_m, e_f, film.thickness_m, cell.width_m)
+        self.length_m = cell.length_m
+        self.curve = JointCurve(kind, self.model.layout.cells[1].x0_m - cell.length_m)
+
+    def solve(self, b_mT: float, field_angle_deg: float, start, snap: str = "relax"):
+        phi = math.radians(field_angle_deg)
+        return self.model.solve((b_mT * 1e-3 * math.cos(phi), b_mT * 1e-3 * math.sin(phi)), start=start,
+                                snap=snap)
+
+    def point(self, b_mT: float, sol) -> dict:
+        model = self.model
+        moment = right_cell_torque_Nm(model, sol.U, sol.field_T)
+        turning = model.joint_turning(sol.U)[0][0]
+        ee = model.asm.element_energy(sol.U)
+        return {"fields_mT": b_mT, "moment_Nm": moment, "turning_rad": turning,
+                "joint_rad": turning - 7.0 * moment * self.length_m / (8.0 * self.ei),
+                "film_J": float(ee[model.mesh.body == FILM_BODY].sum()),
+                "cells_J": float(ee[model.mesh.body != FILM_BODY].sum()),
+                "film_crossing_m": film_surface_crossing_m(model, sol.U)}
+
+    def append(self, point: dict) -> None:
+        for key, value in point.items():
+            getattr(self.curve, key).append(value)
+
+
 def joint_curve(
     kind: str,
     fields_mT: list[float],
@@ -88,39 +165,21 @@ def joint_curve(
     zero; a negative magnitude reverses the direction). ``structure``: another pair of
     cells and its joint (left cell non-magnetic, right cell magnetized +x, film on top, as
     joint_structure's), e.g. the frog swimmer's leg; default: the standard cells."""
-    st = structure or joint_structure(kind, gap_m)
-    if len(st.cells) != 2 or st.joints[0].kind != kind or st.joints[0].side != 1:
-        raise ValueError(f"structure: two cells joined by one {kind} joint with its film on top (side +1)")
-    kw = {} if penalty is None else {"penalty": penalty}
-    model = ReferenceModel(st, mesh=mesh, gravity=False, substrate=False, clamped=True, **kw)
-    cell, film = st.cells[0], st.film
-    e_c = get_material(cell.material).youngs_modulus_Pa
-    e_f = get_material(film.material).youngs_modulus_Pa
-    ei = bilayer_bending_stiffness(e_c, cell.thickness_m, e_f, film.thickness_m, cell.width_m)
-    curve = JointCurve(kind, model.layout.cells[1].x0_m - cell.length_m)
+    rec = _Recorder(kind, gap_m, mesh, penalty, structure)
     start = None
     last_sign = 0.0
     for b in fields_mT:
         sign = math.copysign(1.0, b)
         if sign != last_sign:
             start, last_sign = None, sign
-        phi = math.radians(field_angle_deg)
-        sol = model.solve((b * 1e-3 * math.cos(phi), b * 1e-3 * math.sin(phi)), start=start)
+        sol = rec.solve(b, field_angle_deg, start)
         if not sol.path.converged:
-            curve.failed_at_mT.append(b)
+            rec.curve.failed_at_mT.append(b)
             start = None
             continue
         start = sol
-        moment = right_cell_torque_Nm(model, sol.U, sol.field_T)
-        turning = model.joint_turning(sol.U)[0][0]
-        ee = model.asm.element_energy(sol.U)
-        curve.fields_mT.append(b)
-        curve.moment_Nm.append(moment)
-        curve.turning_rad.append(turning)
-        curve.joint_rad.append(turning - 7.0 * moment * cell.length_m / (8.0 * ei))
-        curve.film_J.append(float(ee[model.mesh.body == FILM_BODY].sum()))
-        curve.cells_J.append(float(ee[model.mesh.body != FILM_BODY].sum()))
-    return curve
+        rec.append(rec.point(b, sol))
+    return rec.curve
 
 
 def secant_stiffness(curve: JointCurve, max_angle_rad: float, sign: float) -> float | None:
@@ -141,11 +200,28 @@ def secant_stiffness(curve: JointCurve, max_angle_rad: float, sign: float) -> fl
 EASY_FIELD_DEG = 170.0
 OUTSIDE_FIELD_DEG = -170.0
 #: assets/joints.toml [asymmetric] fold_stiffness: the energy-equivalent linear spring
-#: 2 E / theta^2 at this joint angle (the angle the chains' A joints reach near 10 mT).
-FOLD_ANGLE_DEG = 100.0
-#: Fields (mT) of the A curve that bracket FOLD_ANGLE_DEG on the default mesh (97.9 and
-#: 101.9 deg); the joint snaps shut past 1.15 mT.
-FOLD_FIELDS_MT = (0.95, 1.0)
+#: 2 E / theta^2 at the crease's closing: the last state of the A film-inside curve before
+#: the film's free surface, squeezed into the crease, touches itself, or the joint snaps shut
+#: (the limit point), whichever comes first (fold_to_closing). A state is past the closing
+#: when the load stepping cannot reach it from the state before without the relaxation (a
+#: limit point), when its joint angle jumps from the state before by more than SNAP_JUMP_DEG
+#: (a snap the Newton iteration crosses by itself), when its tangent is not positive definite,
+#: when its joint angle is past SHUT_DEG (folded shut: a state after a snap, which the first
+#: field of a continuation could reach from zero unseen), or when the film's free surface
+#: crosses itself (film_surface_crossing_m > 0).
+SNAP_JUMP_DEG = 20.0
+#: The open fold ends below 115 deg on every mesh measured (docs/fidelity.md), the shut
+#: states after the snap lie at 150-180 deg.
+SHUT_DEG = 140.0
+#: fold_to_closing bisects the closing field to this relative width; 2 E / theta^2 is flat
+#: there (within 0.4 % over the last 0.05 mT before the closing on the default mesh).
+CLOSING_FIELD_RTOL = 5e-3
+#: The continuation that finds the closing on any mesh (mT): the closing lies at 0.41-1.05 mT
+#: on the meshes refined(1) to refined(4).
+FOLD_LADDER_MT = tuple(round(0.05 * i, 2) for i in range(1, 61))
+#: The short continuation the test uses on the default mesh: 1.0 mT is open (101.9 deg),
+#: 1.05 mT has the film's free surface crossing itself (105.8 deg).
+FOLD_FIELDS_MT = (1.0, 1.05, 1.1, 1.15, 1.2)
 #: assets/joints.toml [symmetric] outside_stop_deg / block_stiffness: the least-squares line
 #: through the S film-outside curve's points past the slip (the end faces in contact, 89-116
 #: deg on the default mesh).
@@ -162,22 +238,101 @@ def energy_equivalent_stiffness(curve: JointCurve) -> np.ndarray:
     return 2.0 * energy / np.array(curve.joint_rad) ** 2
 
 
-def derive_fold_stiffness(curve: JointCurve, angle_deg: float = FOLD_ANGLE_DEG,
-                          max_bracket_deg: float = 10.0) -> float:
+def fold_to_closing(fields_mT: tuple[float, ...] | list[float] = FOLD_LADDER_MT,
+                    mesh: MeshParams | None = None, field_angle_deg: float = EASY_FIELD_DEG,
+                    rtol: float = CLOSING_FIELD_RTOL, structure: Structure | None = None) -> JointCurve:
+    """The A film-inside curve up to the crease's closing (see SNAP_JUMP_DEG): the
+    continuation over ``fields_mT`` (ascending; every solve without the relaxation) stops at
+    the first state past the closing; the field between the last state before it and that one
+    is then bisected, each trial from the last state before, to a relative width ``rtol``.
+    The curve holds the states before the closing (its last point the last one, within
+    ``rtol`` in field of the closing); ``closed_at_mT`` is the lowest closed field found,
+    ``closed_by`` "snap" or "film contact". Raises ValueError when the first field is
+    already past the closing or the last is not."""
+    if not fields_mT or list(fields_mT) != sorted(fields_mT) or min(fields_mT) <= 0:
+        raise InputError("fields_mT", list(fields_mT), "ascending positive fields (mT)",
+                         where="fold_to_closing")
+    rec = _Recorder("A", None, mesh, None, structure)
+    state: dict = {"sol": None, "point": None}
+
+    def closing(b: float) -> tuple[str | None, object, dict | None]:
+        sol = rec.solve(b, field_angle_deg, state["sol"], snap="off")
+        if not sol.path.converged or sol.path.stable is False:
+            return "snap", sol, None
+        pt = rec.point(b, sol)
+        prev = state["point"]
+        if abs(math.degrees(pt["joint_rad"])) > SHUT_DEG or (
+                prev is not None and abs(math.degrees(pt["joint_rad"] - prev["joint_rad"])) > SNAP_JUMP_DEG):
+            return "snap", sol, pt
+        if pt["film_crossing_m"] > 0.0:
+            return "film contact", sol, pt
+        return None, sol, pt
+
+    hi = None
+    for b in fields_mT:
+        why, sol, pt = closing(b)
+        if why:
+            hi, rec.curve.closed_by = b, why
+            break
+        state.update(sol=sol, point=pt)
+        rec.append(pt)
+    if state["point"] is None:
+        raise ValueError(f"the A crease is already closed ({rec.curve.closed_by}) at the first of "
+                         f"{list(fields_mT)} mT: start lower")
+    if hi is None:
+        raise ValueError(f"the A crease does not close within {list(fields_mT)} mT (last joint angle "
+                         f"{closing_angle_deg(rec.curve):.1f} deg): go higher")
+    lo = state["point"]["fields_mT"]
+    while hi - lo > rtol * hi:
+        mid = 0.5 * (lo + hi)
+        why, sol, pt = closing(mid)
+        if why:
+            hi, rec.curve.closed_by = mid, why
+        else:
+            lo = mid
+            state.update(sol=sol, point=pt)
+            rec.append(pt)
+    rec.curve.closed_at_mT = hi
+    return rec.curve
+
+
+def closing_angle_deg(curve: JointCurve) -> float:
+    """The joint angle of the last state before the crease's closing (deg)."""
+    return math.degrees(abs(curve.joint_rad[-1]))
+
+
+def derive_fold_stiffness(curve: JointCurve, rtol: float = CLOSING_FIELD_RTOL) -> float:
     """The A fold stiffness by the rule of assets/joints.toml: the energy-equivalent linear
-    spring 2 E / theta^2 at ``angle_deg``, interpolated linearly in the joint angle between
-    the two consecutive points of the curve that bracket it (N m/rad). Raises ValueError
-    when no pair of consecutive points within ``max_bracket_deg`` of each other brackets the
-    angle (the curve does not reach it, or snaps across it)."""
-    th = np.degrees(np.abs(np.array(curve.joint_rad)))
-    k = energy_equivalent_stiffness(curve)
-    for i in range(len(th) - 1):
-        lo, hi = th[i], th[i + 1]
-        if lo <= angle_deg <= hi and hi - lo <= max_bracket_deg:
-            return float(np.interp(angle_deg, [lo, hi], [k[i], k[i + 1]]))
-    raise ValueError(f"no two consecutive points of the {curve.kind} curve within {max_bracket_deg} deg "
-                     f"bracket {angle_deg} deg (joint angles {np.round(th, 1).tolist()} deg at "
-                     f"{curve.fields_mT} mT; failed at {curve.failed_at_mT})")
+    spring 2 E / theta^2 at the crease's closing, i.e. at the last point of a fold_to_closing
+    curve (N m/rad). Raises ValueError when the curve does not end at a closing located to
+    ``rtol`` in field (no closing found, or its last point farther below it)."""
+    c = curve.closed_at_mT
+    if c is None or not curve.fields_mT or c - curve.fields_mT[-1] > rtol * c * (1 + 1e-9):
+        raise ValueError(f"the {curve.kind} curve does not end at the crease's closing located to {rtol:g} "
+                         f"in field (closed at {c} mT; its last point at "
+                         f"{curve.fields_mT[-1] if curve.fields_mT else None} mT): use fold_to_closing")
+    return float(energy_equivalent_stiffness(curve)[-1])
+
+
+def fold_rule_alternatives(curve: JointCurve) -> dict[str, float]:
+    """The A fold rule and the alternatives docs/fidelity.md weighs, on a fold_to_closing
+    curve (N m/rad; the curve taken piecewise linear in the joint angle from (0, 0)):
+    ``energy_at_closing`` (the rule: 2 E / theta^2 at the closing), ``secant_at_closing``
+    (M / theta there), ``energy_fit`` (the k of E = k theta^2 / 2 by least squares over
+    [0, theta_c], continuous in theta), ``moment_fit`` (M = k theta likewise)."""
+    th = np.concatenate([[0.0], np.abs(curve.joint_rad)])
+    mo = np.concatenate([[0.0], np.abs(curve.moment_Nm)])
+    en = np.concatenate([[0.0], np.array(curve.film_J) + np.array(curve.cells_J)])
+    g = np.linspace(0.0, th[-1], 4001)
+    e_g, m_g = np.interp(g, th, en), np.interp(g, th, mo)
+
+    def integral(y: np.ndarray) -> float:  # trapezoids on g (np.trapezoid needs numpy 2)
+        return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(g)))
+
+    return {"energy_at_closing": derive_fold_stiffness(curve),
+            "secant_at_closing": float(mo[-1] / th[-1]),
+            "energy_fit": 2.0 * integral(e_g * g**2) / integral(g**4),
+            "moment_fit": integral(m_g * g) / integral(g**2)}
 
 
 def derive_stop(curve: JointCurve, slip_angle_deg: float = SLIP_ANGLE_DEG) -> tuple[float, float]:
@@ -195,16 +350,24 @@ def derive_stop(curve: JointCurve, slip_angle_deg: float = SLIP_ANGLE_DEG) -> tu
     return float(math.degrees(-c / k)), float(k)
 
 
-def derive_joint_numbers(mesh: MeshParams | None = None, stop: bool = True) -> dict:
+def derive_joint_numbers(mesh: MeshParams | None = None, stop: bool = True,
+                         fold_fields_mT: tuple[float, ...] = FOLD_LADDER_MT,
+                         curves: dict | None = None) -> dict:
     """The FE-derived numbers of assets/joints.toml, under its keys: the A fold stiffness
-    from the A film-inside curve at FOLD_FIELDS_MT, and (``stop``) the S outside stop and
-    its stiffness from the S film-outside curve at STOP_FIELDS_MT (default mesh: ~2 s and
-    ~10 s on one core)."""
-    a = joint_curve("A", list(FOLD_FIELDS_MT), EASY_FIELD_DEG, mesh=mesh)
+    from the A film-inside curve up to its crease's closing (fold_to_closing over
+    ``fold_fields_mT``), and (``stop``) the S outside stop and its stiffness from the S
+    film-outside curve at STOP_FIELDS_MT (default mesh: ~10 s and ~10 s on one core).
+    ``curves``: a dict that receives the two curves (keys "A", "S")."""
+    a = fold_to_closing(fold_fields_mT, mesh=mesh)
     out: dict = {"asymmetric": {"fold_stiffness_Nm_per_rad": derive_fold_stiffness(a)}}
+    if curves is not None:
+        curves["A"] = a
     if stop:
-        theta0, k = derive_stop(joint_curve("S", list(STOP_FIELDS_MT), OUTSIDE_FIELD_DEG, mesh=mesh))
+        s_curve = joint_curve("S", list(STOP_FIELDS_MT), OUTSIDE_FIELD_DEG, mesh=mesh)
+        theta0, k = derive_stop(s_curve)
         out["symmetric"] = {"outside_stop_deg": theta0, "block_stiffness_Nm_per_rad": k}
+        if curves is not None:
+            curves["S"] = s_curve
     return out
 
 
@@ -216,10 +379,17 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m magbots.reference.joints", description=main.__doc__)
     p.add_argument("--refine", type=float, default=1.0, help="mesh refinement factor (MeshParams.refined)")
     p.add_argument("--file", default=str(JOINTS_FILE), help="the joints file to compare with")
+    p.add_argument("--no-stop", action="store_true", help="the A fold only (skip the S outside curve)")
     args = p.parse_args(argv)
     with open(args.file, "rb") as f:
         shipped = tomllib.load(f)
-    derived = derive_joint_numbers(MeshParams().refined(args.refine))
+    curves: dict = {}
+    derived = derive_joint_numbers(MeshParams().refined(args.refine), stop=not args.no_stop, curves=curves)
+    a = curves["A"]
+    alt = ", ".join(f"{k} {v:.4g}" for k, v in fold_rule_alternatives(a).items())
+    print(f"A film inside: the crease closes ({a.closed_by}) at {closing_angle_deg(a):.2f} deg, "
+          f"{a.fields_mT[-1]:.4g}-{a.closed_at_mT:.4g} mT, moment {a.moment_Nm[-1]:.4g} N m, film / cells "
+          f"{a.film_J[-1] * 1e3:.4f} / {a.cells_J[-1] * 1e3:.4f} mJ; N m/rad: {alt}")
     for section, values in derived.items():
         for key, value in values.items():
             ref = shipped.get(section, {}).get(key)
