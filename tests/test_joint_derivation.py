@@ -9,9 +9,9 @@ and compare with the numbers in the file, read from the file: a number changed b
 or an FE change that moves the derivation, fails here.
 
 Tolerances: 5 % on a stiffness (the file gives two significant figures, a rounding of up to
-5 %; the derivation gives 1.032e-5 against the file's 1.0e-5 and 1.228e-4 against 1.2e-4,
+5 %; the derivation gives 1.032e-5 against the file's 1.0e-5 and 1.234e-4 against 1.2e-4,
 and a 10 % change of the file lands 6.6 % or more away) and 1 deg on the stop angle (the file
-gives it to the degree; the derivation gives 81.8 deg against 82, and 81.2-81.8 deg on
+gives it to the degree; the derivation gives 81.9 deg against 82, and 81.2-82.8 deg on
 meshes from half to twice the default). The A closing itself (105.1 deg, 1.032e-5 N m/rad on
 the default mesh) is held to 1 deg and 1 %, so an FE change that moves it fails even inside
 the file's 5 %. The A fold is not mesh-converged (docs/fidelity.md, "A joint, film inside the
@@ -33,6 +33,7 @@ from magbots.physics.joint_model import JOINTS_FILE
 from magbots.reference.joints import (
     FOLD_FIELDS_MT,
     OUTSIDE_FIELD_DEG,
+    SNAP_JUMP_DEG,
     STOP_FIELDS_MT,
     JointCurve,
     closing_angle_deg,
@@ -115,14 +116,20 @@ def test_a_fold_stiffness_is_the_fe_energy_equivalent_spring_at_the_crease_closi
     assert fold == pytest.approx(derived, rel=STIFFNESS_RTOL)
 
 
-def test_the_closing_is_refused_outside_its_fields():
-    """fold_to_closing needs fields that start open and end closed (default mesh: 0.05 mT is
-    open at 3.5 deg; 1.1 mT, reached from zero, has the film's surface crossing itself at 109
-    deg); unordered fields are bad input."""
+def test_a_coarse_step_is_not_a_snap_and_the_closing_is_refused_outside_its_fields():
+    """A field step from 0.6 to 1.0 mT folds the joint by 25 deg (77.3 to 101.9), more than
+    SNAP_JUMP_DEG: fold_to_closing first reads it as a snap, bisects (here to 10 %), solves
+    1.0 mT again from 0.9 mT, finds it open and goes on to the film contact at 1.05 mT; the
+    rule then reads 1.0 mT (101.9 deg, 1.0285e-5 N m/rad). Fields that never close, and
+    unordered fields, are refused."""
+    curve = fold_to_closing((0.6, 1.0, 1.05), rtol=0.1)
+    assert curve.closed_by == "film contact" and curve.closed_at_mT == 1.05
+    assert curve.fields_mT == pytest.approx([0.6, 0.8, 0.9, 1.0], abs=1e-12)
+    assert np.all(np.diff(np.degrees(curve.joint_rad)) < SNAP_JUMP_DEG)
+    assert closing_angle_deg(curve) == pytest.approx(101.85, abs=0.1)
+    assert derive_fold_stiffness(curve, rtol=0.1) == pytest.approx(1.0285e-5, rel=1e-2)
     with pytest.raises(ValueError, match="does not close"):
         fold_to_closing((0.05,))
-    with pytest.raises(ValueError, match=r"already closed \(film contact\)"):
-        fold_to_closing((1.1,))
     with pytest.raises(ValueError, match="fields_mT"):
         fold_to_closing((1.0, 0.5))
 
@@ -131,7 +138,7 @@ def test_s_outside_stop_and_its_stiffness_are_the_fe_line_past_the_slip(shipped)
     """[symmetric] outside_stop_deg and block_stiffness_Nm_per_rad: the S joint (2 mm gap,
     the file's gap_m) folded with its film outside (field at -170 deg) past the slip of its
     corners; the least-squares line through its points at 0.5-10 mT (89-116 deg) crosses zero
-    moment at 81.8 deg with a slope of 1.228e-4 N m/rad."""
+    moment at 81.9 deg with a slope of 1.234e-4 N m/rad."""
     assert float(shipped["symmetric"]["gap_m"]) == 2.0e-3  # the curve's geometry
     curve = joint_curve("S", list(STOP_FIELDS_MT), OUTSIDE_FIELD_DEG)
     assert curve.failed_at_mT == []

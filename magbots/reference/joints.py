@@ -244,8 +244,9 @@ def fold_to_closing(fields_mT: tuple[float, ...] | list[float] = FOLD_LADDER_MT,
     """The A film-inside curve up to the crease's closing (see SNAP_JUMP_DEG): the
     continuation over ``fields_mT`` (ascending; every solve without the relaxation) stops at
     the first state past the closing; the field between the last state before it and that one
-    is then bisected, each trial from the last state before, to a relative width ``rtol``.
-    The curve holds the states before the closing (its last point the last one, within
+    is then bisected, each trial from the last state before, to a relative width ``rtol``,
+    and the closed end is solved again from the last open state (open now, the continuation
+    goes on from it). The curve holds the states before the closing (its last point the last one, within
     ``rtol`` in field of the closing); ``closed_at_mT`` is the lowest closed field found,
     ``closed_by`` "snap" or "film contact". Raises ValueError when the first field is
     already past the closing or the last is not."""
@@ -268,30 +269,42 @@ def fold_to_closing(fields_mT: tuple[float, ...] | list[float] = FOLD_LADDER_MT,
             return "film contact", sol, pt
         return None, sol, pt
 
-    hi = None
-    for b in fields_mT:
-        why, sol, pt = closing(b)
+    pending = list(fields_mT)
+    while True:
+        hi = None
+        while pending:
+            b = pending.pop(0)
+            why, sol, pt = closing(b)
+            if why:
+                hi, rec.curve.closed_by = b, why
+                break
+            state.update(sol=sol, point=pt)
+            rec.append(pt)
+        if state["point"] is None:
+            raise ValueError(f"the A crease is already closed ({rec.curve.closed_by}) at the first of "
+                             f"{list(fields_mT)} mT: start lower")
+        if hi is None:
+            raise ValueError(f"the A crease does not close within {list(fields_mT)} mT (last joint angle "
+                             f"{closing_angle_deg(rec.curve):.1f} deg): go higher")
+        lo = state["point"]["fields_mT"]
+        while hi - lo > rtol * hi:
+            mid = 0.5 * (lo + hi)
+            why, sol, pt = closing(mid)
+            if why:
+                hi, rec.curve.closed_by = mid, why
+            else:
+                lo = mid
+                state.update(sol=sol, point=pt)
+                rec.append(pt)
+        # confirm from the last open state: a coarse field step can turn a fast but smooth fold
+        # into an angle jump; reached now in a short step, it is open, and the ladder goes on
+        why, sol, pt = closing(hi)
         if why:
-            hi, rec.curve.closed_by = b, why
+            rec.curve.closed_by = why
             break
         state.update(sol=sol, point=pt)
         rec.append(pt)
-    if state["point"] is None:
-        raise ValueError(f"the A crease is already closed ({rec.curve.closed_by}) at the first of "
-                         f"{list(fields_mT)} mT: start lower")
-    if hi is None:
-        raise ValueError(f"the A crease does not close within {list(fields_mT)} mT (last joint angle "
-                         f"{closing_angle_deg(rec.curve):.1f} deg): go higher")
-    lo = state["point"]["fields_mT"]
-    while hi - lo > rtol * hi:
-        mid = 0.5 * (lo + hi)
-        why, sol, pt = closing(mid)
-        if why:
-            hi, rec.curve.closed_by = mid, why
-        else:
-            lo = mid
-            state.update(sol=sol, point=pt)
-            rec.append(pt)
+        rec.curve.closed_by = None
     rec.curve.closed_at_mT = hi
     return rec.curve
 
@@ -316,7 +329,8 @@ def derive_fold_stiffness(curve: JointCurve, rtol: float = CLOSING_FIELD_RTOL) -
 
 def fold_rule_alternatives(curve: JointCurve) -> dict[str, float]:
     """The A fold rule and the alternatives docs/fidelity.md weighs, on a fold_to_closing
-    curve (N m/rad; the curve taken piecewise linear in the joint angle from (0, 0)):
+    curve (N m/rad; the curve taken piecewise linear in the joint angle from (0, 0), so the
+    two fits need a curve from small angles on, as FOLD_LADDER_MT's):
     ``energy_at_closing`` (the rule: 2 E / theta^2 at the closing), ``secant_at_closing``
     (M / theta there), ``energy_fit`` (the k of E = k theta^2 / 2 by least squares over
     [0, theta_c], continuous in theta), ``moment_fit`` (M = k theta likewise)."""
