@@ -15,7 +15,7 @@ gives it to the degree; the derivation gives 81.9 deg against 82, and 81.2-82.8 
 meshes from half to twice the default). The A closing itself (105.1 deg, 1.032e-5 N m/rad on
 the default mesh) is held to 1 deg and 1 %, so an FE change that moves it fails even inside
 the file's 5 %. The A fold is not mesh-converged (docs/fidelity.md, "A joint, film inside the
-fold": 6.9e-6 on refined(4), ~5.9e-6 extrapolated): these tests guard the derivation on the
+fold": 6.5e-6 on refined(6), ~5.8e-6 extrapolated): these tests guard the derivation on the
 default mesh, not the continuum value.
 """
 
