@@ -18,8 +18,12 @@ At each converged field the curve records:
   half, EI of the bilayer): the part the reduced model puts in its joint;
 * the strain energy in the film and in the cells (J).
 
+* ``film_crossing_m``: how far from the joint the film's free surface crosses itself (0
+  when it does not; the FE models no film self-contact).
+
 The numbers of assets/joints.toml come from two such curves by the rules written in its
-comments, as functions here (:func:`derive_fold_stiffness`, :func:`derive_stop`,
+comments (the A fold: the energy-equivalent spring at the crease's closing, read off the
+curve :func:`fold_to_closing` follows), as functions here (:func:`derive_fold_stiffness`, :func:`derive_stop`,
 :func:`derive_joint_numbers`; ``python -m magbots.reference.joints`` prints them beside the
 file's; tests/test_joint_derivation.py re-derives them).
 """
@@ -210,14 +214,15 @@ OUTSIDE_FIELD_DEG = -170.0
 #: field of a continuation could reach from zero unseen), or when the film's free surface
 #: crosses itself (film_surface_crossing_m > 0).
 SNAP_JUMP_DEG = 20.0
-#: The open fold ends below 115 deg on every mesh measured (docs/fidelity.md), the shut
-#: states after the snap lie at 150-180 deg.
+#: The open fold ends below 115 deg on every mesh measured (the frog leg's at 117 deg;
+#: docs/fidelity.md), the shut states after the snap lie at 150-180 deg.
 SHUT_DEG = 140.0
 #: fold_to_closing bisects the closing field to this relative width; 2 E / theta^2 is flat
 #: there (within 0.4 % over the last 0.05 mT before the closing on the default mesh).
 CLOSING_FIELD_RTOL = 5e-3
-#: The continuation that finds the closing on any mesh (mT): the closing lies at 0.41-1.05 mT
-#: on the meshes refined(1) to refined(4).
+#: The continuation that finds the standard joint's closing on any mesh (mT): it lies at
+#: 0.37-1.93 mT on the meshes refined(0.5) to refined(6) (another joint, e.g. the frog leg's,
+#: needs its own fields).
 FOLD_LADDER_MT = tuple(round(0.05 * i, 2) for i in range(1, 61))
 #: The short continuation the test uses on the default mesh: 1.0 mT is open (101.9 deg),
 #: 1.05 mT has the film's free surface crossing itself (105.8 deg).
