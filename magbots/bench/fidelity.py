@@ -221,6 +221,17 @@ def _cell(m: dict) -> str:
     return f"{_fmt(m['amplitude_mm'], '.4g')}, {m['mode']}, {_fmt(m['film_mJ'])}/{_fmt(m['cells_mJ'])}"
 
 
+def _fe_cell(m: dict) -> str:
+    """The FE cell: as :func:`_cell`, then its snap-throughs and wall time in brackets."""
+    text = _cell(m)
+    if not m["converged"]:
+        return text
+    snaps = [f"snap at {s['field_mT']:+.3g} mT, {s['energy_released_mJ']:.3g} mJ released"
+             for s in m.get("snap_throughs", [])]
+    wall = f"{m['wall_s']:.0f} s"
+    return f"{text} ({'; '.join([*snaps, wall])})"
+
+
 def _pct(x: float | None) -> str:
     return "-" if x is None else f"{100 * x:+.0f} %"
 
@@ -238,7 +249,7 @@ def table(result: dict) -> str:
         paper = pa["mode"] + (f", {pa['total_mJ']} mJ" if "total_mJ" in pa else "")
         lines.append(
             f"| {r['scene']} | {r['variant']} | {r['field_mT']:+g} | {_cell(r['reduced'])} | "
-            f"{_cell(r['reduced_fe_joints'])} | {_cell(r['fe'])} | {paper} | "
+            f"{_cell(r['reduced_fe_joints'])} | {_fe_cell(r['fe'])} | {paper} | "
             f"{_pct(r['reduced_vs_fe_amplitude'])} / {_pct(r['reduced_fe_joints_vs_fe_amplitude'])} |"
         )
     return "\n".join(lines)
