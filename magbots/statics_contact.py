@@ -35,6 +35,8 @@ from typing import Protocol
 import numpy as np
 import scipy.linalg
 
+from magbots.statics_algebra import add_gram
+
 #: Newton iterations per inner solve, outer multiplier updates, saddle escapes.
 MAX_INNER = 60
 MAX_OUTER = 25
@@ -198,11 +200,11 @@ class _Eval:
         active = np.flatnonzero(self.active)
         jac = problem.inequality_jacobian(q, active)
         grad = grad - jac.T @ lam_hat[active]
-        hess = hess - problem.inequality_curvature(q, lam_hat) + rho * (jac.T @ jac)
+        hess = add_gram(hess - problem.inequality_curvature(q, lam_hat), jac, scale=rho)
         if len(c):
             a = problem.equality_jacobian(q)
             grad = grad + a.T @ mu_hat
-            hess = hess + problem.equality_curvature(q, mu_hat) + rho * (a.T @ a)
+            hess = add_gram(hess + problem.equality_curvature(q, mu_hat), a, scale=rho)
         self.grad = grad[free]
         self.hess = hess[np.ix_(free, free)]
 
@@ -273,7 +275,7 @@ def _contact_aware_direction(problem: StaticProblem, q: np.ndarray, ev: _Eval, l
         if rows_all is None:
             rows_all = problem.inequality_jacobian(q, candidates)[:, free] * scale
         rows = rows_all[np.searchsorted(candidates, joined)]
-        step, _, _ = _direction(hs + rho * (rows.T @ rows),
+        step, _, _ = _direction(add_gram(hs.copy(), rows, scale=rho),
                                            gs - rows.T @ (lam - rho * ev.g)[joined])
     else:
         step = base  # the passes cycled: the plain step, and the line search

@@ -42,6 +42,7 @@ import numpy as np
 import scipy.sparse
 
 from magbots.errors import MagbotsError
+from magbots.statics_algebra import add_gram, add_symmetric_product, operator
 
 #: the in-plane axes (e1, e2) and the normal n = e1 x e2 of each supported plane; a hinge
 #: about +n turns e1 towards e2 (counter-clockwise in the plane)
@@ -185,7 +186,11 @@ class PlanarKinematics:
         return self._anchors
 
     def _anchors_at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        phi = self.C @ q
+        if getattr(self, "_C_op", None) is None:  # sparse in a lattice: its rings are separate trees
+            self._C_op = operator(self.C)
+            self._ancestor_t_op = operator(self._ancestor_t)
+            self._anchor_slides_op = operator(self.anchor_slides.reshape(-1, self.nv))
+        phi = self._C_op @ q
         pa = np.where(self.parent >= 0, phi[np.maximum(self.parent, 0)], 0.0)
         c, s = np.cos(pa), np.sin(pa)
         lx, lz = self.lever0[:, 0], self.lever0[:, 1]
@@ -193,7 +198,8 @@ class PlanarKinematics:
         rotated[:, 0] = c * lx - s * lz
         rotated[:, 1] = s * lx + c * lz
         # A_h = base + sum over the hinges on h's path of their rotated levers + slides
-        return phi, self.base + self._ancestor_t @ rotated + self.anchor_slides @ q
+        slid = (self._anchor_slides_op @ q).reshape(-1, 2)
+        return phi, self.base + self._ancestor_t_op @ rotated + slid
 
     def hessian_of_moments(self, moment: np.ndarray) -> np.ndarray:
         """(nv, nv) from per-hinge moments M_k = sum_i w_i . (p_i - A_k) over the points
@@ -261,6 +267,10 @@ class PointSet:
         self._slides_v = self.slides[:, 1].copy()  # (n, nv)
         self._lx, self._lz = self.local[:, 0].copy(), self.local[:, 1].copy()
         self._mask_t = self.mask.T.copy()
+        self._mask_t_op = operator(self._mask_t)
+        #: the same for selecting columns (points)
+        self._mask_t_cols = (self._mask_t_op.tocsc() if scipy.sparse.issparse(self._mask_t_op)
+                             else self._mask_t)
         #: the path mask's nonzeros (point, hinge): a lattice point rides on its own ring's
         #: hinges only, so the directional and projected derivatives run over these
         self._mask_csr = scipy.sparse.csr_matrix(self.mask)
@@ -363,7 +373,8 @@ class PointSet:
         pos, _, anchors = self._at(q)
         kin = self.kinematics
         out = w @ self._slides_v
-        per_hinge = self._mask_t @ (w * pos[:, 0]) - anchors[:, 0] * (self._mask_t @ w)
+        mask_t = self._mask_t_op
+        per_hinge = mask_t @ (w * pos[:, 0]) - anchors[:, 0] * (mask_t @ w)
         out[kin.hinge_dofs] += kin.sign * per_hinge
         return out
 
@@ -375,12 +386,12 @@ class PointSet:
         if w.ndim == 1:
             rows = np.flatnonzero(w)
             if len(rows) < len(w) // 2:  # few carrying points (contact forces): those rows only
-                mask_t, w, height = self._mask_t[:, rows], w[rows], pos[rows, 1]
+                mask_t, w, height = self._mask_t_cols[:, rows], w[rows], pos[rows, 1]
             else:
-                mask_t, height = self._mask_t, pos[:, 1]
+                mask_t, height = self._mask_t_op, pos[:, 1]
             return mask_t @ (w * height) - anchors[:, 1] * (mask_t @ w)
-        total = self._mask_t @ w  # (nh, 2) the weights beyond each hinge
-        return self._mask_t @ np.sum(w * pos, axis=1) - np.sum(total * anchors, axis=1)
+        total = self._mask_t_op @ w  # (nh, 2) the weights beyond each hinge
+        return self._mask_t_op @ np.sum(w * pos, axis=1) - np.sum(total * anchors, axis=1)
 
     def weighted_hessian(self, q: np.ndarray, w: np.ndarray) -> np.ndarray:
         """sum_i w_i . d^2 p_i / dq^2 (nv, nv) for weights ``w``: shape (n,) on the heights
@@ -599,9 +610,16 @@ class BoxOutlines:
         return cls(kinematics, geoms, corner_set, face_set, np.array(normals).reshape(-1, 2),
                    np.array(extent), kinematics.body_angle_rows[body4])
 
+    def angle_rows_op(self):
+        """angle_rows, sparse where it is large (a face's pitch has the hinges of its own
+        path only: in a lattice, one ring's; magbots.statics_algebra.operator)."""
+        if getattr(self, "_angle_rows_op", None) is None:
+            self._angle_rows_op = operator(self.angle_rows)
+        return self._angle_rows_op
+
     def face_frames(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(face midpoints (4nb, 2), outward normals (4nb, 2), face angles (4nb,)) at q."""
-        angle = self.angle_rows @ q
+        angle = self.angle_rows_op() @ q
         return self.faces.positions(q), _turn(self.normals0, angle), angle
 
     def candidates(self, q: np.ndarray, pairs, reach_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -678,7 +696,7 @@ class CellContact:
         o = self.outlines
         rel, n = self._parts(q)
         drel = o.corners.directional(q, dq)[self.corner] - o.faces.directional(q, dq)[self.face]
-        turn = o.angle_rows[self.face] @ dq
+        turn = (o.angle_rows_op() @ dq)[self.face]
         return np.sum(n * drel, axis=1) + np.sum(_perp(n) * rel, axis=1) * turn
 
     def curvature(self, q: np.ndarray, lam: np.ndarray) -> np.ndarray:
@@ -695,13 +713,14 @@ class CellContact:
         wf = np.zeros((len(o.faces.last), 2))
         np.add.at(wc, self.corner[rows], w[:, None] * n)
         np.add.at(wf, self.face[rows], -w[:, None] * n)
-        out += o.corners.weighted_hessian(q, wc) + o.faces.weighted_hessian(q, wf)
-        theta = o.angle_rows[self.face[rows]]  # (k, nv)
+        # the points' Hessians are linear in their hinge moments: one dense matrix for both
+        out = o.kinematics.hessian_of_moments(o.corners.hinge_moments(q, wc)
+                                              + o.faces.hinge_moments(q, wf))
+        # the products over the candidates run sparse: each row has one ring's coordinates
+        theta = o.angle_rows_op()[self.face[rows]]  # (k, nv)
         cross = self._rel_projected(q, rows, _perp(n)) * w[:, None]
-        sym = theta.T @ cross
-        out += sym + sym.T
-        out -= (theta.T * (w * np.sum(rel * n, axis=1))) @ theta
-        return out
+        add_symmetric_product(out, theta, cross)
+        return add_gram(out, theta, w * np.sum(rel * n, axis=1), -1.0)
 
 
 @dataclass
@@ -738,6 +757,8 @@ class ChainProblem:
         self._lo = self.tendon_band[:, 0].copy()  # the band holds lo <= hi
         self._hi = self.tendon_band[:, 1].copy()
         self._stiffness_matrix = np.diag(self.stiffness)
+        #: the stops' tendons span a few hinges each: sparse in a lattice
+        self._tendon_op = operator(self.tendon_jacobian)
         # the moments' pitch rows: each has only the hinges on its body's path (a lattice's
         # rings are independent trees): their Gauss-Newton-like product is formed sparse
         rows = self.moment_angle_rows
@@ -820,14 +841,15 @@ class ChainProblem:
         """E(q) in J."""
         e = 0.5 * float(self.stiffness @ (q - self.reference) ** 2)
         if len(self.tendon_stiffness):
-            length = self.tendon_jacobian @ q
+            length = self._tendon_op @ q
             stretch = (np.maximum(length - self._hi, 0.0) + np.minimum(length - self._lo, 0.0))
             e += 0.5 * float(self.tendon_stiffness @ stretch**2)
         if self.com_points is not None:
             e += self.gravity_up_m_s2 * float(self.masses @ self.com_points.height(q))
         if len(self.moment_plane):
             bu, bv = self._field_plane()
-            theta = self.moment_angle_rows @ q
+            rows = self.moment_angle_rows if self._sparse_rows is None else self._sparse_rows
+            theta = rows @ q
             c, s = np.cos(theta), np.sin(theta)
             mu, mv = self.moment_plane[:, 0], self.moment_plane[:, 1]
             e -= float(np.sum(bu * (c * mu - s * mv) + bv * (s * mu + c * mv)))
@@ -842,12 +864,12 @@ class ChainProblem:
         grad = self.stiffness * dq
         hess = self._stiffness_matrix.copy()
         if len(self.tendon_stiffness):
-            length = self.tendon_jacobian @ q
+            length = self._tendon_op @ q
             stretch = (np.maximum(length - self._hi, 0.0) + np.minimum(length - self._lo, 0.0))
             active = self.tendon_stiffness * (stretch != 0.0)
             e += 0.5 * float(self.tendon_stiffness @ stretch**2)
-            grad += self.tendon_jacobian.T @ (self.tendon_stiffness * stretch)
-            hess += (self.tendon_jacobian.T * active) @ self.tendon_jacobian
+            grad += self._tendon_op.T @ (self.tendon_stiffness * stretch)
+            add_gram(hess, self._tendon_op, active)
         if self.com_points is not None:
             weights = self.gravity_up_m_s2 * self.masses
             e += float(weights @ self.com_points.height(q))
@@ -856,16 +878,17 @@ class ChainProblem:
         if len(self.moment_plane):
             bu, bv = self._field_plane()
             rows = self.moment_angle_rows
-            theta = rows @ q
+            theta = (rows if self._sparse_rows is None else self._sparse_rows) @ q
             c, s = np.cos(theta), np.sin(theta)
             mu, mv = self.moment_plane[:, 0], self.moment_plane[:, 1]
             wu, wv = c * mu - s * mv, s * mu + c * mv  # the moments in the plane now
             e -= float(np.sum(bu * wu + bv * wv))
-            grad += rows.T @ (bu * wv - bv * wu)
             if self._sparse_rows is not None:
                 r = self._sparse_rows
-                hess += (r.T @ scipy.sparse.diags(bu * wu + bv * wv) @ r).toarray()
+                grad += r.T @ (bu * wv - bv * wu)
+                add_gram(hess, r, bu * wu + bv * wv)
             else:
+                grad += rows.T @ (bu * wv - bv * wu)
                 hess += (rows.T * (bu * wu + bv * wv)) @ rows
         if self.extra_energy is not None:
             e2, g2, h2 = self.extra_energy.derivatives(q)

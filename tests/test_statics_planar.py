@@ -164,3 +164,46 @@ def test_magnetic_interaction_enters_as_a_settled_load():
     ea = measure.energies(built, newton.data).strain_J
     eb = measure.energies(built, reference.data).strain_J
     assert abs(a / b - 1.0) < 0.01 and abs(ea / eb - 1.0) < 0.02, (a, b, ea, eb)
+
+
+def test_sparse_gram_and_add_match_the_dense_products():
+    """magbots.statics_algebra: rows^T diag(w) rows added into a dense matrix, sparse rows
+    with one dense row (the rigid-turn hold's) among them, and a small all-dense case; a
+    sparse matrix with duplicate entries added once each."""
+    import scipy.sparse
+
+    from magbots.statics_algebra import add_gram, add_sparse
+
+    rng = np.random.default_rng(7)
+    n = 300
+    rows = rng.normal(size=(120, n)) * (rng.uniform(size=(120, n)) < 0.03)
+    rows[17] = rng.normal(size=n)  # a dense row
+    w = rng.uniform(0.5, 2.0, size=120)
+    base = rng.normal(size=(n, n))
+    expected = base + 3.0 * (rows.T * w) @ rows
+    np.testing.assert_allclose(add_gram(base.copy(), rows, w, 3.0), expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(add_gram(base.copy(), rows, scale=2.0), base + 2.0 * rows.T @ rows,
+                               rtol=0, atol=1e-12)
+    small = rng.normal(size=(3, 10))
+    np.testing.assert_allclose(add_gram(np.eye(10), small), np.eye(10) + small.T @ small, atol=1e-14)
+    assert add_gram(np.eye(4), np.zeros((0, 4))).tolist() == np.eye(4).tolist()
+    dup = scipy.sparse.coo_matrix(([1.0, 2.0, 5.0], ([0, 0, 3], [1, 1, 2])), shape=(4, 4))
+    out = add_sparse(np.zeros((4, 4)), dup, 2.0)
+    assert out[0, 1] == 6.0 and out[3, 2] == 10.0 and np.count_nonzero(out) == 2
+
+
+def test_bench_cost_counts_the_energy_newtons_work_and_restores_the_solver():
+    """magbots.bench.planar_statics cost on the ring: per field the energy solves, Newton
+    iterations and directions by branch, and the counting wrappers removed afterwards."""
+    from magbots import statics_contact
+    from magbots.bench.planar_statics import cost
+
+    solve, direction = statics_contact.solve, statics_contact._direction
+    rows = cost("ring-outside", "fast", [0.0, -10.0])
+    assert statics_contact.solve is solve and statics_contact._direction is direction
+    assert [r["field_mT"] for r in rows[:2]] == [0.0, -10.0] and "sweep_cpu_s" in rows[2]
+    loaded = rows[1]
+    assert loaded["converged"] and loaded["solved_by"] == "newton"
+    assert loaded["solves_held"] >= 1 and loaded["newton_held"] >= 1
+    assert sum(loaded["directions"].values()) >= loaded["newton_held"] + loaded["newton_released"]
+    assert loaded["area_ratio"] < 0.9  # a negative field contracts the ring

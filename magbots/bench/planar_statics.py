@@ -20,6 +20,13 @@ method in the same process so that ratios are measured in one run.
         broad phase against the box-pair circle test alone; with --contact-at F,...: one
         energy solve from rest per field with and without cell-contact (--max-iterations)
 
+    python -m magbots.bench.planar_statics cost [--scene S] [--preset P] [--fields F,...]
+        where a warm-started sweep's time goes (api.sweep's path, the auto method): per
+        field CPU s, the energy solves (with the rigid-turn hold / after releasing it),
+        Newton iterations and contact multiplier updates of each kind, and the Newton
+        directions by the branch they took (plain Cholesky, a shifted one, the lowest
+        eigenpair of an indefinite matrix); then the whole sweep's CPU s
+
 All print JSON lines (one per row).
 """
 
@@ -141,6 +148,66 @@ def overlap(scene: str, preset: str, fields: list[float], contact_at: list[float
     return rows
 
 
+def cost(scene: str, preset: str, fields: list[float]) -> list[dict]:
+    """Per field of a warm-started sweep: what the energy Newton did (module docstring).
+    Counting wrappers around magbots.statics_contact's solve and direction are installed
+    for the run and removed after."""
+    from magbots import statics_contact
+
+    built = build(load_scene(scene), preset)
+    solver = PlanarStaticSolver(built, "auto")
+    solves: list[dict] = []
+    branches = {"plain_cholesky": 0, "shifted_cholesky": 0, "lowest_eigenpair": 0}
+    solve, direction, saddle = (statics_contact.solve, statics_contact._direction,
+                                statics_contact._large_saddle_step)
+
+    def counted_solve(problem, q0, settings, lam0=None, mu0=None):
+        sol = solve(problem, q0, settings, lam0, mu0)
+        solves.append({"held": problem.linear is not None, "iterations": sol.iterations,
+                       "outer": sol.outer})
+        return sol
+
+    def counted_direction(hs, gs):
+        before = branches["lowest_eigenpair"]
+        step, definite, w0 = direction(hs, gs)
+        if definite:
+            branches["plain_cholesky"] += 1
+        elif branches["lowest_eigenpair"] == before and w0 == 0.0:
+            branches["shifted_cholesky"] += 1
+        elif branches["lowest_eigenpair"] == before:  # the small problem's full eigh
+            branches["lowest_eigenpair"] += 1
+        return step, definite, w0
+
+    def counted_saddle(hs, gs, step):
+        branches["lowest_eigenpair"] += 1
+        return saddle(hs, gs, step)
+
+    statics_contact.solve, statics_contact._direction = counted_solve, counted_direction
+    statics_contact._large_saddle_step = counted_saddle
+    rows, t_all = [], time.process_time()
+    try:
+        for b in fields:
+            solves.clear()
+            counts = dict.fromkeys(branches, 0)
+            branches.update(counts)
+            t0 = time.process_time()
+            r = solver.solve(field_vector_T(built.scene, b))
+            row = {"field_mT": b, "converged": bool(r.converged), "solved_by": r.method,
+                   "cpu_s": time.process_time() - t0, **_state(built, solver)}
+            for kind, held in (("held", True), ("released", False)):
+                mine = [x for x in solves if x["held"] is held]
+                row[f"solves_{kind}"] = len(mine)
+                row[f"newton_{kind}"] = sum(x["iterations"] for x in mine)
+                row[f"outer_{kind}"] = sum(x["outer"] for x in mine)
+            row["directions"] = dict(branches)
+            rows.append(row)
+    finally:
+        statics_contact.solve, statics_contact._direction = solve, direction
+        statics_contact._large_saddle_step = saddle
+    rows.append({"scene": scene, "preset": preset, "sweep_cpu_s": time.process_time() - t_all})
+    return rows
+
+
 def _depth_mm(gaps: np.ndarray) -> float:
     return max(0.0, -float(np.min(gaps, initial=0.0))) * 1e3
 
@@ -167,8 +234,14 @@ def main(argv: list[str] | None = None) -> int:
     o.add_argument("--fields", type=_floats, default=_floats("0,-10,-20,-30,-40,-30,-20,-10,0,10,20,30,40"))
     o.add_argument("--contact-at", type=_floats, default=[], help="fields (mT) of the solves from rest")
     o.add_argument("--max-iterations", type=int, default=80)
+    c = sub.add_parser("cost")
+    c.add_argument("--scene", default="metamaterial-packed")
+    c.add_argument("--preset", default="balanced")
+    c.add_argument("--fields", type=_floats, default=_floats("-40,-30,-20,-10,0,10,20,30,40"))
     args = parser.parse_args(argv)
-    if args.what == "path":
+    if args.what == "cost":
+        rows = cost(args.scene, args.preset, args.fields)
+    elif args.what == "path":
         rows = path(args.scene, args.preset, args.fields)
     elif args.what == "overlap":
         rows = overlap(args.scene, args.preset, args.fields, args.contact_at, args.max_iterations)
