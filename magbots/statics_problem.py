@@ -608,8 +608,13 @@ class BoxOutlines:
         """(corner, face) index pairs for boxes that may touch: ``pairs`` are (box a, box b)
         indices into ``geoms`` (both ways are tried). A corner outside the other box counts
         against each face it lies in front of (0 <= gap <= reach_m, within the face's
-        extent); a corner inside it (a penetration) against the face it is least deep
-        behind."""
+        extent); a corner inside it (a penetration) against the face along whose normal
+        its own box is least deep in the other (the separating-axis choice: the largest,
+        over the other box's faces, of the smallest gap of the box's four corners). For a
+        lone corner poking into a face that is the face the corner is least deep behind;
+        where two boxes overlap in a thin wedge ending at a common corner (a fold shut flat,
+        face on face), the corner alone is least deep behind the other box's end face, whose
+        normal no relative motion of the two boxes can follow (docs/metamaterials.md)."""
         p = self.corners.positions(q)
         mid, n, _ = self.face_frames(q)
         pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)
@@ -635,7 +640,7 @@ class BoxOutlines:
         pi, cj = np.nonzero(inside)
         if len(pi):
             corner.append(ci[pi, cj])
-            face.append(fi[pi, np.argmax(gap[pi, cj], axis=1)])
+            face.append(fi[pi, np.argmax(gap.min(axis=1)[pi], axis=1)])
         return np.concatenate(corner), np.concatenate(face)
 
 

@@ -184,3 +184,40 @@ def test_cli_sweep_both_ways_and_bad_strain(tmp_path):
     )
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "(0, 0.1]" in bad.stderr
     assert bad.stdout == ""
+
+
+def _deepest_box_overlap_m(newton, q) -> float:
+    """The deepest overlap (m) of any colliding box pair at q by the separating-axis test
+    (the smallest overlap of the two boxes' projections over the four face normals),
+    independent of the contact candidates the solve chose."""
+    corners = newton.outlines.corners.positions(q).reshape(-1, 4, 2)
+    deepest = 0.0
+    for a, b in newton.box_pairs:
+        depth = math.inf
+        for box in (a, b):
+            for e in (corners[box][1] - corners[box][0], corners[box][2] - corners[box][0]):
+                axis = e / np.linalg.norm(e)
+                pa, pb = corners[a] @ axis, corners[b] @ axis
+                depth = min(depth, min(pa.max(), pb.max()) - max(pa.min(), pb.min()))
+        deepest = max(deepest, depth)
+    return deepest
+
+
+def test_ring_inside_folds_shut_face_on_face_with_the_fe_joints():
+    """With the FE joints' soft fold (assets/joints.toml) ring-inside's corner joints fold
+    shut at -40 mT: two hinged boxes face on face, each far corner a few um inside the other
+    box near its far corner. That corner is pushed out through the side face (the one the
+    separating-axis test picks); it used to be paired with the end face, 20 nm behind,
+    whose normal the hinge cannot follow: the multipliers crept (0.7 N against 0.02 N real)
+    and the energy Newton failed. Now it converges with no overlap left."""
+    pytest.importorskip("magpylib")
+    from magbots.api import with_joint_model
+
+    built = build(with_joint_model("ring-inside", "fe"), "balanced")
+    solver = PlanarStaticSolver(built, "newton")
+    result = solver.solve(np.array([0.0, -40e-3, 0.0]))
+    assert result.converged, result.warnings
+    newton = solver.energy_newton
+    q = newton.last.q
+    assert int(np.sum(newton.last.lam > 0.0)) >= 8  # the X's contacts, the folds among them
+    assert _deepest_box_overlap_m(newton, q) < 1e-8
