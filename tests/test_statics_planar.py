@@ -87,16 +87,21 @@ def test_cell_contact_gaps_are_mujocos_and_the_balance_is_stable(ring):
     assert np.min(CellContact(solver.energy_newton.outlines, corner, face).values(sol.q)) >= -1e-9
 
 
-@pytest.mark.parametrize("path", [(-10.0,), (10.0,), (-10.0, -20.0, -30.0)])
-def test_newton_agrees_with_the_converged_relaxation(path):
+@pytest.mark.parametrize("path, joints", [((-10.0,), None), ((10.0,), None),
+                                          ((-10.0, -20.0, -30.0), "fitted")])
+def test_newton_agrees_with_the_converged_relaxation(path, joints):
     """ring-outside at the fast preset: the energy Newton and MuJoCo's relaxation (tight
     tolerance), each warm-started along the same field path, agree to 1 % in area ratio
     and amplitude and 2 % in strain energy (contact at -30 mT, where the ring is nearly shut:
     its area ratio 0.018 is held to 0.001 of the rest area instead, MuJoCo's soft contact
-    letting the cells sink in by micrometres)."""
+    letting the cells sink in by micrometres). The contact path uses the fitted joints: with
+    the scene's FE joints MuJoCo's soft contact lets the cells sink 0.64 mm into each other
+    there (docs/fidelity.md), so the relaxation is no reference for it."""
+    from magbots.api import with_joint_model
+
     out = {}
     for method in ("newton", "relaxation"):
-        built = build(load_scene("ring-outside"), "fast")
+        built = build(with_joint_model("ring-outside", joints), "fast")
         solver = PlanarStaticSolver(built, method)
         for b in path:
             result = solver.solve(_field(b), tolerance=1e-7 if method == "relaxation" else None)
@@ -120,7 +125,10 @@ def test_packed_lattice_is_sixteen_of_its_ring():
     lr = ls.solve(field)
     assert lr.converged and lr.method == "newton", lr.warnings
     assert ls.closure_gap_m() < 1e-9
-    single = build(load_scene("ring-outside"), "fast")
+    from magbots.api import with_joint_model
+
+    # the ring with the lattice's own joint model (the packed scene pins the fitted joints)
+    single = build(with_joint_model("ring-outside", lattice.scene.structure.joint_model), "fast")
     rs = PlanarStaticSolver(single, "newton")
     assert rs.solve(field).converged
     np.testing.assert_allclose(measure.energies(lattice, ls.data).strain_J,
