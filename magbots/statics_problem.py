@@ -36,6 +36,7 @@ magbots.statics_planar) is added where a scene names one.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import mujoco
 import numpy as np
@@ -185,12 +186,16 @@ class PlanarKinematics:
             self._anchors_key, self._anchors = key, self._anchors_at(q)
         return self._anchors
 
+    @cached_property
+    def _ops(self) -> tuple:
+        """C, the ancestor matrix (transposed) and the anchors' slide rows as operators:
+        sparse in a lattice, whose rings are separate trees (statics_algebra.operator)."""
+        return (operator(self.C), operator(self._ancestor_t),
+                operator(self.anchor_slides.reshape(-1, self.nv)))
+
     def _anchors_at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        if getattr(self, "_C_op", None) is None:  # sparse in a lattice: its rings are separate trees
-            self._C_op = operator(self.C)
-            self._ancestor_t_op = operator(self._ancestor_t)
-            self._anchor_slides_op = operator(self.anchor_slides.reshape(-1, self.nv))
-        phi = self._C_op @ q
+        c_op, ancestor_t_op, anchor_slides_op = self._ops
+        phi = c_op @ q
         pa = np.where(self.parent >= 0, phi[np.maximum(self.parent, 0)], 0.0)
         c, s = np.cos(pa), np.sin(pa)
         lx, lz = self.lever0[:, 0], self.lever0[:, 1]
@@ -198,8 +203,8 @@ class PlanarKinematics:
         rotated[:, 0] = c * lx - s * lz
         rotated[:, 1] = s * lx + c * lz
         # A_h = base + sum over the hinges on h's path of their rotated levers + slides
-        slid = (self._anchor_slides_op @ q).reshape(-1, 2)
-        return phi, self.base + self._ancestor_t_op @ rotated + slid
+        slid = (anchor_slides_op @ q).reshape(-1, 2)
+        return phi, self.base + ancestor_t_op @ rotated + slid
 
     def hessian_of_moments(self, moment: np.ndarray) -> np.ndarray:
         """(nv, nv) from per-hinge moments M_k = sum_i w_i . (p_i - A_k) over the points
@@ -610,16 +615,15 @@ class BoxOutlines:
         return cls(kinematics, geoms, corner_set, face_set, np.array(normals).reshape(-1, 2),
                    np.array(extent), kinematics.body_angle_rows[body4])
 
+    @cached_property
     def angle_rows_op(self):
         """angle_rows, sparse where it is large (a face's pitch has the hinges of its own
         path only: in a lattice, one ring's; magbots.statics_algebra.operator)."""
-        if getattr(self, "_angle_rows_op", None) is None:
-            self._angle_rows_op = operator(self.angle_rows)
-        return self._angle_rows_op
+        return operator(self.angle_rows)
 
     def face_frames(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(face midpoints (4nb, 2), outward normals (4nb, 2), face angles (4nb,)) at q."""
-        angle = self.angle_rows_op() @ q
+        angle = self.angle_rows_op @ q
         return self.faces.positions(q), _turn(self.normals0, angle), angle
 
     def candidates(self, q: np.ndarray, pairs, reach_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -701,7 +705,7 @@ class CellContact:
         o = self.outlines
         rel, n = self._parts(q)
         drel = o.corners.directional(q, dq)[self.corner] - o.faces.directional(q, dq)[self.face]
-        turn = (o.angle_rows_op() @ dq)[self.face]
+        turn = (o.angle_rows_op @ dq)[self.face]
         return np.sum(n * drel, axis=1) + np.sum(_perp(n) * rel, axis=1) * turn
 
     def curvature(self, q: np.ndarray, lam: np.ndarray) -> np.ndarray:
@@ -722,7 +726,7 @@ class CellContact:
         out = o.kinematics.hessian_of_moments(o.corners.hinge_moments(q, wc)
                                               + o.faces.hinge_moments(q, wf))
         # the products over the candidates run sparse: each row has one ring's coordinates
-        theta = o.angle_rows_op()[self.face[rows]]  # (k, nv)
+        theta = o.angle_rows_op[self.face[rows]]  # (k, nv)
         cross = self._rel_projected(q, rows, _perp(n)) * w[:, None]
         add_symmetric_product(out, theta, cross)
         return add_gram(out, theta, w * np.sum(rel * n, axis=1), -1.0)
@@ -770,6 +774,7 @@ class ChainProblem:
         self._sparse_rows = (scipy.sparse.csr_matrix(rows)
                              if rows.size > SPARSE_ROWS_MIN and np.count_nonzero(rows) < 0.2 * rows.size
                              else None)
+        self._moment_rows_op = rows if self._sparse_rows is None else self._sparse_rows
 
     @classmethod
     def of_model(cls, model: mujoco.MjModel, moments: list[tuple[int, np.ndarray]],
@@ -853,8 +858,7 @@ class ChainProblem:
             e += self.gravity_up_m_s2 * float(self.masses @ self.com_points.height(q))
         if len(self.moment_plane):
             bu, bv = self._field_plane()
-            rows = self.moment_angle_rows if self._sparse_rows is None else self._sparse_rows
-            theta = rows @ q
+            theta = self._moment_rows_op @ q
             c, s = np.cos(theta), np.sin(theta)
             mu, mv = self.moment_plane[:, 0], self.moment_plane[:, 1]
             e -= float(np.sum(bu * (c * mu - s * mv) + bv * (s * mu + c * mv)))
@@ -883,17 +887,15 @@ class ChainProblem:
         if len(self.moment_plane):
             bu, bv = self._field_plane()
             rows = self.moment_angle_rows
-            theta = (rows if self._sparse_rows is None else self._sparse_rows) @ q
+            theta = self._moment_rows_op @ q
             c, s = np.cos(theta), np.sin(theta)
             mu, mv = self.moment_plane[:, 0], self.moment_plane[:, 1]
             wu, wv = c * mu - s * mv, s * mu + c * mv  # the moments in the plane now
             e -= float(np.sum(bu * wu + bv * wv))
+            grad += self._moment_rows_op.T @ (bu * wv - bv * wu)
             if self._sparse_rows is not None:
-                r = self._sparse_rows
-                grad += r.T @ (bu * wv - bv * wu)
-                add_gram(hess, r, bu * wu + bv * wv)
+                add_gram(hess, self._sparse_rows, bu * wu + bv * wv)
             else:
-                grad += rows.T @ (bu * wv - bv * wu)
                 hess += (rows.T * (bu * wu + bv * wv)) @ rows
         if self.extra_energy is not None:
             e2, g2, h2 = self.extra_energy.derivatives(q)

@@ -21,6 +21,7 @@ import json
 import time
 
 from magbots import api
+from magbots.io import atomic_write_text
 from magbots.physics import build
 from magbots.scene import load_scene
 from magbots.stiffness import DEFAULT_STRAIN, stiffness_report
@@ -69,9 +70,7 @@ def main(argv: list[str] | None = None) -> int:
 
                 write_sweep_plot(f"{args.plots}/{scene}.png", full,
                                  f"{scene} ({joints} joints), balanced")
-    with open(args.output, "w") as f:
-        json.dump(out, f, indent=1)
-        f.write("\n")
+    atomic_write_text(args.output, json.dumps(out, indent=1) + "\n")  # whole or not at all
     return 0
 
 
