@@ -5,10 +5,16 @@ compression of the equilibrium shape at a fixed field, in kPa").
 Method: the equilibrium at the field is found first (magbots.statics_planar). Two rigid,
 frictionless platens normal to ``axis`` then touch the shape at its extremes along it (the
 segment boxes' in-plane corners within ``TOUCH_TOLERANCE_M`` of the extreme) and move in
-by half of strain x extent each: those corners' coordinates along the axis are held at the
-platens by equality constraints in the same Newton balance (field held fixed, the structure
-free to slide along the platens and to turn), valid while the touching set does not change
-(small strain; the reading at half the strain checks it). The reaction is the sum of the
+by half of strain x extent each: the touching corners' coordinates along the axis are held
+at the platens by equality constraints in the same Newton balance (field held fixed, the
+structure free to slide along the platens and to turn). The platens are unilateral: after
+each balance any other corner found past a platen is added to the held set, and a held
+corner the platen would have to pull is let go, and the balance is repeated until the set
+stands (at most ``MAX_PLATEN_PASSES``). Without that, a structure whose extremes differ by
+more than the touch tolerance (a lattice's rings in one column, a few micrometres apart)
+would be pushed at one ring only and the others would pass through the platen (measured:
+a 2 x 2 packed lattice's reading halved between ring gaps of 0.01 and 0.05 mm for that
+reason alone). The reaction is the sum of the
 constraint multipliers on one platen (the two agree at balance; their mean is reported);
 stress = reaction / (W x side), side = the structure's outer size at rest across the axis;
 stiffness = stress / strain. The compression is applied in ``RAMP_STEPS`` increments.
@@ -31,6 +37,10 @@ from magbots.statics_planar import PlanarStaticSolver
 
 TOUCH_TOLERANCE_M = 1e-6
 RAMP_STEPS = 4
+#: balances per ramp step while the platens' touching set changes (unilateral platens)
+MAX_PLATEN_PASSES = 8
+#: a held corner whose multiplier pulls by more than this (N) is let go
+PLATEN_PULL_TOLERANCE_N = 1e-9
 MAX_STRAIN = 0.1
 #: the CLI's default strain: the ring star's reading still moves by ~4 % per halving of
 #: the strain there (measured: 4.0, 5.1, 5.9, 6.4, 6.7 kPa at 0.02 ... 0.00125, fast preset)
@@ -130,22 +140,30 @@ def compress(
     # one touching corner per segment (two corners of one rigid segment would be redundant)
     left = _touching(platens, x, x < lo + TOUCH_TOLERANCE_M, lowest=True, data=solver.data)
     right = _touching(platens, x, x > hi - TOUCH_TOLERANCE_M, lowest=False, data=solver.data)
-    points = left + right
-    solver.hold_points(points, ax, np.array([lo] * len(left) + [hi] * len(right)))
+    solver.hold_points(left + right, ax, _targets(left, right, lo, hi))
     converged = base.converged
     work, previous_force, previous_delta = 0.0, 0.0, 0.0
     n_closure = 2 * len(solver.closures)
     try:
         for k in range(1, RAMP_STEPS + 1):
             delta = strain * extent * k / RAMP_STEPS
-            solver.set_hold_targets(np.array([lo + delta / 2.0] * len(left)
-                                             + [hi - delta / 2.0] * len(right)))
-            r = solver.solve(field_T)
-            converged = converged and r.converged and r.method.startswith("newton")
-            warnings += r.warnings
-            mu = solver.multipliers[n_closure:]
-            push_left, push_right = float(np.sum(mu[: len(left)])), float(-np.sum(mu[len(left) :]))
-            force = 0.5 * (push_left + push_right)
+            left_at, right_at = lo + delta / 2.0, hi - delta / 2.0
+            for _ in range(MAX_PLATEN_PASSES):
+                solver.set_hold_targets(_targets(left, right, left_at, right_at))
+                r = solver.solve(field_T)
+                converged = converged and r.converged and r.method.startswith("newton")
+                warnings += r.warnings
+                mu = solver.multipliers[n_closure:]
+                push = np.concatenate([mu[: len(left)], -mu[len(left) :]])
+                left, right, changed = _platen_set(platens, solver.data, left, right, push[: len(left)],
+                                                   push[len(left) :], left_at, right_at)
+                if not changed:
+                    break
+                solver.hold_points(left + right, ax, _targets(left, right, left_at, right_at))
+            else:
+                converged = False
+                warnings.append(f"the platens' touching set still changed after {MAX_PLATEN_PASSES} balances")
+            force = 0.5 * float(np.sum(push))
             work += 0.5 * (force + previous_force) * (delta - previous_delta)
             previous_force, previous_delta = force, delta
         energy1 = _total_energy(built, solver)
@@ -173,12 +191,36 @@ def compress(
     )
 
 
+def _targets(left: list, right: list, left_at: float, right_at: float) -> np.ndarray:
+    """The held corners' platen coordinates, left ones first."""
+    return np.array([left_at] * len(left) + [right_at] * len(right))
+
+
+def _platen_set(platens: _Platens, data: mujoco.MjData, left: list, right: list,
+                push_left: np.ndarray, push_right: np.ndarray, left_at: float,
+                right_at: float) -> tuple[list, list, bool]:
+    """The platens' next touching set: held corners the platen pulls (push below
+    -``PLATEN_PULL_TOLERANCE_N``) let go, corners past a platen (beyond the touch tolerance)
+    added; ``changed`` when either happened."""
+    keep_left = [p for p, f in zip(left, push_left, strict=True) if f >= -PLATEN_PULL_TOLERANCE_N]
+    keep_right = [p for p, f in zip(right, push_right, strict=True) if f >= -PLATEN_PULL_TOLERANCE_N]
+    x = platens.corners(data)[..., platens.axis]
+    add_left = _touching(platens, x, x < left_at - TOUCH_TOLERANCE_M, lowest=True, data=data,
+                         held=left)
+    add_right = _touching(platens, x, x > right_at + TOUCH_TOLERANCE_M, lowest=False, data=data,
+                          held=right)
+    changed = bool(add_left or add_right) or len(keep_left) < len(left) or len(keep_right) < len(right)
+    return keep_left + add_left, keep_right + add_right, changed
+
+
 def _touching(platens: _Platens, x: np.ndarray, mask: np.ndarray, lowest: bool,
-              data: mujoco.MjData) -> list:
+              data: mujoco.MjData, held: list | None = None) -> list:
     """(body, local corner) of each segment that touches: its most extreme corner; corners of
-    two segments that are one point (a joint's vertex) count once (a repeated constraint)."""
-    out, seen = [], []
+    two segments that are one point (a joint's vertex) count once (a repeated constraint),
+    and so do corners at a point already ``held``."""
+    out = []
     points = platens.corners(data)
+    seen = [data.xpos[b] + data.xmat[b].reshape(3, 3) @ local for b, local in (held or [])]
     for i in np.flatnonzero(mask.any(axis=1)):
         k = int(np.argmin(x[i]) if lowest else np.argmax(x[i]))
         p = points[i, k]
@@ -206,6 +248,16 @@ def stiffness_report(built: BuiltModel, field_mT: float, axis: str, strain: floa
             f"stiffness at strain {strain:g} and {strain / 2:g} differ by {spread:.1%}: "
             "not in the linear (small-strain) range"
         )
+    scale = max(abs(main.work_J), abs(main.energy_change_J), 1e-300)
+    mismatch = abs(main.work_J - main.energy_change_J) / scale
+    if mismatch > WORK_AGREEMENT:
+        why = ("; the magnetic interaction's force and energy are separate quadratures"
+               if built.interaction is not None else "")
+        warnings.append(
+            f"the platens' work and the energy stored differ by {mismatch:.0%}: the compression "
+            f"did not follow one smooth balance (a jump to another state, or a contact or platen "
+            f"set that changed within a ramp step){why}"
+        )
     return {
         "scene": built.scene.name,
         "field_mT": field_mT,
@@ -229,3 +281,6 @@ def stiffness_report(built: BuiltModel, field_mT: float, axis: str, strain: floa
 
 #: the half-strain reading must agree to this for the reading to count as linear
 STRAIN_AGREEMENT = 0.1
+#: the platens' work (trapezoid over the ramp) and the stored energy change must agree to
+#: this, or the reading is flagged (the identity tests/test_stiffness.py checks to 2 %)
+WORK_AGREEMENT = 0.1

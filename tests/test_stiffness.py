@@ -4,6 +4,7 @@ discretization, and bad strains are refused."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import pytest
@@ -69,3 +70,43 @@ def test_flower_is_softer_than_star(fast_ring):
     assert flower.converged and star.converged
     assert flower.work_J == pytest.approx(flower.energy_change_J, rel=0.02)
     assert 0 < flower.stiffness_kPa < 0.5 * star.stiffness_kPa
+
+
+def _packed_2x2(gap_m: float):
+    scene = load_scene("metamaterial-packed")
+    lattice = dataclasses.replace(scene.structure.lattice, rows=2, cols=2, ring_gap_m=gap_m)
+    return dataclasses.replace(scene, structure=dataclasses.replace(scene.structure, lattice=lattice))
+
+
+def test_platens_push_every_ring_they_reach():
+    """The platens are unilateral: on a 2 x 2 packed lattice at -10 mT the two rings of a
+    column reach their platen 0.6 um (ring gap 0.01 mm) or 2.8 um (0.05 mm) apart, beyond the
+    1 um touch tolerance in the second case. Both rings must be pushed either way, so that
+    the reading does not depend on the gap (it halved, 3.40 -> 1.62 kPa, when only the
+    first-touching ring was held and the other passed through the platen), and the work
+    still equals the energy stored."""
+    readings = {}
+    for gap in (1e-5, 5e-5):
+        built = build(_packed_2x2(gap), "fast")
+        c = compress(built, -10.0, "x", 0.0025)
+        assert c.converged, c.warnings
+        assert c.work_J == pytest.approx(c.energy_change_J, rel=0.02)
+        readings[gap] = c.stiffness_kPa
+    assert readings[5e-5] == pytest.approx(readings[1e-5], rel=0.05)
+
+
+def test_report_flags_work_that_does_not_match_the_energy(fast_ring, monkeypatch):
+    """A compression whose platen work and stored energy disagree (a jump on the way) is
+    reported with a warning, not silently."""
+    from magbots import stiffness
+
+    def fake(built, field_mT, axis, strain, solver=None):
+        return stiffness.Compression(strain, 1e-3, 1.0, 1.0, True, [], 0.03, 2e-6, -1e-6)
+
+    monkeypatch.setattr(stiffness, "compress", fake)
+    report = stiffness.stiffness_report(fast_ring, -10.0, "x", 0.0025)
+    assert any("work and the energy stored differ" in w for w in report["warnings"])
+    monkeypatch.setattr(stiffness, "compress", lambda b, f, a, s, solver=None: stiffness.Compression(
+        s, 1e-3, 1.0, 1.0, True, [], 0.03, 2e-6, 2.01e-6))
+    report = stiffness.stiffness_report(fast_ring, -10.0, "x", 0.0025)
+    assert not any("work and the energy stored differ" in w for w in report["warnings"])
