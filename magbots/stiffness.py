@@ -144,6 +144,7 @@ def compress(
     converged = base.converged
     work, previous_force, previous_delta = 0.0, 0.0, 0.0
     n_closure = 2 * len(solver.closures)
+    reached = strain
     try:
         for k in range(1, RAMP_STEPS + 1):
             delta = strain * extent * k / RAMP_STEPS
@@ -154,6 +155,8 @@ def compress(
                 converged = converged and r.converged and r.method.startswith("newton")
                 warnings += r.warnings
                 mu = solver.multipliers[n_closure:]
+                if not r.converged or len(mu) != len(left) + len(right):
+                    break  # a failed balance: its multipliers say nothing of this set
                 push = np.concatenate([mu[: len(left)], -mu[len(left) :]])
                 left, right, changed = _platen_set(platens, solver.data, left, right, push[: len(left)],
                                                    push[len(left) :], left_at, right_at)
@@ -163,6 +166,12 @@ def compress(
             else:
                 converged = False
                 warnings.append(f"the platens' touching set still changed after {MAX_PLATEN_PASSES} balances")
+            if not r.converged or len(mu) != len(left) + len(right):
+                converged = False
+                reached = previous_delta / extent
+                warnings.append(f"the compression's balance failed at strain {delta / extent:.3g}: "
+                                f"the reading is the last balanced step's (strain {reached:.3g})")
+                break
             force = 0.5 * float(np.sum(push))
             work += 0.5 * (force + previous_force) * (delta - previous_delta)
             previous_force, previous_delta = force, delta
@@ -182,7 +191,7 @@ def compress(
         strain,
         previous_force,
         stress,
-        stress / strain * 1e-3,
+        stress / reached * 1e-3 if reached > 0.0 else 0.0,
         bool(converged),
         warnings,
         extent,

@@ -110,3 +110,29 @@ def test_report_flags_work_that_does_not_match_the_energy(fast_ring, monkeypatch
         s, 1e-3, 1.0, 1.0, True, [], 0.03, 2e-6, 2.01e-6))
     report = stiffness.stiffness_report(fast_ring, -10.0, "x", 0.0025)
     assert not any("work and the energy stored differ" in w for w in report["warnings"])
+
+
+def test_a_failed_balance_stops_the_ramp_and_is_flagged(fast_ring):
+    """When a compression step's balance fails, the reading is the last balanced step's,
+    finite, flagged not converged with a warning naming the strain (not stale multipliers)."""
+    import numpy as np
+
+    from magbots.statics_planar import PlanarStaticSolver
+
+    solver = PlanarStaticSolver(fast_ring)
+    real, calls = solver.solve, []
+
+    def failing(field_T):
+        r = real(field_T)
+        calls.append(1)
+        if len(calls) == 4:  # the base solve, two ramp steps, then a failure
+            r = dataclasses.replace(r, converged=False)
+        return r
+
+    solver.solve = failing
+    c = compress(fast_ring, -10.0, "x", 0.0025, solver)
+    assert not c.converged
+    assert any("balance failed at strain" in w for w in c.warnings)
+    assert np.isfinite(c.stiffness_kPa) and c.stiffness_kPa > 0
+    good = compress(fast_ring, -10.0, "x", 0.0025 / 2)
+    assert c.stiffness_kPa == pytest.approx(good.stiffness_kPa, rel=0.05)
