@@ -64,6 +64,10 @@ class Compression:
     extent_m: float
     work_J: float
     energy_change_J: float
+    #: the state the structure settles in when the platens are withdrawn at the end, and how
+    #: far its energy lies below the equilibrium the test started from (J; ~0 when it returns)
+    unloaded_qpos: np.ndarray | None = None
+    unloaded_drop_J: float = 0.0
 
 
 class _Platens:
@@ -176,6 +180,12 @@ def compress(
             work += 0.5 * (force + previous_force) * (delta - previous_delta)
             previous_force, previous_delta = force, delta
         energy1 = _total_energy(built, solver)
+        # withdraw the platens: does the structure return to where it started?
+        solver.release_points()
+        solver.release_dofs([])
+        unloaded_qpos, drop = None, 0.0
+        if solver.solve(field_T).converged:
+            unloaded_qpos, drop = solver.data.qpos.copy(), energy0 - _total_energy(built, solver)
     finally:
         solver.release_points()
         solver.release_dofs([])
@@ -197,6 +207,8 @@ def compress(
         extent,
         work,
         energy1 - energy0,
+        unloaded_qpos,
+        drop,
     )
 
 
@@ -249,9 +261,25 @@ def stiffness_report(built: BuiltModel, field_mT: float, axis: str, strain: floa
     """The `magbots stiffness --json` object."""
     solver = PlanarStaticSolver(built)  # one solver: the second test starts at the equilibrium
     main = compress(built, field_mT, axis, strain, solver)
+    settled = []
+    for _ in range(SETTLE_PASSES):
+        if main.unloaded_qpos is None or main.unloaded_drop_J <= WORK_AGREEMENT * abs(main.work_J):
+            break
+        # the equilibrium found first was metastable: the compression released it into a lower
+        # state, which the platens' withdrawal left it in; measure that one instead
+        settled.append(main.unloaded_drop_J)
+        solver.data.qpos[:] = main.unloaded_qpos
+        mujoco.mj_forward(solver.model, solver.data)
+        main = compress(built, field_mT, axis, strain, solver)
     half = compress(built, field_mT, axis, strain / 2.0, solver)
     spread = abs(main.stiffness_kPa - half.stiffness_kPa) / max(abs(main.stiffness_kPa), 1e-300)
     warnings = list(dict.fromkeys(main.warnings + half.warnings))
+    if settled:
+        warnings.append(
+            "the equilibrium found first was metastable: the compression released it into a state "
+            + ", then ".join(f"{d * 1e3:.2e} mJ" for d in settled)
+            + " lower, and the reading is that state's"
+        )
     if spread > STRAIN_AGREEMENT:
         warnings.append(
             f"stiffness at strain {strain:g} and {strain / 2:g} differ by {spread:.1%}: "
@@ -293,3 +321,5 @@ STRAIN_AGREEMENT = 0.1
 #: the platens' work (trapezoid over the ramp) and the stored energy change must agree to
 #: this, or the reading is flagged (the identity tests/test_stiffness.py checks to 2 %)
 WORK_AGREEMENT = 0.1
+#: how many times a metastable start is replaced by the state the compression released it into
+SETTLE_PASSES = 2

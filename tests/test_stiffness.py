@@ -136,3 +136,17 @@ def test_a_failed_balance_stops_the_ramp_and_is_flagged(fast_ring):
     assert np.isfinite(c.stiffness_kPa) and c.stiffness_kPa > 0
     good = compress(fast_ring, -10.0, "x", 0.0025 / 2)
     assert c.stiffness_kPa == pytest.approx(good.stiffness_kPa, rel=0.05)
+
+
+def test_a_metastable_start_is_replaced_by_the_state_the_compression_finds(fast_ring):
+    """In the close-packed X (-30 mT) the equilibrium solved cold is one of several nearby
+    contact states: the first compression releases it into a lower one (the platens' work
+    and the stored energy then disagree by over 100 %). The report measures from the state
+    the structure settles in when the platens are withdrawn, says so, and its work equals
+    its energy change."""
+    from magbots.stiffness import stiffness_report
+
+    report = stiffness_report(fast_ring, -30.0, "x", 0.0025)
+    assert report["converged"], report["warnings"]
+    assert any("metastable" in w for w in report["warnings"])
+    assert report["work_mJ"] == pytest.approx(report["energy_change_mJ"], rel=0.05)
