@@ -189,3 +189,21 @@ def test_sss_is_a_near_mirror_image_with_the_fe_joints():
     assert amp[10.0] / amp[-10.0] == pytest.approx(1.0, rel=0.2)
     fitted = magbots.static("four-cell-sss", field_mT=10.0, joints="fitted").amplitude_mm
     assert fitted / amp[-10.0] < 0.8  # control: the fitted model is not (the xfail's case)
+
+
+def test_sweep_and_stiffness_take_the_joints_option(capsys):
+    """``magbots sweep`` and ``magbots stiffness`` take ``--joints`` too: the ring-outside star
+    at -10 mT closes further with the FE joints (area ratio 0.38 against 0.61 fitted) and is
+    far softer (1.1 against 5.9 kPa); a bad name exits 2 with one line."""
+    areas, stiff = {}, {}
+    for joints in ("fe", "fitted"):
+        assert main(["sweep", "ring-outside", "--from-mt", "0", "--to-mt", "-10", "--steps", "1",
+                     "--joints", joints, "--json"]) == 0
+        areas[joints] = json.loads(capsys.readouterr().out)["points"][-1]["area_ratio"]
+        assert main(["stiffness", "ring-outside", "--field-mt", "-10", "--joints", joints, "--json"]) == 0
+        stiff[joints] = json.loads(capsys.readouterr().out)["effective_stiffness_kPa"]
+    assert areas["fe"] == pytest.approx(0.384, abs=0.01) and areas["fitted"] == pytest.approx(0.608, abs=0.01)
+    assert stiff["fitted"] > 4 * stiff["fe"]
+    rc = main(["stiffness", "ring-outside", "--field-mt", "-10", "--joints", "nope"])
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "joints = 'nope'" in err

@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import argparse
 
-from magbots.commands._common import add_preset, emit, field_mT
+from magbots import api
+from magbots.commands._common import add_joints, add_preset, emit, field_mT
 from magbots.physics import build
-from magbots.scene import load_scene
 from magbots.stiffness import DEFAULT_STRAIN, MAX_STRAIN, stiffness_report
 
 NAME = "stiffness"
@@ -43,11 +43,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"nominal compression strain in (0, {MAX_STRAIN:g}] (default {DEFAULT_STRAIN:g})",
     )
     add_preset(parser)
+    add_joints(parser)
     parser.add_argument("--json", action="store_true", help="print the JSON result")
 
 
 def run(args: argparse.Namespace) -> int:
-    built = build(load_scene(args.scene), args.preset)
+    built = build(api.with_joint_model(args.scene, args.joints), args.preset)
     report = stiffness_report(built, args.field_mt, args.axis, args.strain)
     human = (
         f"{report['scene']} at {report['field_mT']:+.3g} mT, compressed along {report['axis']} by "

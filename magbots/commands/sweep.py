@@ -17,7 +17,7 @@ import csv
 import sys
 
 from magbots import api
-from magbots.commands._common import add_preset, check_output_path, emit, field_mT, positive_int
+from magbots.commands._common import add_joints, add_preset, check_output_path, emit, field_mT, positive_int
 from magbots.commands.static import add_method
 from magbots.io import atomic_path
 
@@ -47,6 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_preset(parser)
     add_method(parser)
+    add_joints(parser)
     parser.add_argument("--json", action="store_true", help='print {"points": [...]} as JSON')
     parser.add_argument("--csv", metavar="F", help="write a CSV table")
     parser.add_argument("--plot", metavar="F.png", help="write a plot of amplitude and energies "
@@ -64,9 +65,10 @@ def sweep_points(
     progress: bool = False,
     method: str = "auto",
     both_ways: bool = False,
+    joints: str | None = None,
 ) -> list[dict]:
     return api.sweep(scene_arg, start_mT, stop_mT, steps, preset, progress=progress,
-                     method=method, both_ways=both_ways).to_dict()["points"]
+                     method=method, both_ways=both_ways, joints=joints).to_dict()["points"]
 
 
 def write_csv(path: str, points: list[dict]) -> None:
@@ -124,6 +126,7 @@ def run(args: argparse.Namespace) -> int:
         args.scene, args.from_mt, args.to_mt, args.steps, args.preset, progress=sys.stderr.isatty(),
         method=args.method,
         both_ways=args.both_ways,
+        joints=args.joints,
     )
     if args.csv:
         write_csv(args.csv, points)
