@@ -34,8 +34,16 @@ from typing import Protocol
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse
+import scipy.sparse.linalg
 
-from magbots.statics_algebra import add_gram
+from magbots.statics_algebra import (
+    SPARSE_MIN_COLUMNS,
+    BorderedFactor,
+    SparseLowRank,
+    add_gram,
+    dense_rows,
+)
 
 #: Newton iterations per inner solve, outer multiplier updates, saddle escapes.
 MAX_INNER = 60
@@ -65,6 +73,10 @@ PENALTY_RATE = 0.1
 #: cheaper ones (null_space: pivoted QR; a saddle step: the lowest eigenpair only); the 1D
 #: chains (at most ~130 coordinates) stay below it
 QR_NULL_SPACE_MIN = 300
+#: Lanczos basis size and restarts of the lowest eigenpair of a lattice's Newton matrix
+#: (_lowest_eigenpair; ARPACK's defaults are 2k + 1 = 3 vectors and n x 10 restarts)
+LANCZOS_VECTORS = 20
+LANCZOS_RESTARTS = 300
 
 
 class StaticProblem(Protocol):
@@ -201,12 +213,24 @@ class _Eval:
         jac = problem.inequality_jacobian(q, active)
         grad = grad - jac.T @ lam_hat[active]
         hess = add_gram(hess - problem.inequality_curvature(q, lam_hat), jac, scale=rho)
+        # a lattice (SPARSE_MIN_COLUMNS free coordinates and more): the Hessian is held as
+        # its sparse part plus the dense rows' penalty rho a a^T (the rigid-turn hold),
+        # which would fill it (SparseLowRank; solved by _sparse_direction)
+        large = int(np.count_nonzero(free)) >= SPARSE_MIN_COLUMNS
+        low = np.zeros((0, int(np.count_nonzero(free))))
         if len(c):
             a = problem.equality_jacobian(q)
             grad = grad + a.T @ mu_hat
-            hess = add_gram(hess + problem.equality_curvature(q, mu_hat), a, scale=rho)
+            hess = hess + problem.equality_curvature(q, mu_hat)
+            full = dense_rows(a) if large else np.zeros(len(a), dtype=bool)
+            hess = add_gram(hess, a[~full], scale=rho)
+            low = a[full][:, free]
         self.grad = grad[free]
         self.hess = hess[np.ix_(free, free)]
+        if large:
+            upper = scipy.sparse.triu(scipy.sparse.csr_matrix(self.hess))
+            self.hess = SparseLowRank(upper + scipy.sparse.triu(upper, 1).T, low,
+                                      np.full(len(low), rho))
 
 
 def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
@@ -221,7 +245,10 @@ def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.nda
         gs = ev.grad * scale  # N m per coordinate
         if float(np.max(np.abs(gs), initial=0.0)) <= settings.force_tol_Nm:
             return q, it - 1, True
-        hs = ev.hess * np.outer(scale, scale)
+        if isinstance(ev.hess, SparseLowRank):
+            hs = ev.hess.scaled(scale)
+        else:
+            hs = ev.hess * np.outer(scale, scale)
         step, definite = _contact_aware_direction(problem, q, ev, lam, rho, settings, hs, gs)
         largest = float(np.max(np.abs(step), initial=0.0))
         if not math.isfinite(largest):
@@ -274,9 +301,12 @@ def _contact_aware_direction(problem: StaticProblem, q: np.ndarray, ev: _Eval, l
         joined = now
         if rows_all is None:
             rows_all = problem.inequality_jacobian(q, candidates)[:, free] * scale
+            if isinstance(hs, SparseLowRank):
+                rows_all = scipy.sparse.csr_matrix(rows_all)
         rows = rows_all[np.searchsorted(candidates, joined)]
-        step, _, _ = _direction(add_gram(hs.copy(), rows, scale=rho),
-                                           gs - rows.T @ (lam - rho * ev.g)[joined])
+        model = (hs.plus_gram(rows, rho) if isinstance(hs, SparseLowRank)
+                 else add_gram(hs.copy(), rows, scale=rho))
+        step, _, _ = _direction(model, gs - rows.T @ (lam - rho * ev.g)[joined])
     else:
         step = base  # the passes cycled: the plain step, and the line search
     if not (np.all(np.isfinite(step)) and float(gs @ step) < 0.0):
@@ -309,7 +339,11 @@ def _direction(hs: np.ndarray, gs: np.ndarray) -> tuple[np.ndarray, bool, float]
     Cholesky factorization succeeds (cheap, and each coordinate is shifted in its own
     units); near a stationary point (|step| under SADDLE_STEP), the absolute-eigenvalue
     Newton step plus the most negative curvature direction, which leaves a saddle.
-    Returns (step, definite, the smallest eigenvalue where it was computed, else 0)."""
+    Returns (step, definite, the smallest eigenvalue where it was computed, else 0).
+    A SparseLowRank matrix (a lattice) takes the same branches by sparse factorizations
+    (_sparse_direction)."""
+    if isinstance(hs, SparseLowRank):
+        return _sparse_direction(hs, gs)
     try:
         factor = scipy.linalg.cho_factor(hs, check_finite=False)
         return scipy.linalg.cho_solve(factor, -gs, check_finite=False), True, 0.0
@@ -342,15 +376,27 @@ def _direction(hs: np.ndarray, gs: np.ndarray) -> tuple[np.ndarray, bool, float]
     return step, False, float(w[0])
 
 
-def _large_saddle_step(hs: np.ndarray, gs: np.ndarray, step: np.ndarray
+def _large_saddle_step(hs, gs: np.ndarray, step: np.ndarray, below: float | None = None
                        ) -> tuple[np.ndarray, bool, float]:
     """_direction's saddle treatment for a large problem (more than QR_NULL_SPACE_MIN
     coordinates, a lattice): the shifted Newton step stands for the absolute-eigenvalue one
     and only the lowest eigenpair is computed (a full eigendecomposition of a 1000-square
     matrix cost seconds per iteration); the most negative curvature direction is added as
-    in _direction."""
-    w, v = scipy.linalg.eigh(hs, check_finite=False, subset_by_index=[0, 0])
-    top = float(np.max(np.abs(np.diag(hs)), initial=0.0))
+    in _direction. A SparseLowRank ``hs`` (with ``below``, a bound under its spectrum) gets
+    the eigenpair by shift-invert Lanczos (_lowest_eigenpair), the dense eigh where that
+    fails."""
+    pair = None
+    if isinstance(hs, SparseLowRank):
+        start = step if np.any(step) else np.ones(len(step))
+        pair = _lowest_eigenpair(hs, below, start) if below is not None else None
+        if pair is None:
+            hs = hs.dense()
+    if pair is None:
+        w, v = scipy.linalg.eigh(hs, check_finite=False, subset_by_index=[0, 0])
+    else:
+        w, v = np.array([pair[0]]), pair[1][:, None]
+    top = float(np.max(np.abs(hs.diagonal() if isinstance(hs, SparseLowRank) else np.diag(hs)),
+                       initial=0.0))
     floor = max(EIG_FLOOR * top, 1e-300)
     if w[0] < -floor:
         direction = v[:, 0]
@@ -358,6 +404,48 @@ def _large_saddle_step(hs: np.ndarray, gs: np.ndarray, step: np.ndarray
             direction = -direction
         step = step + SADDLE_STEP * direction / float(np.max(np.abs(direction)))
     return step, False, float(w[0])
+
+
+def _sparse_direction(hs: SparseLowRank, gs: np.ndarray) -> tuple[np.ndarray, bool, float]:
+    """_direction's branches for a lattice's SparseLowRank Newton matrix: a sparse
+    factorization (BorderedFactor) stands for each dense Cholesky (the plain one, then the
+    shift ladder), its inertia deciding definiteness; a small shifted step goes to
+    _large_saddle_step with the lower bound on the spectrum that the successful shift
+    gives. Where no shift succeeds, the dense matrix takes _direction's full treatment."""
+    factor = BorderedFactor(hs)
+    if factor.definite:
+        return factor.solve(-gs), True, 0.0
+    diagonal = np.maximum(np.abs(hs.diagonal()), EIG_FLOOR * hs.max_abs() + 1e-300)
+    for delta in SHIFTS:
+        factor = BorderedFactor(hs, delta * diagonal)
+        if not factor.definite:
+            continue
+        step = factor.solve(-gs)
+        if float(np.max(np.abs(step), initial=0.0)) >= SADDLE_STEP:
+            return step, False, 0.0
+        # hs + delta diag(diagonal) > 0, so every eigenvalue of hs exceeds -delta max(diagonal)
+        return _large_saddle_step(hs, gs, step, -delta * float(np.max(diagonal)))
+    return _direction(hs.dense(), gs)
+
+
+def _lowest_eigenpair(hs: SparseLowRank, below: float, start: np.ndarray
+                      ) -> tuple[float, np.ndarray] | None:
+    """The lowest eigenpair of ``hs`` by shift-invert Lanczos (ARPACK) about ``below``, a
+    value under its whole spectrum (so the eigenvalue nearest it is the lowest), solves by
+    the BorderedFactor of hs - below I; ``start`` the Lanczos start vector. None where
+    the factor is not definite or ARPACK does not converge."""
+    n = hs.shape[0]
+    factor = BorderedFactor(hs, np.full(n, -below))
+    if not factor.definite:
+        return None
+    op = scipy.sparse.linalg.LinearOperator((n, n), matvec=factor.solve, dtype=float)
+    a = scipy.sparse.linalg.LinearOperator((n, n), matvec=hs.__matmul__, dtype=float)
+    try:
+        w, v = scipy.sparse.linalg.eigsh(a, k=1, sigma=below, which="LM", OPinv=op, v0=start,
+                                         ncv=min(n, LANCZOS_VECTORS), maxiter=LANCZOS_RESTARTS)
+    except scipy.sparse.linalg.ArpackNoConvergence:
+        return None
+    return float(w[0]), v[:, 0]
 
 
 def reduced_stability(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,

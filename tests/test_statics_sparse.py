@@ -1,0 +1,166 @@
+"""The lattice's sparse Newton algebra (magbots.statics_algebra.SparseLowRank and
+BorderedFactor, magbots.statics_contact._sparse_direction): definiteness from the bordered
+matrix's inertia agrees with numpy's eigenvalues, solves and the lowest eigenpair agree with
+the dense ones, and on a 2 x 2 packed lattice (sparse path forced below its size threshold)
+every Newton direction equals the dense one."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import scipy.sparse
+
+from magbots import statics_algebra, statics_contact
+from magbots.statics_algebra import BorderedFactor, SparseLowRank
+
+
+def _random_case(seed: int, n: int = 40, rank: int = 1, shift: float = 0.0):
+    """A sparse symmetric S (a banded stiffness-like matrix with random couplings, its
+    diagonal moved by ``shift``) and ``rank`` dense rows with positive weights."""
+    rng = np.random.default_rng(seed)
+    s = scipy.sparse.random(n, n, density=0.08, random_state=rng).toarray()
+    s = s + s.T + np.diag(rng.uniform(0.5, 2.0, n) + shift)
+    rows = rng.normal(size=(rank, n))
+    weights = rng.uniform(0.5, 5.0, rank)
+    return SparseLowRank(scipy.sparse.csr_matrix(s), rows, weights), s, rows, weights
+
+
+@pytest.mark.parametrize("rank", [0, 1, 2])
+@pytest.mark.parametrize("seed", range(12))
+def test_bordered_inertia_matches_eigenvalues(seed, rank):
+    """For shifts that make S + U^T C U definite and indefinite (and S alone indefinite while
+    the sum is definite: the low-rank term lifts S's negative directions), BorderedFactor
+    says definite exactly where numpy's smallest eigenvalue is positive (away from zero by
+    1e-8 relative), and its solve equals numpy's to 1e-10 relative."""
+    shift = [-3.0, -1.0, -0.5, 0.0, 1.0, 3.0][seed % 6]
+    m, s, rows, weights = _random_case(seed, rank=rank, shift=shift)
+    dense = s + rows.T @ (rows * weights[:, None])
+    np.testing.assert_allclose(m.dense(), dense, rtol=0, atol=1e-12)
+    w = np.linalg.eigvalsh(dense)
+    assert abs(w[0]) > 1e-8 * np.max(np.abs(w))  # the case is decidable
+    factor = BorderedFactor(m)
+    assert factor.definite == bool(w[0] > 0.0), (w[0], factor.definite)
+    if factor.lu is not None:
+        b = np.random.default_rng(seed + 100).normal(size=len(s))
+        x = factor.solve(b)
+        np.testing.assert_allclose(x, np.linalg.solve(dense, b), rtol=1e-10,
+                                   atol=1e-10 * np.max(np.abs(np.linalg.solve(dense, b))))
+
+
+def test_low_rank_lifts_an_indefinite_sparse_part():
+    """S with one negative eigenvalue along u, S + c u u^T definite for c large: definite;
+    for c small: not. (The hold's penalty is what makes a lattice's matrix definite.)"""
+    n = 30
+    rng = np.random.default_rng(5)
+    u = rng.normal(size=n)
+    u /= np.linalg.norm(u)
+    s = np.eye(n) - 2.0 * np.outer(u, u)  # eigenvalue -1 along u, 1 elsewhere
+    s[np.abs(s) < 0.02] = 0.0  # sparse-ish; eigenvalues move a little
+    w_s = np.linalg.eigvalsh(s)
+    assert w_s[0] < -0.5 and w_s[1] > 0.5
+    for c, definite in ((10.0, True), (0.5, False)):
+        m = SparseLowRank(scipy.sparse.csr_matrix(s), u[None, :], np.array([c]))
+        assert bool(np.linalg.eigvalsh(m.dense())[0] > 0.0) == definite
+        assert BorderedFactor(m).definite == definite
+
+
+def test_sparse_low_rank_operations():
+    """@ (both sides), diagonal, max_abs (an upper bound, exact where attained on S's
+    pattern), scaled and plus_gram (sparse and dense rows) equal the dense matrix's."""
+    m, s, *_ = _random_case(7, rank=2)
+    dense = m.dense()
+    x = np.random.default_rng(1).normal(size=len(s))
+    np.testing.assert_allclose(m @ x, dense @ x, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(x @ m, x @ dense, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(m.diagonal(), np.diag(dense), rtol=1e-14)
+    assert m.max_abs() >= np.max(np.abs(dense)) * (1 - 1e-14)
+    assert m.max_abs() <= 2 * np.max(np.abs(dense))
+    scale = np.random.default_rng(2).uniform(0.1, 2.0, len(s))
+    np.testing.assert_allclose(m.scaled(scale).dense(), dense * np.outer(scale, scale),
+                               rtol=1e-13, atol=1e-13)
+    extra = np.zeros((3, len(s)))
+    extra[0, :3] = [1.0, -2.0, 0.5]
+    extra[1, 5:9] = 1.0
+    extra[2] = 0.3  # a dense row: joins the low-rank rows where the matrix is wide
+    for rows_in in (extra, scipy.sparse.csr_matrix(extra)):
+        np.testing.assert_allclose(m.plus_gram(rows_in, 2.5).dense(),
+                                   dense + 2.5 * extra.T @ extra, rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_sparse_direction_equals_dense(seed):
+    """_sparse_direction against _direction on the dense matrix: the same branch (definite
+    or not, the lowest eigenvalue where computed, to 1e-8 relative) and the same step to
+    1e-7 relative, for definite, shifted and saddle cases (n above QR_NULL_SPACE_MIN, so
+    the dense side is _large_saddle_step's eigh too)."""
+    n = statics_contact.QR_NULL_SPACE_MIN + 20
+    shift = [10.0, -0.3, -1e-3, -0.05][seed % 4]
+    m, *_ = _random_case(seed, n=n, rank=1 + seed % 2, shift=shift)
+    rng = np.random.default_rng(seed + 50)
+    gs = rng.normal(size=n) * (1e-4 if seed % 2 else 1.0)  # small: near-stationary (saddle)
+    dense = m.dense()
+    step_s, definite_s, w_s = statics_contact._sparse_direction(m, gs)
+    step_d, definite_d, w_d = statics_contact._direction(dense, gs)
+    assert definite_s == definite_d
+    assert w_s == pytest.approx(w_d, rel=1e-8, abs=1e-14)
+    np.testing.assert_allclose(step_s, step_d, rtol=0, atol=1e-7 * np.max(np.abs(step_d)))
+
+
+def test_sparse_direction_branches_are_covered():
+    """The cases above take every branch of the dense direction: plain Cholesky, a shifted
+    step, and the saddle's eigenpair (a test that cannot fail quietly by covering one)."""
+    seen = set()
+    n = statics_contact.QR_NULL_SPACE_MIN + 20
+    for seed in range(8):
+        shift = [10.0, -0.3, -1e-3, -0.05][seed % 4]
+        m, *_ = _random_case(seed, n=n, rank=1 + seed % 2, shift=shift)
+        gs = np.random.default_rng(seed + 50).normal(size=n) * (1e-4 if seed % 2 else 1.0)
+        _, definite, w0 = statics_contact._sparse_direction(m, gs)
+        seen.add("plain" if definite else ("saddle" if w0 != 0.0 else "shifted"))
+    assert seen == {"plain", "shifted", "saddle"}
+
+
+def test_small_lattice_sparse_directions_equal_dense(monkeypatch):
+    """A 2 x 2 packed lattice (under SPARSE_MIN_COLUMNS coordinates) solved at +30 mT
+    (balanced preset, from rest, as tests/test_lattice_contact.py's pushed lattice)
+    with the sparse path forced (threshold 100, and QR_NULL_SPACE_MIN so that the dense side
+    takes the same lowest-eigenpair saddle step): every Newton direction equals the dense
+    direction of the same matrix (definiteness, step to 1e-6 relative), and the solve
+    converges to a stable equilibrium with the area ratio of the dense path to 1e-6."""
+    from magbots import measure_2d
+    from magbots.physics import build
+    from magbots.scene import load_scene
+    from magbots.statics_planar import PlanarStaticSolver
+
+    scene = load_scene("metamaterial-packed")
+    lattice = dataclasses.replace(scene.structure.lattice, rows=2, cols=2)
+    scene = dataclasses.replace(scene, structure=dataclasses.replace(scene.structure, lattice=lattice))
+    field = np.array([0.0, 0.03, 0.0])
+    built = build(scene, "balanced")
+    dense_solver = PlanarStaticSolver(built, "newton")
+    assert dense_solver.solve(field).converged
+    dense_area = measure_2d.area_ratio(built, dense_solver.data)
+
+    monkeypatch.setattr(statics_contact, "SPARSE_MIN_COLUMNS", 100)
+    monkeypatch.setattr(statics_algebra, "SPARSE_MIN_COLUMNS", 100)
+    monkeypatch.setattr(statics_contact, "QR_NULL_SPACE_MIN", 100)
+    sparse_direction = statics_contact._sparse_direction
+    compared = []
+
+    def checked(hs, gs):
+        step, definite, w0 = sparse_direction(hs, gs)
+        step_d, definite_d, _ = statics_contact._direction(hs.dense(), gs)
+        compared.append((definite, definite_d,
+                         float(np.max(np.abs(step - step_d)) / max(np.max(np.abs(step_d)), 1e-300))))
+        return step, definite, w0
+
+    monkeypatch.setattr(statics_contact, "_sparse_direction", checked)
+    solver = PlanarStaticSolver(built, "newton")
+    result = solver.solve(field)
+    assert len(compared) > 10
+    assert all(a == b for a, b, _ in compared)
+    assert max(r for *_, r in compared) < 1e-6
+    assert result.converged and solver.energy_newton.last.stable
+    assert measure_2d.area_ratio(built, solver.data) == pytest.approx(dense_area, rel=1e-6)
