@@ -158,7 +158,7 @@ class BorderedFactor:
             k = scipy.sparse.bmat([[s, u.T], [u, scipy.sparse.diags(-1.0 / matrix.weights)]])
         else:
             k = s
-        self.definite, self.lu, self.n = False, None, n
+        self.definite, self.lu, self.n, self.negatives = False, None, n, None
         try:
             lu = scipy.sparse.linalg.splu(scipy.sparse.csc_matrix(k), permc_spec="MMD_AT_PLUS_A",
                                           diag_pivot_thresh=0.0, options={"SymmetricMode": True})
@@ -168,8 +168,9 @@ class BorderedFactor:
             return
         d = lu.U.diagonal()
         self.lu = lu
-        self.definite = bool(np.all(np.isfinite(d)) and np.all(d != 0.0)
-                             and int(np.sum(d < 0.0)) == r)
+        #: negative eigenvalues of M (Sylvester), where the pivots are finite and nonzero
+        self.negatives = int(np.sum(d < 0.0)) - r if np.all(np.isfinite(d)) and np.all(d != 0.0) else None
+        self.definite = self.negatives == 0
 
     def _apply(self, b: np.ndarray) -> np.ndarray:
         r = len(self.matrix.weights)

@@ -77,6 +77,9 @@ QR_NULL_SPACE_MIN = 300
 #: (_lowest_eigenpair; ARPACK's defaults are 2k + 1 = 3 vectors and n x 10 restarts)
 LANCZOS_VECTORS = 20
 LANCZOS_RESTARTS = 300
+#: Lanczos' relative residual tolerance and the factorizations tried for its shift
+LANCZOS_TOL = 1e-8
+LANCZOS_SHIFT_TRIES = 4
 
 
 class StaticProblem(Protocol):
@@ -430,23 +433,47 @@ def _sparse_direction(hs: SparseLowRank, gs: np.ndarray) -> tuple[np.ndarray, bo
 
 def _lowest_eigenpair(hs: SparseLowRank, below: float, start: np.ndarray
                       ) -> tuple[float, np.ndarray] | None:
-    """The lowest eigenpair of ``hs`` by shift-invert Lanczos (ARPACK) about ``below``, a
-    value under its whole spectrum (so the eigenvalue nearest it is the lowest), solves by
-    the BorderedFactor of hs - below I; ``start`` the Lanczos start vector. None where
-    the factor is not definite or ARPACK does not converge."""
+    """The lowest eigenpair of ``hs`` by shift-invert Lanczos (ARPACK) about a shift sigma
+    under its whole spectrum (so the eigenvalue nearest sigma is the lowest), solves by the
+    BorderedFactor of hs - sigma I; ``below`` is such a bound (from the shift ladder) and
+    ``start`` the Lanczos start vector. Lanczos converges at the rate the shifted spectrum
+    separates the lowest eigenvalue, so sigma is moved up towards it: from the last lowest
+    eigenvalue found (_LOWEST, the previous Newton step's) or from ``below``, a shift is
+    kept where the factor of hs - sigma I stays definite (Sylvester: no eigenvalue under
+    sigma), at most LANCZOS_SHIFT_TRIES factorizations. The eigenvalues of a lattice come in
+    clusters of nearly equal ones (identical rings): the residual tolerance LANCZOS_TOL
+    accepts any vector of such a cluster, as the dense eigh's choice among them is
+    rounding. None where no definite factor is found or ARPACK does not converge."""
     n = hs.shape[0]
-    factor = BorderedFactor(hs, np.full(n, -below))
-    if not factor.definite:
-        return None
+    factor, sigma = None, below
+    tries = [below]
+    if _LOWEST[0] is not None and below < _LOWEST[0] < 0.0:
+        tries = [f * _LOWEST[0] for f in (1.5, 4.0, 16.0) if f * _LOWEST[0] > below] + [below]
+    else:
+        tries = [below / 64.0, below / 8.0, below]
+    for s in tries[:LANCZOS_SHIFT_TRIES]:
+        trial = BorderedFactor(hs, np.full(n, -s))
+        if trial.definite:
+            factor, sigma = trial, s
+            break
+    if factor is None:
+        factor = BorderedFactor(hs, np.full(n, -below))
+        if not factor.definite:
+            return None
     op = scipy.sparse.linalg.LinearOperator((n, n), matvec=factor.solve, dtype=float)
     a = scipy.sparse.linalg.LinearOperator((n, n), matvec=hs.__matmul__, dtype=float)
     try:
-        w, v = scipy.sparse.linalg.eigsh(a, k=1, sigma=below, which="LM", OPinv=op, v0=start,
-                                         ncv=min(n, LANCZOS_VECTORS), maxiter=LANCZOS_RESTARTS)
+        w, v = scipy.sparse.linalg.eigsh(a, k=1, sigma=sigma, which="LM", OPinv=op, v0=start,
+                                         ncv=min(n, LANCZOS_VECTORS), maxiter=LANCZOS_RESTARTS,
+                                         tol=LANCZOS_TOL)
     except scipy.sparse.linalg.ArpackNoConvergence:
         return None
+    _LOWEST[0] = float(w[0])
     return float(w[0]), v[:, 0]
 
+
+#: the last lowest eigenvalue _lowest_eigenpair found: where the next shift is tried first
+_LOWEST: list[float | None] = [None]
 
 def reduced_stability(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
                       settings: Settings) -> tuple[bool, float, np.ndarray | None]:

@@ -178,9 +178,9 @@ def cost(scene: str, preset: str, fields: list[float]) -> list[dict]:
             branches["lowest_eigenpair"] += 1
         return step, definite, w0
 
-    def counted_saddle(hs, gs, step):
+    def counted_saddle(hs, gs, step, below=None):
         branches["lowest_eigenpair"] += 1
-        return saddle(hs, gs, step)
+        return saddle(hs, gs, step, below)
 
     statics_contact.solve, statics_contact._direction = counted_solve, counted_direction
     statics_contact._large_saddle_step = counted_saddle
