@@ -97,6 +97,59 @@ class SparseLowRank:
         self.rows = np.zeros((0, n)) if rows is None else np.asarray(rows, dtype=float)
         self.weights = np.zeros(0) if weights is None else np.asarray(weights, dtype=float)
         self.shape = (n, n)
+        self._bordered = None
+
+    def bordered(self) -> tuple[scipy.sparse.csc_matrix, np.ndarray]:
+        """The bordered matrix [[S, U^T], [U, -diag(1/c)]] (CSC, the border last) and the
+        positions of S's diagonal in its data; formed once per matrix. S's CSR arrays are
+        its CSC ones (S symmetric); where S does not store its whole diagonal, it is
+        stored first (explicit zeros)."""
+        if self._bordered is None:
+            n, r = self.shape[0], len(self.weights)
+            s = self.sparse
+            s.sort_indices()
+            column = np.repeat(np.arange(n), np.diff(s.indptr))
+            on = s.indices == column
+            if int(np.count_nonzero(on)) != n:  # a structurally missing diagonal entry
+                coo = s.tocoo()
+                s = scipy.sparse.csr_matrix(
+                    (np.concatenate([coo.data, np.zeros(n)]),
+                     (np.concatenate([coo.row, np.arange(n)]), np.concatenate([coo.col, np.arange(n)]))),
+                    shape=s.shape)
+                s.sum_duplicates()
+                column = np.repeat(np.arange(n), np.diff(s.indptr))
+                on = s.indices == column
+            k, j = np.nonzero(self.rows)  # border entries, row k of U at column j
+            order = np.lexsort((k, j))  # by column, then border row
+            k, j = k[order], j[order]
+            extra = np.bincount(j, minlength=n)  # border entries per column of S
+            before = np.concatenate([[0], np.cumsum(extra)])  # extra entries before column j
+            indptr = np.concatenate([s.indptr + before, [0] * r])
+            nnz_s = len(s.data)
+            total = nnz_s + 2 * len(k) + r
+            data, indices = np.empty(total), np.empty(total, dtype=np.int32)
+            pos_s = np.arange(nnz_s) + before[column]
+            data[pos_s], indices[pos_s] = s.data, s.indices
+            col_end = s.indptr[1:] + before[1:]  # end of column j in the new arrays
+            rank = np.arange(len(j)) - before[j]  # k's rank among column j's border entries
+            pos_b = col_end[j] - extra[j] + rank
+            data[pos_b], indices[pos_b] = self.rows[k, j], n + k
+            # the border columns n + k: U's row k, then its diagonal -1/c_k
+            start = nnz_s + len(k)
+            by_row = np.lexsort((j, k))
+            counts = np.bincount(k, minlength=r) + 1
+            indptr[n + 1:] = start + np.cumsum(counts)
+            indptr[n] = start
+            bk, bj = k[by_row], j[by_row]
+            first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+            row_start = np.concatenate([[0], np.cumsum(counts - 1)])  # U's row k in by_row
+            pos_u = start + first[bk] + np.arange(len(bk)) - row_start[bk]
+            data[pos_u], indices[pos_u] = self.rows[bk, bj], bj
+            pos_d = start + first + counts - 1
+            data[pos_d], indices[pos_d] = -1.0 / self.weights, n + np.arange(r)
+            bordered = scipy.sparse.csc_matrix((data, indices, indptr), shape=(n + r, n + r))
+            self._bordered = (bordered, pos_s[on])
+        return self._bordered
 
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
         return self.sparse @ x + self.rows.T @ (self.weights * (self.rows @ x))
@@ -152,16 +205,14 @@ class BorderedFactor:
     def __init__(self, matrix: SparseLowRank, shift: np.ndarray | None = None):
         self.matrix, n, r = matrix, matrix.shape[0], len(matrix.weights)
         self.shift = np.zeros(n) if shift is None else np.asarray(shift, dtype=float)
-        s = matrix.sparse + scipy.sparse.diags(self.shift) if shift is not None else matrix.sparse
-        if r:
-            u = scipy.sparse.csr_matrix(matrix.rows)
-            k = scipy.sparse.bmat([[s, u.T], [u, scipy.sparse.diags(-1.0 / matrix.weights)]])
-        else:
-            k = s
         self.definite, self.lu, self.n, self.negatives = False, None, n, None
+        k, diagonal = matrix.bordered()
+        data = k.data.copy()
+        data[diagonal] += self.shift
+        k = scipy.sparse.csc_matrix((data, k.indices, k.indptr), shape=k.shape)
         try:
-            lu = scipy.sparse.linalg.splu(scipy.sparse.csc_matrix(k), permc_spec="MMD_AT_PLUS_A",
-                                          diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+            lu = scipy.sparse.linalg.splu(k, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                                          options={"SymmetricMode": True})
         except RuntimeError:  # an exactly zero pivot
             return
         if not np.array_equal(lu.perm_r, lu.perm_c):  # rows pivoted: no inertia

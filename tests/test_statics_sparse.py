@@ -164,3 +164,22 @@ def test_small_lattice_sparse_directions_equal_dense(monkeypatch):
     assert max(r for *_, r in compared) < 1e-6
     assert result.converged and solver.energy_newton.last.stable
     assert measure_2d.area_ratio(built, solver.data) == pytest.approx(dense_area, rel=1e-6)
+
+
+@pytest.mark.parametrize("rank", [0, 1, 3])
+def test_bordered_matrix_layout(rank):
+    """SparseLowRank.bordered (built from S's arrays directly) equals the block matrix
+    [[S, U^T], [U, -diag(1/c)]], with its diagonal positions right, also where S leaves a
+    diagonal entry unstored (then stored as an explicit zero) and U's rows have zeros."""
+    m, s, rows, weights = _random_case(11, n=50, rank=rank)
+    s[4, 4] = 0.0
+    rows[:, ::3] = 0.0
+    m = SparseLowRank(scipy.sparse.csr_matrix(s), rows, weights)
+    assert m.sparse[4, 4] == 0.0 and 4 not in m.sparse[4].indices
+    k, diagonal = m.bordered()
+    u = scipy.sparse.csr_matrix(rows)
+    blocks = [[m.sparse, u.T], [u, scipy.sparse.diags(-1.0 / weights)]] if rank else [[m.sparse]]
+    np.testing.assert_array_equal(k.toarray(), scipy.sparse.bmat(blocks).toarray())
+    np.testing.assert_array_equal(k.indices[diagonal], np.arange(50))
+    column = np.repeat(np.arange(k.shape[1]), np.diff(k.indptr))
+    np.testing.assert_array_equal(column[diagonal], np.arange(50))
