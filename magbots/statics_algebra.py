@@ -97,7 +97,11 @@ class SparseLowRank:
         self.rows = np.zeros((0, n)) if rows is None else np.asarray(rows, dtype=float)
         self.weights = np.zeros(0) if weights is None else np.asarray(weights, dtype=float)
         self.shape = (n, n)
+        #: a fill-reducing order of the bordered matrix (new position -> old index), from
+        #: its first factorization; kept by plus_gram (a superset of the pattern)
+        self.order: np.ndarray | None = None
         self._bordered = None
+        self._permuted = None
 
     def bordered(self) -> tuple[scipy.sparse.csc_matrix, np.ndarray]:
         """The bordered matrix [[S, U^T], [U, -diag(1/c)]] (CSC, the border last) and the
@@ -151,6 +155,19 @@ class SparseLowRank:
             self._bordered = (bordered, pos_s[on])
         return self._bordered
 
+    def permuted(self) -> tuple[scipy.sparse.csc_matrix, np.ndarray, np.ndarray]:
+        """The bordered matrix in ``order`` (CSC), the positions of S's diagonal in its data
+        and their indices in S; formed once per matrix."""
+        if self._permuted is None:
+            k, _ = self.bordered()
+            order, n = self.order, self.shape[0]
+            kp = scipy.sparse.csc_matrix(k[order][:, order])
+            kp.sort_indices()
+            column = np.repeat(np.arange(kp.shape[1]), np.diff(kp.indptr))
+            positions = np.flatnonzero((kp.indices == column) & (order[column] < n))
+            self._permuted = (kp, positions, order[column[positions]])
+        return self._permuted
+
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
         return self.sparse @ x + self.rows.T @ (self.weights * (self.rows @ x))
 
@@ -185,7 +202,9 @@ class SparseLowRank:
             return self
         if scipy.sparse.issparse(rows):
             rows = scipy.sparse.csr_matrix(rows)
-            return SparseLowRank(self.sparse + scale * (rows.T @ rows), self.rows, self.weights)
+            out = SparseLowRank(self.sparse + scale * (rows.T @ rows), self.rows, self.weights)
+            out.order = self.order
+            return out
         full = dense_rows(rows) if rows.shape[1] >= SPARSE_MIN_COLUMNS else np.ones(len(rows), bool)
         sp = scipy.sparse.csr_matrix(rows[~full])
         return SparseLowRank(self.sparse + scale * (sp.T @ sp),
@@ -206,17 +225,27 @@ class BorderedFactor:
         self.matrix, n, r = matrix, matrix.shape[0], len(matrix.weights)
         self.shift = np.zeros(n) if shift is None else np.asarray(shift, dtype=float)
         self.definite, self.lu, self.n, self.negatives = False, None, n, None
-        k, diagonal = matrix.bordered()
-        data = k.data.copy()
-        data[diagonal] += self.shift
+        self.order = matrix.order
+        if self.order is not None:  # the order found before: no new ordering
+            k, positions, index = matrix.permuted()
+            data = k.data.copy()
+            data[positions] += self.shift[index]
+            spec = "NATURAL"
+        else:
+            k, positions = matrix.bordered()
+            data = k.data.copy()
+            data[positions] += self.shift
+            spec = "MMD_AT_PLUS_A"
         k = scipy.sparse.csc_matrix((data, k.indices, k.indptr), shape=k.shape)
         try:
-            lu = scipy.sparse.linalg.splu(k, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+            lu = scipy.sparse.linalg.splu(k, permc_spec=spec, diag_pivot_thresh=0.0,
                                           options={"SymmetricMode": True})
         except RuntimeError:  # an exactly zero pivot
             return
         if not np.array_equal(lu.perm_r, lu.perm_c):  # rows pivoted: no inertia
             return
+        if matrix.order is None:
+            matrix.order = np.argsort(lu.perm_c)
         d = lu.U.diagonal()
         self.lu = lu
         #: negative eigenvalues of M (Sylvester), where the pivots are finite and nonzero
@@ -225,7 +254,12 @@ class BorderedFactor:
 
     def _apply(self, b: np.ndarray) -> np.ndarray:
         r = len(self.matrix.weights)
-        return self.lu.solve(np.concatenate([b, np.zeros(r)]))[: self.n]
+        full = np.concatenate([b, np.zeros(r)])
+        if self.order is None:
+            return self.lu.solve(full)[: self.n]
+        x = np.empty_like(full)
+        x[self.order] = self.lu.solve(full[self.order])
+        return x[: self.n]
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         x = self._apply(b)

@@ -47,6 +47,18 @@ def test_bordered_inertia_matches_eigenvalues(seed, rank):
         x = factor.solve(b)
         np.testing.assert_allclose(x, np.linalg.solve(dense, b), rtol=1e-10,
                                    atol=1e-10 * np.max(np.abs(np.linalg.solve(dense, b))))
+    # a second factorization reuses the first one's order (m.order): shifted, the same
+    # agreement with numpy
+    assert (m.order is not None) == (factor.lu is not None)
+    shift = np.linspace(0.5, 1.5, len(s)) * (1.0 + abs(shift))
+    w = np.linalg.eigvalsh(dense + np.diag(shift))
+    again = BorderedFactor(m, shift)
+    assert again.definite == bool(w[0] > 0.0)
+    if again.lu is not None:
+        b = np.random.default_rng(seed + 200).normal(size=len(s))
+        expected = np.linalg.solve(dense + np.diag(shift), b)
+        np.testing.assert_allclose(again.solve(b), expected, rtol=1e-10,
+                                   atol=1e-10 * np.max(np.abs(expected)))
 
 
 def test_low_rank_lifts_an_indefinite_sparse_part():
