@@ -215,25 +215,40 @@ class _Eval:
         active = np.flatnonzero(self.active)
         jac = problem.inequality_jacobian(q, active)
         grad = grad - jac.T @ lam_hat[active]
-        hess = add_gram(hess - problem.inequality_curvature(q, lam_hat), jac, scale=rho)
-        # a lattice (SPARSE_MIN_COLUMNS free coordinates and more): the Hessian is held as
-        # its sparse part plus the dense rows' penalty rho a a^T (the rigid-turn hold),
-        # which would fill it (SparseLowRank; solved by _sparse_direction)
-        large = int(np.count_nonzero(free)) >= SPARSE_MIN_COLUMNS
-        low = np.zeros((0, int(np.count_nonzero(free))))
-        if len(c):
-            a = problem.equality_jacobian(q)
+        a = problem.equality_jacobian(q) if len(c) else None
+        if a is not None:
             grad = grad + a.T @ mu_hat
-            hess = hess + problem.equality_curvature(q, mu_hat)
-            full = dense_rows(a) if large else np.zeros(len(a), dtype=bool)
-            hess = add_gram(hess, a[~full], scale=rho)
-            low = a[full][:, free]
         self.grad = grad[free]
+        if int(np.count_nonzero(free)) >= SPARSE_MIN_COLUMNS:  # a lattice
+            self.hess = _sparse_hessian(problem, q, hess, jac, a, lam_hat, mu_hat, rho, free)
+            return
+        hess = add_gram(hess - problem.inequality_curvature(q, lam_hat), jac, scale=rho)
+        if a is not None:
+            hess = add_gram(hess + problem.equality_curvature(q, mu_hat), a, scale=rho)
         self.hess = hess[np.ix_(free, free)]
-        if large:
-            upper = scipy.sparse.triu(scipy.sparse.csr_matrix(self.hess))
-            self.hess = SparseLowRank(upper + scipy.sparse.triu(upper, 1).T, low,
-                                      np.full(len(low), rho))
+
+
+def _sparse_hessian(problem: StaticProblem, q: np.ndarray, hess: np.ndarray, jac: np.ndarray,
+                    a: np.ndarray | None, lam_hat: np.ndarray, mu_hat: np.ndarray, rho: float,
+                    free: np.ndarray) -> SparseLowRank:
+    """_Eval's Hessian of L on the free coordinates of a lattice (SPARSE_MIN_COLUMNS free
+    coordinates and more) as a SparseLowRank: the energy's and constraints' curvature (dense
+    from the problem, 5-8 % nonzero) and the penalty Gram terms rho J^T J, rho A^T A summed
+    sparse, except the dense rows of A (the rigid-turn hold's mean angle over every hinge),
+    whose rho a a^T would fill the matrix: they are the low-rank part. S is made exactly
+    symmetric from its upper triangle (the dense Cholesky reads that triangle too)."""
+    dense = hess - problem.inequality_curvature(q, lam_hat)
+    rows, low = [jac], np.zeros((0, int(np.count_nonzero(free))))
+    if a is not None:
+        dense += problem.equality_curvature(q, mu_hat)
+        full = dense_rows(a)
+        rows.append(a[~full])
+        low = a[full][:, free]
+    if not np.all(free):
+        dense = dense[np.ix_(free, free)]
+    gram = scipy.sparse.csr_matrix(np.vstack(rows)[:, free])
+    upper = scipy.sparse.triu(scipy.sparse.csr_matrix(dense) + rho * (gram.T @ gram), format="csr")
+    return SparseLowRank(upper + scipy.sparse.triu(upper, 1).T, low, np.full(len(low), rho))
 
 
 def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
