@@ -139,7 +139,9 @@ def test_small_lattice_sparse_directions_equal_dense(monkeypatch):
     (balanced preset, from rest, as tests/test_lattice_contact.py's pushed lattice)
     with the sparse path forced (threshold 100, and QR_NULL_SPACE_MIN so that the dense side
     takes the same lowest-eigenpair saddle step): every Newton direction equals the dense
-    direction of the same matrix (definiteness, step to 1e-6 relative), and the solve
+    direction of the same matrix (definiteness; the step to 1e-6 relative where it is a
+    linear solve, to 1e-4 where the lowest eigenvector is added, the eigenvalue to 1e-6
+    relative or eigh's absolute accuracy), and the solve
     converges to a stable equilibrium with the area ratio of the dense path to 1e-6."""
     from magbots import measure_2d
     from magbots.physics import build
@@ -163,17 +165,25 @@ def test_small_lattice_sparse_directions_equal_dense(monkeypatch):
 
     def checked(hs, gs):
         step, definite, w0 = sparse_direction(hs, gs)
-        step_d, definite_d, _ = statics_contact._direction(hs.dense(), gs)
-        compared.append((definite, definite_d,
-                         float(np.max(np.abs(step - step_d)) / max(np.max(np.abs(step_d)), 1e-300))))
+        step_d, definite_d, w0_d = statics_contact._direction(hs.dense(), gs)
+        compared.append((definite, definite_d, w0, w0_d,
+                         float(np.max(np.abs(step - step_d)) / max(np.max(np.abs(step_d)), 1e-300)),
+                         hs.max_abs()))
         return step, definite, w0
 
     monkeypatch.setattr(statics_contact, "_sparse_direction", checked)
     solver = PlanarStaticSolver(built, "newton")
     result = solver.solve(field)
-    assert len(compared) > 10
-    assert all(a == b for a, b, _ in compared)
-    assert max(r for *_, r in compared) < 1e-6
+    solves = [c for c in compared if c[3] == 0.0]  # plain or shifted: linear solves
+    saddles = [c for c in compared if c[3] != 0.0]  # the lowest eigenpair added
+    assert len(solves) > 10 and len(saddles) > 10
+    assert all(c[0] == c[1] for c in compared)
+    assert max(c[4] for c in solves) < 1e-6  # measured 2.8e-7
+    assert max(c[4] for c in saddles) < 1e-4  # measured 1.4e-5
+    # the lowest eigenvalue: to 1e-6 relative, or within the dense eigh's absolute accuracy
+    # (1e-12 x max |H|; one measured case, -8.69e-9 sparse / -8.60e-9 dense with max |H|
+    # 7.4e4, is the sparse one's by the inertia of hs - sigma I between the two)
+    assert all(abs(c[2] - c[3]) <= 1e-6 * abs(c[3]) + 1e-12 * c[5] for c in saddles)
     assert result.converged and solver.energy_newton.last.stable
     assert measure_2d.area_ratio(built, solver.data) == pytest.approx(dense_area, rel=1e-6)
 
