@@ -34,8 +34,16 @@ from typing import Protocol
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse
+import scipy.sparse.linalg
 
-from magbots.statics_algebra import add_gram
+from magbots.statics_algebra import (
+    SPARSE_MIN_COLUMNS,
+    BorderedFactor,
+    SparseLowRank,
+    add_gram,
+    dense_rows,
+)
 
 #: Newton iterations per inner solve, outer multiplier updates, saddle escapes.
 MAX_INNER = 60
@@ -65,6 +73,13 @@ PENALTY_RATE = 0.1
 #: cheaper ones (null_space: pivoted QR; a saddle step: the lowest eigenpair only); the 1D
 #: chains (at most ~130 coordinates) stay below it
 QR_NULL_SPACE_MIN = 300
+#: Lanczos basis size and restarts of the lowest eigenpair of a lattice's Newton matrix
+#: (_lowest_eigenpair; ARPACK's defaults are 2k + 1 = 3 vectors and n x 10 restarts)
+LANCZOS_VECTORS = 20
+LANCZOS_RESTARTS = 300
+#: Lanczos' relative residual tolerance and the factorizations tried for its shift
+LANCZOS_TOL = 1e-8
+LANCZOS_SHIFT_TRIES = 4
 
 
 class StaticProblem(Protocol):
@@ -200,13 +215,40 @@ class _Eval:
         active = np.flatnonzero(self.active)
         jac = problem.inequality_jacobian(q, active)
         grad = grad - jac.T @ lam_hat[active]
-        hess = add_gram(hess - problem.inequality_curvature(q, lam_hat), jac, scale=rho)
-        if len(c):
-            a = problem.equality_jacobian(q)
+        a = problem.equality_jacobian(q) if len(c) else None
+        if a is not None:
             grad = grad + a.T @ mu_hat
-            hess = add_gram(hess + problem.equality_curvature(q, mu_hat), a, scale=rho)
         self.grad = grad[free]
+        if int(np.count_nonzero(free)) >= SPARSE_MIN_COLUMNS:  # a lattice
+            self.hess = _sparse_hessian(problem, q, hess, jac, a, lam_hat, mu_hat, rho, free)
+            return
+        hess = add_gram(hess - problem.inequality_curvature(q, lam_hat), jac, scale=rho)
+        if a is not None:
+            hess = add_gram(hess + problem.equality_curvature(q, mu_hat), a, scale=rho)
         self.hess = hess[np.ix_(free, free)]
+
+
+def _sparse_hessian(problem: StaticProblem, q: np.ndarray, hess: np.ndarray, jac: np.ndarray,
+                    a: np.ndarray | None, lam_hat: np.ndarray, mu_hat: np.ndarray, rho: float,
+                    free: np.ndarray) -> SparseLowRank:
+    """_Eval's Hessian of L on the free coordinates of a lattice (SPARSE_MIN_COLUMNS free
+    coordinates and more) as a SparseLowRank: the energy's and constraints' curvature (dense
+    from the problem, 5-8 % nonzero) and the penalty Gram terms rho J^T J, rho A^T A summed
+    sparse, except the dense rows of A (the rigid-turn hold's mean angle over every hinge),
+    whose rho a a^T would fill the matrix: they are the low-rank part. S is made exactly
+    symmetric from its upper triangle (the dense Cholesky reads that triangle too)."""
+    dense = hess - problem.inequality_curvature(q, lam_hat)
+    rows, low = [jac], np.zeros((0, int(np.count_nonzero(free))))
+    if a is not None:
+        dense += problem.equality_curvature(q, mu_hat)
+        full = dense_rows(a)
+        rows.append(a[~full])
+        low = a[full][:, free]
+    if not np.all(free):
+        dense = dense[np.ix_(free, free)]
+    gram = scipy.sparse.csr_matrix(np.vstack(rows)[:, free])
+    upper = scipy.sparse.triu(scipy.sparse.csr_matrix(dense) + rho * (gram.T @ gram), format="csr")
+    return SparseLowRank(upper + scipy.sparse.triu(upper, 1).T, low, np.full(len(low), rho))
 
 
 def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
@@ -221,7 +263,10 @@ def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.nda
         gs = ev.grad * scale  # N m per coordinate
         if float(np.max(np.abs(gs), initial=0.0)) <= settings.force_tol_Nm:
             return q, it - 1, True
-        hs = ev.hess * np.outer(scale, scale)
+        if isinstance(ev.hess, SparseLowRank):
+            hs = ev.hess.scaled(scale)
+        else:
+            hs = ev.hess * np.outer(scale, scale)
         step, definite = _contact_aware_direction(problem, q, ev, lam, rho, settings, hs, gs)
         largest = float(np.max(np.abs(step), initial=0.0))
         if not math.isfinite(largest):
@@ -274,9 +319,12 @@ def _contact_aware_direction(problem: StaticProblem, q: np.ndarray, ev: _Eval, l
         joined = now
         if rows_all is None:
             rows_all = problem.inequality_jacobian(q, candidates)[:, free] * scale
+            if isinstance(hs, SparseLowRank):
+                rows_all = scipy.sparse.csr_matrix(rows_all)
         rows = rows_all[np.searchsorted(candidates, joined)]
-        step, _, _ = _direction(add_gram(hs.copy(), rows, scale=rho),
-                                           gs - rows.T @ (lam - rho * ev.g)[joined])
+        model = (hs.plus_gram(rows, rho) if isinstance(hs, SparseLowRank)
+                 else add_gram(hs.copy(), rows, scale=rho))
+        step, _, _ = _direction(model, gs - rows.T @ (lam - rho * ev.g)[joined])
     else:
         step = base  # the passes cycled: the plain step, and the line search
     if not (np.all(np.isfinite(step)) and float(gs @ step) < 0.0):
@@ -309,7 +357,11 @@ def _direction(hs: np.ndarray, gs: np.ndarray) -> tuple[np.ndarray, bool, float]
     Cholesky factorization succeeds (cheap, and each coordinate is shifted in its own
     units); near a stationary point (|step| under SADDLE_STEP), the absolute-eigenvalue
     Newton step plus the most negative curvature direction, which leaves a saddle.
-    Returns (step, definite, the smallest eigenvalue where it was computed, else 0)."""
+    Returns (step, definite, the smallest eigenvalue where it was computed, else 0).
+    A SparseLowRank matrix (a lattice) takes the same branches by sparse factorizations
+    (_sparse_direction)."""
+    if isinstance(hs, SparseLowRank):
+        return _sparse_direction(hs, gs)
     try:
         factor = scipy.linalg.cho_factor(hs, check_finite=False)
         return scipy.linalg.cho_solve(factor, -gs, check_finite=False), True, 0.0
@@ -342,15 +394,27 @@ def _direction(hs: np.ndarray, gs: np.ndarray) -> tuple[np.ndarray, bool, float]
     return step, False, float(w[0])
 
 
-def _large_saddle_step(hs: np.ndarray, gs: np.ndarray, step: np.ndarray
+def _large_saddle_step(hs, gs: np.ndarray, step: np.ndarray, below: float | None = None
                        ) -> tuple[np.ndarray, bool, float]:
     """_direction's saddle treatment for a large problem (more than QR_NULL_SPACE_MIN
     coordinates, a lattice): the shifted Newton step stands for the absolute-eigenvalue one
     and only the lowest eigenpair is computed (a full eigendecomposition of a 1000-square
     matrix cost seconds per iteration); the most negative curvature direction is added as
-    in _direction."""
-    w, v = scipy.linalg.eigh(hs, check_finite=False, subset_by_index=[0, 0])
-    top = float(np.max(np.abs(np.diag(hs)), initial=0.0))
+    in _direction. A SparseLowRank ``hs`` (with ``below``, a bound under its spectrum) gets
+    the eigenpair by shift-invert Lanczos (_lowest_eigenpair), the dense eigh where that
+    fails."""
+    pair = None
+    if isinstance(hs, SparseLowRank):
+        start = step if np.any(step) else np.ones(len(step))
+        pair = _lowest_eigenpair(hs, below, start) if below is not None else None
+        if pair is None:
+            hs = hs.dense()
+    if pair is None:
+        w, v = scipy.linalg.eigh(hs, check_finite=False, subset_by_index=[0, 0])
+    else:
+        w, v = np.array([pair[0]]), pair[1][:, None]
+    top = float(np.max(np.abs(hs.diagonal() if isinstance(hs, SparseLowRank) else np.diag(hs)),
+                       initial=0.0))
     floor = max(EIG_FLOOR * top, 1e-300)
     if w[0] < -floor:
         direction = v[:, 0]
@@ -359,6 +423,72 @@ def _large_saddle_step(hs: np.ndarray, gs: np.ndarray, step: np.ndarray
         step = step + SADDLE_STEP * direction / float(np.max(np.abs(direction)))
     return step, False, float(w[0])
 
+
+def _sparse_direction(hs: SparseLowRank, gs: np.ndarray) -> tuple[np.ndarray, bool, float]:
+    """_direction's branches for a lattice's SparseLowRank Newton matrix: a sparse
+    factorization (BorderedFactor) stands for each dense Cholesky (the plain one, then the
+    shift ladder), its inertia deciding definiteness; a small shifted step goes to
+    _large_saddle_step with the lower bound on the spectrum that the successful shift
+    gives. Where no shift succeeds, the dense matrix takes _direction's full treatment."""
+    factor = BorderedFactor(hs)
+    if factor.definite:
+        return factor.solve(-gs), True, 0.0
+    diagonal = np.maximum(np.abs(hs.diagonal()), EIG_FLOOR * hs.max_abs() + 1e-300)
+    for delta in SHIFTS:
+        factor = BorderedFactor(hs, delta * diagonal)
+        if not factor.definite:
+            continue
+        step = factor.solve(-gs)
+        if float(np.max(np.abs(step), initial=0.0)) >= SADDLE_STEP:
+            return step, False, 0.0
+        # hs + delta diag(diagonal) > 0, so every eigenvalue of hs exceeds -delta max(diagonal)
+        return _large_saddle_step(hs, gs, step, -delta * float(np.max(diagonal)))
+    return _direction(hs.dense(), gs)
+
+
+def _lowest_eigenpair(hs: SparseLowRank, below: float, start: np.ndarray
+                      ) -> tuple[float, np.ndarray] | None:
+    """The lowest eigenpair of ``hs`` by shift-invert Lanczos (ARPACK) about a shift sigma
+    under its whole spectrum (so the eigenvalue nearest sigma is the lowest), solves by the
+    BorderedFactor of hs - sigma I; ``below`` is such a bound (from the shift ladder) and
+    ``start`` the Lanczos start vector. Lanczos converges at the rate the shifted spectrum
+    separates the lowest eigenvalue, so sigma is moved up towards it: from the last lowest
+    eigenvalue found (_LOWEST, the previous Newton step's) or from ``below``, a shift is
+    kept where the factor of hs - sigma I stays definite (Sylvester: no eigenvalue under
+    sigma), at most LANCZOS_SHIFT_TRIES factorizations. The eigenvalues of a lattice come in
+    clusters of nearly equal ones (identical rings): the residual tolerance LANCZOS_TOL
+    accepts any vector of such a cluster, as the dense eigh's choice among them is
+    rounding. None where no definite factor is found or ARPACK does not converge."""
+    n = hs.shape[0]
+    factor, sigma = None, below
+    tries = [below]
+    if _LOWEST[0] is not None and below < _LOWEST[0] < 0.0:
+        tries = [f * _LOWEST[0] for f in (1.5, 4.0, 16.0) if f * _LOWEST[0] > below] + [below]
+    else:
+        tries = [below / 64.0, below / 8.0, below]
+    for s in tries[:LANCZOS_SHIFT_TRIES]:
+        trial = BorderedFactor(hs, np.full(n, -s))
+        if trial.definite:
+            factor, sigma = trial, s
+            break
+    if factor is None:
+        factor = BorderedFactor(hs, np.full(n, -below))
+        if not factor.definite:
+            return None
+    op = scipy.sparse.linalg.LinearOperator((n, n), matvec=factor.solve, dtype=float)
+    a = scipy.sparse.linalg.LinearOperator((n, n), matvec=hs.__matmul__, dtype=float)
+    try:
+        w, v = scipy.sparse.linalg.eigsh(a, k=1, sigma=sigma, which="LM", OPinv=op, v0=start,
+                                         ncv=min(n, LANCZOS_VECTORS), maxiter=LANCZOS_RESTARTS,
+                                         tol=LANCZOS_TOL)
+    except scipy.sparse.linalg.ArpackNoConvergence:
+        return None
+    _LOWEST[0] = float(w[0])
+    return float(w[0]), v[:, 0]
+
+
+#: the last lowest eigenvalue _lowest_eigenpair found: where the next shift is tried first
+_LOWEST: list[float | None] = [None]
 
 def reduced_stability(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
                       settings: Settings) -> tuple[bool, float, np.ndarray | None]:
