@@ -274,3 +274,143 @@ class MagneticInteraction:
         for body, f, tau, point in self._targets(model, data):
             mujoco.mj_applyFT(model, data, f, tau, point, body, out)
         return out
+
+
+# the interaction as an energy of the cells' planar poses (the 2D energy Newton) ----------
+#: finite-difference steps in pose space for the gradient and the Hessian, in cell lengths
+#: (translations) and radians (turns): central differences of a smooth closed form, with
+#: truncation ~ step^2 (1e-10 and 1e-8 relative) well above the rounding of the ~1e-4 J sums
+POSE_GRADIENT_STEP = 1e-5
+POSE_HESSIAN_STEP = 1e-4
+
+
+def _volume_grid() -> tuple[np.ndarray, np.ndarray]:
+    """energy_J's volume Gauss points (fractions of the dimensions) and weights."""
+    xs, wx = _gauss(VOLUME_POINTS[0])
+    zs, wz = _gauss(VOLUME_POINTS[1])
+    ys, wy = _gauss(VOLUME_POINTS[2])
+    grid = np.array([[x, y, z] for x in xs for z in zs for y in ys])
+    weights = np.array([a * c * b for a in wx for c in wz for b in wy])
+    return grid, weights
+
+
+@dataclass
+class PlanarInteractionEnergy:
+    """energy_J as a function of the cells' in-plane poses P = (c_u, c_v, theta) per cell
+    (the chord's middle and direction in the plane spanned by ``e1``, ``e2``; the face normal
+    is +-perp(chord), its sign per cell fixed at the reference pose; the out-of-plane
+    coordinate of each centre fixed too), with its exact pose gradient and Hessian up to the
+    central differences' truncation (POSE_GRADIENT_STEP, POSE_HESSIAN_STEP): every pair's
+    energy -integral M_t . B_s dV (the same volume quadrature) at the perturbed poses of its
+    two cells, all pairs and perturbations in one magpylib call."""
+
+    interaction: MagneticInteraction
+    e1: np.ndarray
+    e2: np.ndarray
+    normal_sign: np.ndarray  # (n,) ez = sign perp(ex)
+    height: np.ndarray  # (n,) the centres' out-of-plane coordinate (m)
+
+    @classmethod
+    def at(cls, interaction: MagneticInteraction, centres: np.ndarray, frames: np.ndarray,
+           e1: np.ndarray, e2: np.ndarray) -> PlanarInteractionEnergy:
+        """From the cells' poses (MagneticInteraction.poses) in a planar state."""
+        normal = np.cross(e1, e2)
+        ex, ez = frames[:, :, 0], frames[:, :, 2]
+        perp = np.cross(normal[None, :], ex)  # perp(ex) in the plane
+        sign = np.where(np.einsum("ij,ij->i", ez, perp) >= 0.0, 1.0, -1.0)
+        return cls(interaction, np.asarray(e1, float), np.asarray(e2, float), sign,
+                   centres @ normal)
+
+    # world poses of planar ones ---------------------------------------------------------------
+    def _world(self, cells: np.ndarray, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Centres (k, 3) and frames (k, 3, 3) of ``cells`` (k,) at planar poses (k, 3)."""
+        e1, e2 = self.e1, self.e2
+        normal = np.cross(e1, e2)
+        c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+        ex = c[:, None] * e1 + s[:, None] * e2
+        ez = self.normal_sign[cells, None] * (-s[:, None] * e1 + c[:, None] * e2)
+        ey = np.cross(ez, ex)
+        centres = pose[:, :1] * e1 + pose[:, 1:2] * e2 + self.height[cells, None] * normal
+        return centres, np.stack([ex, ey, ez], axis=2)
+
+    def _pair_energies(self, src: np.ndarray, tgt: np.ndarray, ps: np.ndarray,
+                       pt: np.ndarray) -> np.ndarray:
+        """-integral M_t . B_s dV (J) of each (source, target) at planar poses (k, 3) each."""
+        inter = self.interaction
+        if not hasattr(self, "_grid"):
+            self._grid = _volume_grid()
+            self._dims = np.array([c.dimensions_m for c in inter.cells])
+            self._mags = np.array([c.magnetization_A_per_m for c in inter.cells])
+        grid, weights = self._grid
+        g = len(grid)
+        cs, rs = self._world(src, ps)
+        ct, rt = self._world(tgt, pt)
+        dims_t = self._dims[tgt]
+        world = ct[:, None, :] + np.einsum("kij,kgj->kgi", rt, grid[None] * dims_t[:, None, :])
+        local = np.einsum("kji,kgj->kgi", rs, world - cs[:, None, :]).reshape(-1, 3)
+        b = _core().magnet_cuboid_Bfield(
+            local, np.repeat(self._dims[src], g, axis=0), np.repeat(MU0 * self._mags[src], g, axis=0))
+        b_src = b.reshape(-1, g, 3)  # in the source's frame
+        m_src = np.einsum("kji,kjl,kl->ki", rs, rt, self._mags[tgt])  # M_t in the source frame
+        return -np.prod(dims_t, axis=1) * np.einsum("g,kgi,ki->k", weights, b_src, m_src)
+
+    def pairs(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The interacting (source, target) pairs at planar poses (n, 3)."""
+        centres = np.zeros((len(pose), 3))
+        centres[:, :2] = pose[:, :2]
+        return self.interaction._pairs(centres)
+
+    def energy(self, pose: np.ndarray) -> float:
+        """energy_J at planar poses (n, 3)."""
+        s, t = self.pairs(pose)
+        if not len(s):
+            return 0.0
+        return 0.5 * float(np.sum(self._pair_energies(s, t, pose[s], pose[t])))
+
+    def derivatives(self, pose: np.ndarray, hessian: bool = True
+                    ) -> tuple[float, np.ndarray, np.ndarray | None]:
+        """(E, dE/dP (n, 3), d2E/dP2 (3n, 3n) or None): central differences of each pair's
+        energy in its two cells' six pose coordinates."""
+        n = len(pose)
+        s, t = self.pairs(pose)
+        grad = np.zeros((n, 3))
+        hess = np.zeros((3 * n, 3 * n)) if hessian else None
+        if not len(s):
+            return 0.0, grad, hess
+        length = float(np.max(self._dims_of()[:, 0]))
+        unit = np.array([length, length, 1.0] * 2)
+        hg, hh = POSE_GRADIENT_STEP * unit, POSE_HESSIAN_STEP * unit
+        # perturbations of the six coordinates (source u, v, theta, target u, v, theta)
+        eye = np.eye(6)
+        offsets = [np.zeros(6)]
+        offsets += [sign * hg[i] * eye[i] for i in range(6) for sign in (1.0, -1.0)]
+        if hessian:
+            offsets += [sign * hh[i] * eye[i] for i in range(6) for sign in (1.0, -1.0)]
+            offsets += [a * hh[i] * eye[i] + b * hh[j] * eye[j]
+                        for i in range(6) for j in range(i + 1, 6)
+                        for a, b in ((1, 1), (1, -1), (-1, 1), (-1, -1))]
+        offsets = np.array(offsets)  # (o, 6)
+        k, o = len(s), len(offsets)
+        ps = np.repeat(pose[s], o, axis=0) + np.tile(offsets[:, :3], (k, 1))
+        pt = np.repeat(pose[t], o, axis=0) + np.tile(offsets[:, 3:], (k, 1))
+        e = 0.5 * self._pair_energies(np.repeat(s, o), np.repeat(t, o), ps, pt).reshape(k, o)
+        e0 = e[:, 0]
+        g6 = (e[:, 1:13:2] - e[:, 2:13:2]) / (2.0 * hg)  # (k, 6)
+        np.add.at(grad, s, g6[:, :3])
+        np.add.at(grad, t, g6[:, 3:])
+        if hessian:
+            h6 = np.zeros((k, 6, 6))
+            diag = e[:, 13:25]
+            h6[:, range(6), range(6)] = (diag[:, 0::2] + diag[:, 1::2] - 2.0 * e0[:, None]) / hh**2
+            col = 25
+            for i in range(6):
+                for j in range(i + 1, 6):
+                    pp, pm, mp, mm = (e[:, col + c] for c in range(4))
+                    h6[:, i, j] = h6[:, j, i] = (pp - pm - mp + mm) / (4.0 * hh[i] * hh[j])
+                    col += 4
+            index = np.concatenate([3 * s[:, None] + np.arange(3), 3 * t[:, None] + np.arange(3)], axis=1)
+            np.add.at(hess, (index[:, :, None], index[:, None, :]), h6)
+        return float(np.sum(e0)), grad, hess
+
+    def _dims_of(self) -> np.ndarray:
+        return np.array([c.dimensions_m for c in self.interaction.cells])
