@@ -29,6 +29,7 @@ ChainProblem implements it for planar chains on a floor).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -37,6 +38,8 @@ import scipy.linalg
 
 from magbots.statics_algebra import add_gram
 
+#: what Settings.watch says of a trial point
+WATCH_OK, WATCH_INFEASIBLE, WATCH_RECHOOSE = 0, 1, 2
 #: Newton iterations per inner solve, outer multiplier updates, saddle escapes.
 MAX_INNER = 60
 MAX_OUTER = 25
@@ -103,6 +106,12 @@ class Settings:
         scale: (n,) coordinate scales (1 for angles, a length in m for slides).
         free: (n,) bool, the coordinates solved for (the others stay at q0).
         max_iterations: the budget of Newton iterations, all inner solves together.
+        watch: None, or a check of each Newton trial point q: WATCH_OK, WATCH_INFEASIBLE (the
+            line search shortens the step: e.g. it would push two cells through each other
+            where the inequalities chosen for this solve do not see them) or WATCH_RECHOOSE
+            (take the step, then stop: the solution says ``rechoose`` so that the caller
+            chooses its inequalities again there and solves on).
+        penalty_start: the soft start's ratio (0: PENALTY_START).
     """
 
     force_tol_Nm: float
@@ -111,6 +120,8 @@ class Settings:
     scale: np.ndarray
     free: np.ndarray
     max_iterations: int = MAX_INNER * MAX_OUTER
+    watch: Callable[[np.ndarray], int] | None = None
+    penalty_start: float = 0.0  # rho starts at penalty / this (0: PENALTY_START)
 
 
 @dataclass
@@ -129,22 +140,39 @@ class Solution:
     min_reduced_eigenvalue: float  # of the scaled reduced Hessian (< 0: unstable)
     escapes: int
     reason: str
+    rechoose: bool = False  # stopped where settings.watch asked for new inequalities
+    #: Newton steps taken where the Hessian was not positive definite (the start was not
+    #: in a minimum's basin: e.g. past a limit point, where a sweep's branch ended)
+    indefinite_steps: int = 0
 
 
 def solve(problem: StaticProblem, q0: np.ndarray, settings: Settings,
           lam0: np.ndarray | None = None, mu0: np.ndarray | None = None) -> Solution:
     """Minimize ``problem``'s energy from ``q0`` (see the module docstring)."""
+    stats = {"indefinite": 0}
+    sol = _solve(problem, q0, settings, lam0, mu0, stats)
+    sol.indefinite_steps = stats["indefinite"]
+    return sol
+
+
+def _solve(problem: StaticProblem, q0: np.ndarray, settings: Settings, lam0: np.ndarray | None,
+           mu0: np.ndarray | None, stats: dict) -> Solution:
     q = np.array(q0, dtype=float)
     free = settings.free
     m, k = len(problem.inequalities(q)), len(problem.equalities(q))
     lam = np.zeros(m) if lam0 is None or len(lam0) != m else np.maximum(lam0, 0.0)
     mu = np.zeros(k) if mu0 is None or len(mu0) != k else np.array(mu0, dtype=float)
-    rho = settings.penalty_N_per_m / PENALTY_START
+    rho = settings.penalty_N_per_m / (settings.penalty_start or PENALTY_START)
     iterations, escapes, previous_violation = 0, 0, math.inf
     for outer in range(1, MAX_OUTER + 1):
         budget = min(MAX_INNER, settings.max_iterations - iterations)
-        q, n_inner, ok = _minimize(problem, q, lam, mu, rho, settings, budget)
+        q, n_inner, ok = _minimize(problem, q, lam, mu, rho, settings, budget, stats)
         iterations += n_inner
+        if ok is None:
+            sol = _finish(problem, q, lam, mu, settings, iterations, outer, escapes, False,
+                          "new inequalities to choose (settings.watch)")
+            sol.rechoose = True
+            return sol
         if not ok:
             return _finish(problem, q, lam, mu, settings, iterations, outer, escapes, False,
                            f"the inner Newton solve did not converge in {n_inner} iterations"
@@ -210,10 +238,11 @@ class _Eval:
 
 
 def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
-              rho: float, settings: Settings, budget: int = MAX_INNER
-              ) -> tuple[np.ndarray, int, bool]:
+              rho: float, settings: Settings, budget: int = MAX_INNER,
+              stats: dict | None = None) -> tuple[np.ndarray, int, bool | None]:
     """Newton on L(.; lam, mu) over the free coordinates from q, at most ``budget``
-    iterations; (q, iterations, converged)."""
+    iterations; (q, iterations, converged; None: stopped where settings.watch asked);
+    ``stats["indefinite"]`` counts the steps taken on a Hessian not positive definite."""
     free, scale = settings.free, settings.scale[settings.free]
     q = q.copy()
     for it in range(1, budget + 1):
@@ -227,16 +256,29 @@ def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.nda
         if not math.isfinite(largest):
             return q, it, False
         trial = q.copy()
+        watch = settings.watch
         if definite and largest < 1e-4:  # the quadratic region: take the full step
             trial[free] += step * scale
-            q = trial
-            continue
-        slope = float(gs @ step) + min(0.0, 0.5 * float(step @ hs @ step)) * (not definite)
+            verdict = WATCH_OK if watch is None else watch(trial)
+            if verdict != WATCH_INFEASIBLE:
+                q = trial
+                if verdict == WATCH_RECHOOSE:
+                    return q, it, None
+                continue
+        # Armijo on the quadratic model's decrease; along a direction of negative curvature
+        # its curvature part scales with alpha^2 (not alpha: a large negative curvature
+        # would otherwise ask more decrease of a short step than its slope gives)
+        slope = float(gs @ step)
+        bend = min(0.0, 0.5 * float(step @ hs @ step)) * (not definite)
         alpha, accepted = 1.0, False
         for _ in range(MAX_HALVINGS):
             trial[free] = q[free] + alpha * step * scale
+            verdict = WATCH_OK if watch is None else watch(trial)
+            if verdict == WATCH_INFEASIBLE:
+                alpha *= 0.5
+                continue
             value = _Eval(problem, trial, lam, mu, rho, free, derivatives=False).value
-            if value <= ev.value + ARMIJO * alpha * min(slope, 0.0):
+            if value <= ev.value + ARMIJO * min(alpha * slope + alpha**2 * bend, 0.0):
                 accepted = True
                 break
             alpha *= 0.5
@@ -245,6 +287,10 @@ def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.nda
             # is still well above tolerance
             return q, it, float(np.max(np.abs(gs))) <= 1e3 * settings.force_tol_Nm
         q = trial.copy()
+        if stats is not None and not definite:
+            stats["indefinite"] += 1
+        if verdict == WATCH_RECHOOSE:
+            return q, it, None
     ev = _Eval(problem, q, lam, mu, rho, free)
     return q, max(budget, 0), float(np.max(np.abs(ev.grad * scale), initial=0.0)) <= settings.force_tol_Nm
 
