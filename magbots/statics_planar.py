@@ -87,10 +87,22 @@ AT_REST_J = 1e-6
 GAP_TOLERANCE_M = 1e-9
 CONTACT_REACH_FACTOR = 0.5
 CONTACT_ROUNDS = 4
+#: with the magnetic interaction, the new choices of candidates within one solve
+#: (_EnergyNewton._watch)
+RECHOOSE_ROUNDS = 200
+#: with the magnetic interaction, the contact penalty's soft start (statics_contact's
+#: PENALTY_START is 1e4): the attraction does not soften with the penalty, and at 1e4 it
+#: pressed ring-mixed's cells 0.26 mm (of 2 mm) into each other, where the interaction's
+#: volume points enter the other cell and the line search stalls (measured: 1e4 fails at
+#: 1.78 mT, 1e3 converges; 1 fails before the fold)
+INTERACTION_PENALTY_START = 1e3
 #: with cell contact, the largest field step (T) the energy solve takes in one go
 #: (docs/metamaterials.md, "Cell contact in the lattices")
 CONTACT_FIELD_STEP_T = 0.01
-#: fixed-point rounds of the magnetic interaction's load per energy solve
+#: how the energy solve takes the magnetic interaction: "energy" (an energy term with its
+#: exact gradient and Hessian, _InteractionEnergy) or "fixed-point" (the surface-charge
+#: force as a load refreshed to a fixed point, INTERACTION_ROUNDS at most per solve)
+INTERACTION_MODEL = "energy"
 INTERACTION_ROUNDS = 30
 
 
@@ -105,6 +117,76 @@ class _FixedLoad:
 
     def derivatives(self, q: np.ndarray) -> tuple[float, np.ndarray, None]:
         return -float(self.force @ q), -self.force, None
+
+
+
+class _InteractionEnergy:
+    """The magnetic interaction as an energy term of the ChainProblem (``extra_energy``):
+    E(q) = energy_J at the cells' poses P(q) (magnetic_interaction.PlanarInteractionEnergy:
+    the chord's middle c = (s + e) / 2 and direction theta = atan2(e - s) of each cell, s
+    its first segment's origin, e its last segment's far end), dE/dq = J^T dE/dP and
+    d2E/dq2 = J^T d2E/dP2 J + sum dE/dP . d2P/dq2 (the points' curvature from
+    PointSet.weighted_hessian, the angle's from atan2's second derivatives): the gradient is
+    the exact derivative of the energy (up to the pose differences' truncation), so the
+    energy Newton's line search and stability test see the interaction."""
+
+    def __init__(self, interaction, kinematics, model: mujoco.MjModel, ref: mujoco.MjData):
+        from magbots.physics.magnetic_interaction import PlanarInteractionEnergy
+
+        cells = interaction.cells
+        bodies, points = [], []
+        for c in cells:
+            last = ref.xmat[c.bodies[-1]].reshape(3, 3)
+            bodies += [c.bodies[0], c.bodies[-1]]
+            points += [ref.xpos[c.bodies[0]].copy(), ref.xpos[c.bodies[-1]] + last[:, 0] * c.last_length_m]
+        self.points = kinematics.points(np.array(bodies), np.array(points))
+        centres, frames = interaction.poses(ref)
+        self.pose_energy = PlanarInteractionEnergy.at(interaction, centres, frames,
+                                                      kinematics.e1, kinematics.e2)
+        self.n = len(cells)
+        self._cache: tuple[bytes, tuple] | None = None
+
+    def _pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p = self.points.positions(q).reshape(self.n, 2, 2)  # (cell, start/end, u/v)
+        d = p[:, 1] - p[:, 0]
+        pose = np.column_stack([0.5 * (p[:, 0] + p[:, 1]), np.arctan2(d[:, 1], d[:, 0])])
+        return pose, d
+
+    def energy(self, q: np.ndarray) -> float:
+        return self.pose_energy.energy(self._pose(q)[0])
+
+    def derivatives(self, q: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        key = q.tobytes()
+        if self._cache is not None and self._cache[0] == key:
+            return self._cache[1]
+        pose, d = self._pose(q)
+        e, g_pose, h_pose = self.pose_energy.derivatives(pose)
+        jac = self.points.jacobian(q).reshape(self.n, 2, 2, -1)  # (cell, s/e, u/v, nv)
+        jd = jac[:, 1] - jac[:, 0]  # (cell, 2, nv)
+        r2 = np.sum(d**2, axis=1)
+        dtheta_dd = np.column_stack([-d[:, 1], d[:, 0]]) / r2[:, None]  # (cell, 2)
+        rows = np.empty((self.n, 3, jac.shape[-1]))
+        rows[:, :2] = 0.5 * (jac[:, 0] + jac[:, 1])
+        rows[:, 2] = np.einsum("ci,cin->cn", dtheta_dd, jd)
+        rows = rows.reshape(3 * self.n, -1)
+        grad = rows.T @ g_pose.ravel()
+        hess = rows.T @ h_pose @ rows
+        # the pose map's own curvature: the points' (weights on s and e) and atan2's
+        gc, gt = g_pose[:, :2], g_pose[:, 2]
+        w = np.empty((self.n, 2, 2))
+        w[:, 0] = 0.5 * gc - gt[:, None] * dtheta_dd
+        w[:, 1] = 0.5 * gc + gt[:, None] * dtheta_dd
+        hess += self.points.weighted_hessian(q, w.reshape(-1, 2))
+        x, y = d[:, 0], d[:, 1]
+        r4 = r2**2
+        a = np.empty((self.n, 2, 2))
+        a[:, 0, 0], a[:, 1, 1] = 2.0 * x * y / r4, -2.0 * x * y / r4
+        a[:, 0, 1] = a[:, 1, 0] = (y**2 - x**2) / r4
+        hess += np.einsum("c,cin,cij,cjm->nm", gt, jd, a, jd)
+        hess = 0.5 * (hess + hess.T)
+        out = (e, grad, hess)
+        self._cache = (key, out)
+        return out
 
 
 class _EnergyNewton:
@@ -140,15 +222,20 @@ class _EnergyNewton:
         self._chosen: tuple[bytes, np.ndarray, np.ndarray] | None = None
         if built.scene.has("cell-contact"):
             self._contact_geometry()
-        # the magnetic interaction: its generalized force (surface-charge quadrature) is not
-        # the gradient of its energy_J (volume quadrature; 12 % apart on ring-inside at
-        # -30 mT), so it enters as a load held fixed during each energy solve and refreshed
-        # from the solution until it settles (a fixed-point iteration, see solve)
+        # the magnetic interaction: by default an energy term (_InteractionEnergy: energy_J
+        # with its exact gradient and Hessian); INTERACTION_MODEL "fixed-point": the
+        # surface-charge generalized force (not the gradient of energy_J: 12 % apart on
+        # ring-inside at -30 mT) as a load held fixed during each energy solve and
+        # refreshed from the solution until it settles (see solve)
         self.interaction = built.interaction
         self._load = _FixedLoad(np.zeros(m.nv))
+        self.interaction_model = INTERACTION_MODEL
         if self.interaction is not None:
             self._idata = mujoco.MjData(m)
-            self.problem.extra_energy = self._load
+            if self.interaction_model == "energy":
+                self.problem.extra_energy = _InteractionEnergy(self.interaction, self.kinematics, m, ref)
+            else:
+                self.problem.extra_energy = self._load
         self.fixed_slides = list(fixed_slides)
         #: the mean in-plane angle of the segments (rad per unit q)
         self._mean_angle_row = self.kinematics.body_angle_rows[
@@ -265,7 +352,7 @@ class _EnergyNewton:
         each solution until it changes by less than the force tolerance
         (INTERACTION_ROUNDS at most; the stability test then sees the structure's stiffness
         without the interaction's, a small part of it: docs/metamaterials.md)."""
-        if self.interaction is None:
+        if self.interaction is None or self.interaction_model == "energy":
             return self._solve_once(q0, field_T, tol, released, max_iterations)
         q, iterations = np.array(q0, dtype=float), 0
         force = self.interaction_force(q)
@@ -310,6 +397,7 @@ class _EnergyNewton:
             self._keep_contact_forces(sol)  # the turned solve starts from these
             more = self._solve_rounds(sol.q, settings, sol.mu[:-1])
             more.iterations += sol.iterations
+            more.indefinite_steps += sol.indefinite_steps
             sol = more
         if problem.linear is not None:
             sol.mu = sol.mu[:-1]  # the multipliers of the closures and holds only
@@ -333,17 +421,32 @@ class _EnergyNewton:
     def _solve_rounds(self, q: np.ndarray, settings: statics_contact.Settings,
                       mu0: np.ndarray | None) -> statics_contact.Solution:
         problem, sol, iterations = self.problem, None, 0
-        for _ in range(CONTACT_ROUNDS):
+        if self.outlines is not None and self.interaction is not None:
+            # the attraction can pull cells from afar into contact within one solve: stop
+            # where new candidates come within reach (and never step through a cell that
+            # the chosen candidates do not see), choose again there and solve on
+            settings.watch = self._watch
+            settings.penalty_start = INTERACTION_PENALTY_START
+        rounds, rechosen, indefinite = 0, 0, 0
+        while rounds < CONTACT_ROUNDS:
             keys = self._candidates(q)
             lam0 = np.array([self._lam.get(k, 0.0) for k in keys]) if keys else None
             sol = statics_contact.solve(problem, q, settings, lam0, mu0)
             iterations += sol.iterations
+            indefinite += sol.indefinite_steps
+            if sol.rechoose and rechosen < RECHOOSE_ROUNDS:
+                rechosen += 1
+                self._keep_contact_forces(sol)
+                q, mu0 = sol.q, sol.mu
+                continue
+            rounds += 1
             if not sol.converged or self.outlines is None:
                 break
             if self._settled(sol.q, keys):
                 break
             q = sol.q
         sol.iterations = iterations
+        sol.indefinite_steps = indefinite
         return sol
 
     def _candidate_pairs(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -362,6 +465,26 @@ class _EnergyNewton:
         self.problem.cells = CellContact(self.outlines, corner, face) if len(corner) else None
         self._keys = list(zip(corner.tolist(), face.tolist(), strict=True))
         return self._keys
+
+    def _watch(self, q: np.ndarray) -> int:
+        """settings.watch of the solves with the magnetic interaction: a candidate (corner,
+        face) at q outside the chosen ones that penetrates makes q infeasible; one that
+        does not asks for a new choice."""
+        corner, face = self._candidate_pairs(q)
+        known = set(self._keys)
+        new = np.array([k not in known for k in zip(corner.tolist(), face.tolist(), strict=True)],
+                       dtype=bool)
+        if not np.any(new):
+            return statics_contact.WATCH_OK
+        gaps = CellContact(self.outlines, corner[new], face[new]).values(q)
+        # a corner that is a candidate already (against another face: the inside corner's
+        # separating-axis face can change as it slides) is left to the end's _settled test
+        seen = np.isin(corner[new], [c for c, _ in self._keys])
+        if np.any(~seen & (gaps < -GAP_TOLERANCE_M)):
+            return statics_contact.WATCH_INFEASIBLE
+        if np.any(~seen | (gaps >= 0.0)):
+            return statics_contact.WATCH_RECHOOSE
+        return statics_contact.WATCH_OK
 
     def _settled(self, q: np.ndarray, keys: list[tuple[int, int]]) -> bool:
         """No candidate pair at q outside ``keys`` penetrates."""
@@ -813,11 +936,12 @@ class PlanarStaticSolver:
             first = max(1, math.ceil(float(np.linalg.norm(field_T - origin)) / CONTACT_FIELD_STEP_T - 1e-9))
         iterations = 0
         for n in (first, *[c for c in CONTINUATION_STEPS if c > first]):
-            q = start
+            q, indefinite = start, 0
             for k in range(1, n + 1):
                 sol = self.energy_newton.solve(q, origin + (field_T - origin) * k / n, tol,
                                                self._released, max_steps)
                 iterations += sol.iterations
+                indefinite += sol.indefinite_steps
                 if not sol.converged:
                     break
                 q = sol.q
@@ -843,7 +967,11 @@ class PlanarStaticSolver:
         if not state_is_finite(d):
             converged = False
             warnings.append("non-finite state after the energy Newton solve")
-        branch_lost = converged and sol.escapes > 0 and start_strain_J >= AT_REST_J
+        # the branch ended: Newton from it met an unstable balance and left it, or had to
+        # step on a Hessian that was not positive definite (the start was past a limit point,
+        # e.g. ring-mixed's octagon at 1.8 mT: no escape, the descent alone finds the cross)
+        branch_lost = (converged and (sol.escapes > 0 or indefinite > 0)
+                       and start_strain_J >= AT_REST_J)
         return PlanarResult(field_T.copy(), converged, int(sol.iterations),
                             self._newton_residual if converged else math.inf, warnings,
                             time.perf_counter() - t0, "newton", branch_lost=branch_lost)

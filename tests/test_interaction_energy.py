@@ -1,0 +1,72 @@
+"""The magnetic interaction as an energy term of the 2D energy Newton (issue 10,
+magbots.statics_planar._InteractionEnergy): its energy is energy_J, its gradient the
+derivative of that energy and its Hessian the derivative of that gradient, on a deformed
+ring (ring-inside at the balanced preset: 8 cells, 66 coordinates)."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+pytest.importorskip("magpylib")
+
+from magbots.physics import build
+from magbots.reports_2d import make_solver
+from magbots.scene import load_scene
+
+#: central-difference step in q (rad; m for the two root slides, scaled below)
+STEP = 1e-6
+
+
+@pytest.fixture(scope="module")
+def ring():
+    built = build(load_scene("ring-inside"))
+    solver = make_solver(built, "newton")
+    term = solver.energy_newton.problem.extra_energy
+    q = solver.model.qpos0.copy()
+    rng = np.random.default_rng(1)
+    q[built.hinge_dofs] += rng.uniform(-0.3, 0.3, len(built.hinge_dofs))
+    return built, solver, term, q
+
+
+def test_energy_is_energy_J(ring):
+    built, solver, term, q = ring
+    d = mujoco.MjData(solver.model)
+    d.qpos[:] = q
+    mujoco.mj_kinematics(solver.model, d)
+    assert term.energy(q) == pytest.approx(built.interaction.energy_J(d), rel=1e-12)
+    assert term.energy(q) < 0.0
+
+
+def test_gradient_is_the_energy_derivative(ring):
+    _, solver, term, q = ring
+    scale = solver.energy_newton.scale
+    _, grad, _ = term.derivatives(q)
+    fd = np.zeros_like(grad)
+    for i in range(len(q)):
+        h = STEP * scale[i]
+        qp, qm = q.copy(), q.copy()
+        qp[i] += h
+        qm[i] -= h
+        fd[i] = (term.energy(qp) - term.energy(qm)) / (2.0 * h)
+    g, f = grad * scale, fd * scale  # N m per coordinate
+    assert np.max(np.abs(g)) > 1e-5
+    assert np.max(np.abs(g - f)) <= 1e-6 * np.max(np.abs(g))  # measured 1.1e-9
+
+
+def test_hessian_is_symmetric_and_the_gradient_derivative(ring):
+    _, solver, term, q = ring
+    scale = solver.energy_newton.scale
+    _, _, hess = term.derivatives(q)
+    assert np.array_equal(hess, hess.T)
+    columns = range(0, len(q), 5)  # every fifth coordinate, the two root slides included
+    hs = hess * np.outer(scale, scale)
+    for i in columns:
+        h = STEP * scale[i]
+        qp, qm = q.copy(), q.copy()
+        qp[i] += h
+        qm[i] -= h
+        fd = (term.derivatives(qp)[1] - term.derivatives(qm)[1]) / (2.0 * h)
+        # measured 7e-6 of the largest entry (the pose differences' truncation)
+        assert np.max(np.abs(hs[:, i] - fd * scale * scale[i])) <= 1e-4 * np.max(np.abs(hs))
