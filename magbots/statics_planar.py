@@ -477,12 +477,13 @@ class _EnergyNewton:
         if not np.any(new):
             return statics_contact.WATCH_OK
         gaps = CellContact(self.outlines, corner[new], face[new]).values(q)
-        # a corner that is a candidate already (against another face: the inside corner's
-        # separating-axis face can change as it slides) is left to the end's _settled test
+        # a corner that is a candidate already (against another face: a corner sliding past
+        # a face's end, or an inside corner's separating-axis face) is left to the end's
+        # _settled test (re-choosing for those cycled on ring-mixed's cold 10 mT solve)
         seen = np.isin(corner[new], [c for c, _ in self._keys])
         if np.any(~seen & (gaps < -GAP_TOLERANCE_M)):
             return statics_contact.WATCH_INFEASIBLE
-        if np.any(~seen | (gaps >= 0.0)):
+        if np.any(~seen):
             return statics_contact.WATCH_RECHOOSE
         return statics_contact.WATCH_OK
 

@@ -62,15 +62,20 @@ def test_mixed_films_star_octagon_then_close_packed_cross(tmp_path):
         octagon = _solve(built, s, field_mT)
         assert octagon["converged"] and octagon["mode"] == "octagon" and octagon["area_ratio"] > 1.25
     s = make_solver(built, "newton")  # cold at +10 mT, as `magbots static` does
-    cross = _solve(built, s, 10.0)  # measured area 0.0085, 8 contacts, interaction -0.21 mJ
-    assert cross["converged"] and cross["mode"] == "close-packed cross"
+    # with the interaction as an energy term (issue 10) the descent from the flat ring lands
+    # on a close-packed state with two side middles bent in ("flower": area 0.0040, 8
+    # contacts, interaction -0.69 mJ, total -1.459 mJ); the symmetric cross (area 0.0076,
+    # interaction -0.21 mJ, total -1.656 mJ) is a stable equilibrium of the same energy, the
+    # old fixed-point path's cold solve (docs/metamaterials.md)
+    cross = _solve(built, s, 10.0)
+    assert cross["converged"] and cross["mode"] in ("close-packed cross", "flower")
     assert cross["area_ratio"] < 0.02 and cross["contacts"] >= 4
     assert cross["interaction_energy_mJ"] < -0.1
-    # the middles fold out into hairpins, the corners (outside films) fold the other way
-    assert cross["joint_modes"] == ["out-fold", "in-fold"] * 4
+    # the corners (outside films) fold the other way from the middles' hairpins
+    assert cross["joint_modes"][1::2] == ["in-fold"] * 4
     # total energy (strain - m.B + interaction) far below the flat ring's (0 at any field)
     total = cross["strain_energy_mJ"]["total"] + cross["magnetic_energy_mJ"] + cross["interaction_energy_mJ"]
-    assert total < -1.0  # measured -1.655 mJ
+    assert total < -1.0  # measured -1.459 mJ
 
 
 def test_mixed_films_stay_open_without_the_attraction(tmp_path):

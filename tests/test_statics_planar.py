@@ -149,12 +149,16 @@ def test_bench_reports_2d_rows():
     assert statics_speed.within_targets(cmp) in (True, False)  # a goal scene: a verdict
 
 
-def test_magnetic_interaction_enters_as_a_settled_load():
-    """ring-inside (magnetic interaction between cells not joined): the energy Newton holds
-    the interaction's generalized force as a load refreshed to a fixed point: at the
-    solution the load held is the interaction's force there (within 10 force tolerances),
-    and the state agrees with the finite-difference Newton on the full force balance to
-    1 % in area and 2 % in strain energy."""
+def test_magnetic_interaction_enters_as_a_settled_load(monkeypatch):
+    """ring-inside (magnetic interaction between cells not joined), the energy Newton's
+    INTERACTION_MODEL "fixed-point" option: it holds the interaction's generalized force as
+    a load refreshed to a fixed point: at the solution the load held is the interaction's
+    force there (within 10 force tolerances), and the state agrees with the
+    finite-difference Newton on the full force balance to 1 % in area and 2 % in strain
+    energy."""
+    import magbots.statics_planar as statics_planar
+
+    monkeypatch.setattr(statics_planar, "INTERACTION_MODEL", "fixed-point")
     field = _field(-10.0)
     built = build(load_scene("ring-inside"), "fast")
     newton = PlanarStaticSolver(built, "newton")
