@@ -250,6 +250,7 @@ class _EnergyNewton:
                                default=0.0)
         self._lam: dict[tuple[int, int], float] = {}
         self._mu: np.ndarray | None = None
+        self._known_rechoose_rounds = RECHOOSE_ROUNDS
         self.holds: PointCoordinates | None = None
         self.last: statics_contact.Solution | None = None
 
@@ -352,8 +353,20 @@ class _EnergyNewton:
         each solution until it changes by less than the force tolerance
         (INTERACTION_ROUNDS at most; the stability test then sees the structure's stiffness
         without the interaction's, a small part of it: docs/metamaterials.md)."""
-        if self.interaction is None or self.interaction_model == "energy":
+        if self.interaction is None:
             return self._solve_once(q0, field_T, tol, released, max_iterations)
+        if self.interaction_model == "energy":
+            # new candidates for known corners re-chosen throughout (what follows ring-mixed's
+            # snap at 1.8 mT), else, where that fails, never (what its cold 10 mT solve needs)
+            iterations = 0
+            for known in (RECHOOSE_ROUNDS, 0):
+                self._known_rechoose_rounds = known
+                sol = self._solve_once(q0, field_T, tol, released, max_iterations)
+                iterations += sol.iterations
+                if sol.converged:
+                    break
+            sol.iterations = iterations
+            return sol
         q, iterations = np.array(q0, dtype=float), 0
         force = self.interaction_force(q)
         for _ in range(INTERACTION_ROUNDS):
@@ -429,6 +442,7 @@ class _EnergyNewton:
             settings.penalty_start = INTERACTION_PENALTY_START
         rounds, rechosen, indefinite = 0, 0, 0
         while rounds < CONTACT_ROUNDS:
+            self._rechoose_known = rechosen < self._known_rechoose_rounds
             keys = self._candidates(q)
             lam0 = np.array([self._lam.get(k, 0.0) for k in keys]) if keys else None
             sol = statics_contact.solve(problem, q, settings, lam0, mu0)
@@ -477,13 +491,14 @@ class _EnergyNewton:
         if not np.any(new):
             return statics_contact.WATCH_OK
         gaps = CellContact(self.outlines, corner[new], face[new]).values(q)
-        # a corner that is a candidate already (against another face: a corner sliding past
-        # a face's end, or an inside corner's separating-axis face) is left to the end's
-        # _settled test (re-choosing for those cycled on ring-mixed's cold 10 mT solve)
+        # a corner that is a candidate already, in front of a new face (sliding past a
+        # face's end), asks for a new choice only in the first _known_rechoose_rounds (see
+        # solve); a known corner inside a new face (an inside corner's separating-axis face)
+        # is left to the end's _settled test
         seen = np.isin(corner[new], [c for c, _ in self._keys])
         if np.any(~seen & (gaps < -GAP_TOLERANCE_M)):
             return statics_contact.WATCH_INFEASIBLE
-        if np.any(~seen):
+        if np.any(~seen) or (self._rechoose_known and np.any(gaps >= 0.0)):
             return statics_contact.WATCH_RECHOOSE
         return statics_contact.WATCH_OK
 
