@@ -206,7 +206,9 @@ def sweep(
         p["direction"] = "start" if i == 0 else ("up" if fields[i] > fields[i - 1] else "down")
         p["snapped"], p["energy_released_mJ"] = False, 0.0
         jump = 0.0 if previous_q is None else float(np.max(np.abs(q - previous_q), initial=0.0))
-        if previous_q is not None and p["strain_energy_mJ"]["total"] is not None:
+        # only between equilibria: an unconverged point (a relaxation that ran out of steps)
+        # is no state the energy released could be counted to (issue 10: -0.9 mJ "released")
+        if previous_q is not None and p["strain_energy_mJ"]["total"] is not None and p["converged"]:
             # a jump of the shape where the previous equilibrium's branch ended (2D: Newton
             # from it found no stable state; chains: any jump) is a snap-through
             if jump > SNAP_JUMP_RAD and getattr(result, "branch_lost", True):

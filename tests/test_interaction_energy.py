@@ -70,3 +70,28 @@ def test_hessian_is_symmetric_and_the_gradient_derivative(ring):
         fd = (term.derivatives(qp)[1] - term.derivatives(qm)[1]) / (2.0 * h)
         # measured 7e-6 of the largest entry (the pose differences' truncation)
         assert np.max(np.abs(hs[:, i] - fd * scale * scale[i])) <= 1e-4 * np.max(np.abs(hs))
+
+
+def test_sweep_counts_no_snap_into_an_unconverged_point(monkeypatch):
+    """magbots.sweep flags ``snapped`` and counts ``energy_released_mJ`` only where the new
+    point converged (issue 10: a relaxation that ran out of steps was "snapped" with -0.9 mJ
+    released). ring-inside from -15 to -10 mT: the close-packed X opens (measured snapped,
+    0.030 mJ released); the same step reported unconverged is no snap."""
+    import magbots
+    from magbots.statics_planar import PlanarStaticSolver
+
+    s = magbots.sweep("ring-inside", from_mT=-15, to_mT=-10, steps=1)
+    assert [p["converged"] for p in s.points] == [True, True]
+    assert s.points[1]["snapped"] and s.points[1]["energy_released_mJ"] > 0.0
+    solve = PlanarStaticSolver.solve
+
+    def unconverged_at_minus_10(self, field_T, **options):
+        result = solve(self, field_T, **options)
+        if abs(float(np.linalg.norm(field_T)) - 0.010) < 1e-9:
+            result.converged = False
+        return result
+
+    monkeypatch.setattr(PlanarStaticSolver, "solve", unconverged_at_minus_10)
+    s = magbots.sweep("ring-inside", from_mT=-15, to_mT=-10, steps=1)
+    assert not s.points[1]["converged"]
+    assert not s.points[1]["snapped"] and s.points[1]["energy_released_mJ"] == 0.0
