@@ -99,10 +99,15 @@ INTERACTION_PENALTY_START = 1e3
 #: with cell contact, the largest field step (T) the energy solve takes in one go
 #: (docs/metamaterials.md, "Cell contact in the lattices")
 CONTACT_FIELD_STEP_T = 0.01
-#: how the energy solve takes the magnetic interaction: "energy" (an energy term with its
-#: exact gradient and Hessian, _InteractionEnergy) or "fixed-point" (the surface-charge
-#: force as a load refreshed to a fixed point, INTERACTION_ROUNDS at most per solve)
-INTERACTION_MODEL = "energy"
+#: how the energy solve takes the magnetic interaction: "fixed-point" (the default: the
+#: surface-charge force, 0-5 % from magpylib-force at 0.1-2 mm, as a load refreshed to a
+#: fixed point, INTERACTION_ROUNDS at most per solve) or "energy" (energy_J's volume
+#: quadrature as an energy term with its exact gradient and Hessian, _InteractionEnergy:
+#: the Newton then descends the true total energy and follows a snap through the
+#: octagon's limit point, but that gradient is 8-29 % from magpylib-force at 0.1-2 mm and
+#: ring-inside's sweep costs 2.5x; docs/metamaterials.md "The magnetic interaction in the
+#: statics")
+INTERACTION_MODEL = "fixed-point"
 INTERACTION_ROUNDS = 30
 
 
@@ -223,9 +228,9 @@ class _EnergyNewton:
         self._chosen: tuple[bytes, np.ndarray, np.ndarray] | None = None
         if built.scene.has("cell-contact"):
             self._contact_geometry()
-        # the magnetic interaction: by default an energy term (_InteractionEnergy: energy_J
-        # with its exact gradient and Hessian); INTERACTION_MODEL "fixed-point": the
-        # surface-charge generalized force (not the gradient of energy_J: 12 % apart on
+        # the magnetic interaction: INTERACTION_MODEL "energy": an energy term
+        # (_InteractionEnergy: energy_J with its exact gradient and Hessian); "fixed-point"
+        # (the default): the surface-charge generalized force (not the gradient of energy_J: 12 % apart on
         # ring-inside at -30 mT) as a load held fixed during each energy solve and
         # refreshed from the solution until it settles (see solve)
         self.interaction = built.interaction
@@ -435,7 +440,7 @@ class _EnergyNewton:
     def _solve_rounds(self, q: np.ndarray, settings: statics_contact.Settings,
                       mu0: np.ndarray | None) -> statics_contact.Solution:
         problem, sol, iterations = self.problem, None, 0
-        if self.outlines is not None and self.interaction is not None:
+        if self.outlines is not None and self.interaction is not None and self.interaction_model == "energy":
             # the attraction can pull cells from afar into contact within one solve: stop
             # where new candidates come within reach (and never step through a cell that
             # the chosen candidates do not see), choose again there and solve on

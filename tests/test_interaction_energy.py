@@ -1,7 +1,8 @@
 """The magnetic interaction as an energy term of the 2D energy Newton (issue 10,
 magbots.statics_planar._InteractionEnergy): its energy is energy_J, its gradient the
 derivative of that energy and its Hessian the derivative of that gradient, on a deformed
-ring (ring-inside at the balanced preset: 8 cells, 66 coordinates)."""
+ring (ring-inside at the balanced preset: 8 cells, 66 coordinates). The term is the
+INTERACTION_MODEL "energy" option (the default is the fixed-point load), set here."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import pytest
 
 pytest.importorskip("magpylib")
 
+from magbots import statics_planar
 from magbots.physics import build
 from magbots.reports_2d import make_solver
 from magbots.scene import load_scene
@@ -22,7 +24,9 @@ STEP = 1e-6
 @pytest.fixture(scope="module")
 def ring():
     built = build(load_scene("ring-inside"))
-    solver = make_solver(built, "newton")
+    with pytest.MonkeyPatch.context() as mp:  # read when the solver is made
+        mp.setattr(statics_planar, "INTERACTION_MODEL", "energy")
+        solver = make_solver(built, "newton")
     term = solver.energy_newton.problem.extra_energy
     q = solver.model.qpos0.copy()
     rng = np.random.default_rng(1)
@@ -76,10 +80,12 @@ def test_sweep_counts_no_snap_into_an_unconverged_point(monkeypatch):
     """magbots.sweep flags ``snapped`` and counts ``energy_released_mJ`` only where the new
     point converged (issue 10: a relaxation that ran out of steps was "snapped" with -0.9 mJ
     released). ring-inside from -15 to -10 mT: the close-packed X opens (measured snapped,
-    0.030 mJ released); the same step reported unconverged is no snap."""
+    0.030 mJ released, with the interaction as an energy term); the same step reported
+    unconverged is no snap."""
     import magbots
     from magbots.statics_planar import PlanarStaticSolver
 
+    monkeypatch.setattr(statics_planar, "INTERACTION_MODEL", "energy")
     s = magbots.sweep("ring-inside", from_mT=-15, to_mT=-10, steps=1)
     assert [p["converged"] for p in s.points] == [True, True]
     assert s.points[1]["snapped"] and s.points[1]["energy_released_mJ"] > 0.0

@@ -89,3 +89,22 @@ def test_mixed_films_stay_open_without_the_attraction(tmp_path):
     assert p["converged"] and p["contacts"] == 0 and p["mode"] == "octagon"
     assert p["area_ratio"] > 0.3
     np.testing.assert_allclose(p["area_ratio"], 0.428, atol=0.02)
+
+
+def test_the_energy_model_follows_the_octagons_snap(tmp_path, monkeypatch):
+    """With the interaction as an energy term (statics_planar.INTERACTION_MODEL "energy"),
+    the corner-films-outside ring swept 0 -> 8 mT in 9 steps: every point is the energy
+    Newton's, converged; the octagon (area above 1.25) holds to 0.9 mT, and the point past
+    its limit (1.78 mT) is flagged snapped with energy released, into a close-packed state
+    (area below 0.02, cells touching) that the later points keep. With the default
+    fixed-point load the warm solve cannot cross that limit (docs/metamaterials.md)."""
+    from magbots import api, statics_planar
+
+    monkeypatch.setattr(statics_planar, "INTERACTION_MODEL", "energy")
+    points = api.sweep(str(_variant(tmp_path)), 0.0, 8.0, 9).to_dict()["points"]
+    assert all(p["converged"] and p["static_method"] == "newton" for p in points)
+    assert points[1]["area_ratio"] > 1.25 and not points[1]["snapped"]
+    snaps = [p for p in points if p["snapped"]]
+    assert len(snaps) == 1 and snaps[0]["field_mT"] == pytest.approx(16 / 9)
+    assert snaps[0]["energy_released_mJ"] > 0.1
+    assert all(p["area_ratio"] < 0.02 and p["contacts"] > 0 for p in points[2:])
