@@ -105,8 +105,7 @@ CONTACT_FIELD_STEP_T = 0.01
 #: quadrature as an energy term with its exact gradient and Hessian, _InteractionEnergy:
 #: the Newton then descends the true total energy and follows a snap through the
 #: octagon's limit point, but that gradient is 8-29 % from magpylib-force at 0.1-2 mm and
-#: ring-inside's sweep costs 2.5x; docs/metamaterials.md "The magnetic interaction in the
-#: statics")
+#: ring-inside's sweep costs 2.5x; docs/metamaterials.md "Statics of closed loops")
 INTERACTION_MODEL = "fixed-point"
 INTERACTION_ROUNDS = 30
 
