@@ -97,8 +97,13 @@ RECHOOSE_ROUNDS = 200
 #: 1.78 mT, 1e3 converges; 1 fails before the fold)
 INTERACTION_PENALTY_START = 1e3
 #: with cell contact, the largest field step (T) the energy solve takes in one go
-#: (docs/metamaterials.md, "Cell contact in the lattices")
-CONTACT_FIELD_STEP_T = 0.01
+#: (docs/metamaterials.md, "Cell contact in the lattices"). 5 mT, was 10: the packed
+#: lattice's 9-point sweep is 1.37x faster with it (94.8 against 130.5 CPU s, one quiet
+#: machine; the positive fields' 10 mT steps took 120-230 Newton iterations), the same
+#: states to 3e-8 in area but +10 mT (2.2e-5: the augmented Lagrangian's kink, kkt10);
+#: the rings' and the spaced lattice's 9-point sweeps equal to the digits, as fast or
+#: 1.2-1.4x slower (1.8 / 4.6 / 87 against 1.5 / 3.2 / 86 CPU s)
+CONTACT_FIELD_STEP_T = 0.005
 #: how the energy solve takes the magnetic interaction: "fixed-point" (the default: the
 #: surface-charge force, 0-5 % from magpylib-force at 0.1-2 mm, as a load refreshed to a
 #: fixed point, INTERACTION_ROUNDS at most per solve) or "energy" (energy_J's volume
@@ -988,10 +993,16 @@ class PlanarStaticSolver:
         if not state_is_finite(d):
             converged = False
             warnings.append("non-finite state after the energy Newton solve")
-        # the branch ended: Newton from it met an unstable balance and left it, or had to
-        # step on a Hessian that was not positive definite (the start was past a limit point,
-        # e.g. ring-mixed's octagon at 1.8 mT: no escape, the descent alone finds the cross)
-        branch_lost = (converged and (sol.escapes > 0 or indefinite > 0)
+        # the branch ended: Newton from it met an unstable balance and left it, or (with the
+        # interaction as an energy term) had to step on a Hessian that was not positive
+        # definite (the start was past a limit point, e.g. ring-mixed's octagon at 1.8 mT: no
+        # escape, the descent alone finds the close-packed state). The second sign is kept
+        # to that model: on the packed lattice a 10 mT field step alone meets indefinite
+        # steps without a limit point (it flagged -20 mT, and +20 mT with 5 mT sub-steps,
+        # where the hinge jump and the state are those of the unflagged runs)
+        indefinite_counts = self.energy_newton.interaction is not None and \
+            self.energy_newton.interaction_model == "energy"
+        branch_lost = (converged and (sol.escapes > 0 or (indefinite > 0 and indefinite_counts))
                        and start_strain_J >= AT_REST_J)
         return PlanarResult(field_T.copy(), converged, int(sol.iterations),
                             self._newton_residual if converged else math.inf, warnings,

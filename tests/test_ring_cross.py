@@ -48,8 +48,14 @@ def test_inside_films_give_no_cross_up_to_the_field_range():
     assert p["joint_modes"][1::2] == ["in-bend"] * 4  # the corners bend, never fold
 
 
-def test_mixed_films_star_octagon_then_close_packed_cross(tmp_path):
+def test_mixed_films_star_octagon_then_close_packed_cross(tmp_path, monkeypatch):
     pytest.importorskip("magpylib")
+    from magbots import statics_planar
+
+    # the fixed-point load's cold solve reaches the cross only in one 10 mT step from the
+    # flat ring: its solves at 2-7.5 mT fail (docs/metamaterials.md), and the default
+    # field sub-step with contact is 5 mT
+    monkeypatch.setattr(statics_planar, "CONTACT_FIELD_STEP_T", 0.01)
     scene = load_scene(str(_variant(tmp_path)))
     assert [j.side for j in scene.structure.joints] == [1, -1] * 4
     built = build(scene)
