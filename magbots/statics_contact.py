@@ -80,9 +80,8 @@ QR_NULL_SPACE_MIN = 300
 #: (_lowest_eigenpair; ARPACK's defaults are 2k + 1 = 3 vectors and n x 10 restarts)
 LANCZOS_VECTORS = 20
 LANCZOS_RESTARTS = 300
-#: Lanczos' relative residual tolerance and the factorizations tried for its shift
+#: Lanczos' relative residual tolerance
 LANCZOS_TOL = 1e-8
-LANCZOS_SHIFT_TRIES = 4
 
 
 class StaticProblem(Protocol):
@@ -501,26 +500,23 @@ def _lowest_eigenpair(hs: SparseLowRank, below: float, start: np.ndarray
     separates the lowest eigenvalue, so sigma is moved up towards it: from the last lowest
     eigenvalue found (_LOWEST, the previous Newton step's) or from ``below``, a shift is
     kept where the factor of hs - sigma I stays definite (Sylvester: no eigenvalue under
-    sigma), at most LANCZOS_SHIFT_TRIES factorizations. The eigenvalues of a lattice come in
+    sigma), at most four factorizations. The eigenvalues of a lattice come in
     clusters of nearly equal ones (identical rings): the residual tolerance LANCZOS_TOL
     accepts any vector of such a cluster, as the dense eigh's choice among them is
     rounding. None where no definite factor is found or ARPACK does not converge."""
     n = hs.shape[0]
     factor, sigma = None, below
-    tries = [below]
     if _LOWEST[0] is not None and below < _LOWEST[0] < 0.0:
         tries = [f * _LOWEST[0] for f in (1.5, 4.0, 16.0) if f * _LOWEST[0] > below] + [below]
     else:
         tries = [below / 64.0, below / 8.0, below]
-    for s in tries[:LANCZOS_SHIFT_TRIES]:
+    for s in tries:  # ``below``, a bound under the spectrum, last
         trial = BorderedFactor(hs, np.full(n, -s))
         if trial.definite:
             factor, sigma = trial, s
             break
     if factor is None:
-        factor = BorderedFactor(hs, np.full(n, -below))
-        if not factor.definite:
-            return None
+        return None
     op = scipy.sparse.linalg.LinearOperator((n, n), matvec=factor.solve, dtype=float)
     a = scipy.sparse.linalg.LinearOperator((n, n), matvec=hs.__matmul__, dtype=float)
     try:

@@ -3,7 +3,8 @@
 The default (``method`` "auto" or "newton") is the exact-Hessian, contact-aware energy
 solve, _EnergyNewton: magbots.statics_problem.ChainProblem in the x-y plane with the
 model's connect equalities as PointCoincidence constraints, cell contact as CellContact
-inequalities and the magnetic interaction as an energy term (_InteractionEnergy), solved by
+inequalities and the magnetic interaction as a load refreshed to a fixed point (or, with
+INTERACTION_MODEL "energy", an energy term: _InteractionEnergy), solved by
 magbots.statics_contact (docs/metamaterials.md, "Statics of closed loops"). "relaxation"
 is MuJoCo's dynamic relaxation, the reference. Where the energy solve fails, "auto" falls
 back to the previous path (_fallback_solve), described here:
@@ -202,8 +203,8 @@ class _EnergyNewton:
     """The exact-Hessian energy solve of a 2D structure: magbots.statics_problem.ChainProblem
     in the x-y plane with the loop closures and lattice pins as PointCoincidence equalities,
     held platen corners as PointCoordinates, cell contact as CellContact inequalities and
-    each only where the scene names it (the magnetic interaction as an energy term, or with
-    INTERACTION_MODEL "fixed-point" a load refreshed to a fixed point, see solve), solved
+    each only where the scene names it (the magnetic interaction as a load refreshed to a
+    fixed point, see solve, or with INTERACTION_MODEL "energy" an energy term), solved
     by magbots.statics_contact (augmented Lagrangian, Newton inner solves, only stable
     equilibria accepted). Ring 0's root slides are fixed. The
     structure's rigid turn is held first, by holding its mean segment angle at its start

@@ -118,10 +118,12 @@ def compress(
     axis: str = "x",
     strain: float = DEFAULT_STRAIN,
     solver: PlanarStaticSolver | None = None,
+    unload: bool = False,
 ) -> Compression:
     """One compression test (see the module docstring); ``solver`` may hold the
     equilibrium already (it is solved again at the field, warm-started), and is left at the
-    uncompressed equilibrium."""
+    uncompressed equilibrium. ``unload``: withdraw the platens at the end and solve again at
+    the field from the compressed state (``unloaded_qpos``, ``unloaded_drop_J``)."""
     check_strain(strain)
     if not built.scene.structure.closed:
         raise InputError("scene", built.scene.name, "a 2D scene (ring or lattice) for a compression test")
@@ -159,7 +161,8 @@ def compress(
                 converged = converged and r.converged and r.method.startswith("newton")
                 warnings += r.warnings
                 mu = solver.multipliers[n_closure:]
-                if not r.converged or len(mu) != len(left) + len(right):
+                balanced = r.converged and len(mu) == len(left) + len(right)
+                if not balanced:
                     break  # a failed balance: its multipliers say nothing of this set
                 push = np.concatenate([mu[: len(left)], -mu[len(left) :]])
                 left, right, changed = _platen_set(platens, solver.data, left, right, push[: len(left)],
@@ -170,7 +173,7 @@ def compress(
             else:
                 converged = False
                 warnings.append(f"the platens' touching set still changed after {MAX_PLATEN_PASSES} balances")
-            if not r.converged or len(mu) != len(left) + len(right):
+            if not balanced:
                 converged = False
                 reached = previous_delta / extent
                 warnings.append(f"the compression's balance failed at strain {delta / extent:.3g}: "
@@ -180,11 +183,11 @@ def compress(
             work += 0.5 * (force + previous_force) * (delta - previous_delta)
             previous_force, previous_delta = force, delta
         energy1 = _total_energy(built, solver)
-        # withdraw the platens: does the structure return to where it started?
-        solver.release_points()
-        solver.release_dofs([])
         unloaded_qpos, drop = None, 0.0
-        if solver.solve(field_T).converged:
+        if unload:  # withdraw the platens: does the structure return to where it started?
+            solver.release_points()
+            solver.release_dofs([])
+        if unload and solver.solve(field_T).converged:
             unloaded_qpos, drop = solver.data.qpos.copy(), energy0 - _total_energy(built, solver)
     finally:
         solver.release_points()
@@ -260,7 +263,7 @@ def _rest_side_m(built: BuiltModel, axis: int) -> float:
 def stiffness_report(built: BuiltModel, field_mT: float, axis: str, strain: float) -> dict:
     """The `magbots stiffness --json` object."""
     solver = PlanarStaticSolver(built)  # one solver: the second test starts at the equilibrium
-    main = compress(built, field_mT, axis, strain, solver)
+    main = compress(built, field_mT, axis, strain, solver, unload=True)
     settled = []
     for _ in range(SETTLE_PASSES):
         if main.unloaded_qpos is None or main.unloaded_drop_J <= WORK_AGREEMENT * abs(main.work_J):
@@ -270,7 +273,7 @@ def stiffness_report(built: BuiltModel, field_mT: float, axis: str, strain: floa
         settled.append(main.unloaded_drop_J)
         solver.data.qpos[:] = main.unloaded_qpos
         mujoco.mj_forward(solver.model, solver.data)
-        main = compress(built, field_mT, axis, strain, solver)
+        main = compress(built, field_mT, axis, strain, solver, unload=True)
     half = compress(built, field_mT, axis, strain / 2.0, solver)
     spread = abs(main.stiffness_kPa - half.stiffness_kPa) / max(abs(main.stiffness_kPa), 1e-300)
     warnings = list(dict.fromkeys(main.warnings + half.warnings))

@@ -100,14 +100,14 @@ def test_report_flags_work_that_does_not_match_the_energy(fast_ring, monkeypatch
     reported with a warning, not silently."""
     from magbots import stiffness
 
-    def fake(built, field_mT, axis, strain, solver=None):
+    def fake(built, field_mT, axis, strain, solver=None, unload=False):
         return stiffness.Compression(strain, 1e-3, 1.0, 1.0, True, [], 0.03, 2e-6, -1e-6)
 
     monkeypatch.setattr(stiffness, "compress", fake)
     report = stiffness.stiffness_report(fast_ring, -10.0, "x", 0.0025)
     assert any("work and the energy stored differ" in w for w in report["warnings"])
-    monkeypatch.setattr(stiffness, "compress", lambda b, f, a, s, solver=None: stiffness.Compression(
-        s, 1e-3, 1.0, 1.0, True, [], 0.03, 2e-6, 2.01e-6))
+    monkeypatch.setattr(stiffness, "compress", lambda b, f, a, s, solver=None, unload=False:
+                        stiffness.Compression(s, 1e-3, 1.0, 1.0, True, [], 0.03, 2e-6, 2.01e-6))
     report = stiffness.stiffness_report(fast_ring, -10.0, "x", 0.0025)
     assert not any("work and the energy stored differ" in w for w in report["warnings"])
 

@@ -33,6 +33,7 @@ static solver refreshes them (magbots.statics_planar).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import mujoco
 import numpy as np
@@ -228,11 +229,7 @@ class MagneticInteraction:
         n = len(self.cells)
         if n < 2:
             return 0.0
-        xs, wx = _gauss(VOLUME_POINTS[0])
-        zs, wz = _gauss(VOLUME_POINTS[1])
-        ys, wy = _gauss(VOLUME_POINTS[2])
-        grid = np.array([[x, y, z] for x in xs for z in zs for y in ys])
-        weights = np.array([a * c * b for a in wx for c in wz for b in wy])
+        grid, weights = _volume_grid()
         total = 0.0
         core = _core()
         for t in range(n):
@@ -336,11 +333,6 @@ class PlanarInteractionEnergy:
     def _pair_energies(self, src: np.ndarray, tgt: np.ndarray, ps: np.ndarray,
                        pt: np.ndarray) -> np.ndarray:
         """-integral M_t . B_s dV (J) of each (source, target) at planar poses (k, 3) each."""
-        inter = self.interaction
-        if not hasattr(self, "_grid"):
-            self._grid = _volume_grid()
-            self._dims = np.array([c.dimensions_m for c in inter.cells])
-            self._mags = np.array([c.magnetization_A_per_m for c in inter.cells])
         grid, weights = self._grid
         g = len(grid)
         cs, rs = self._world(src, ps)
@@ -377,7 +369,7 @@ class PlanarInteractionEnergy:
         hess = np.zeros((3 * n, 3 * n)) if hessian else None
         if not len(s):
             return 0.0, grad, hess
-        length = float(np.max(self._dims_of()[:, 0]))
+        length = float(np.max(self._dims[:, 0]))
         unit = np.array([length, length, 1.0] * 2)
         hg, hh = POSE_GRADIENT_STEP * unit, POSE_HESSIAN_STEP * unit
         # perturbations of the six coordinates (source u, v, theta, target u, v, theta)
@@ -412,5 +404,16 @@ class PlanarInteractionEnergy:
             np.add.at(hess, (index[:, :, None], index[:, None, :]), h6)
         return float(np.sum(e0)), grad, hess
 
-    def _dims_of(self) -> np.ndarray:
+    @cached_property
+    def _grid(self) -> tuple[np.ndarray, np.ndarray]:
+        return _volume_grid()
+
+    @cached_property
+    def _dims(self) -> np.ndarray:
+        """The cells' dimensions (n, 3), m."""
         return np.array([c.dimensions_m for c in self.interaction.cells])
+
+    @cached_property
+    def _mags(self) -> np.ndarray:
+        """The cells' magnetizations (n, 3) in their own frames, A/m."""
+        return np.array([c.magnetization_A_per_m for c in self.interaction.cells])
