@@ -70,13 +70,26 @@ class StaticPoint(Result):
 
     Attributes are the contract's keys: ``scene``, ``field_mT``, ``amplitude_mm``,
     ``shape_mm`` ((n, 2) array of [x, z] in mm), ``strain_energy_mJ`` ({film, cells, total}),
-    ``magnetic_energy_mJ``, ``mode``, ``joint_modes``, ``converged``, ``warnings``, ``wall_s``.
+    ``magnetic_energy_mJ``, ``mode``, ``joint_modes``, ``converged``, ``warnings``, ``wall_s``;
+    for rings and lattices also ``area_ratio`` and, in a sweep, ``snapped`` (the JSON has
+    more keys: ``point["contacts"]``, docs/cli.md).
     """
 
     command = "static"
 
     scene = property(lambda self: self._data["scene"], doc="the scene name")
-    field_mT = property(lambda self: self._data["field_mT"], doc="the field along +z (mT)")
+    field_mT = property(
+        lambda self: self._data["field_mT"],
+        doc="the field (mT): along +z for a chain, along the drive axis for a ring or lattice",
+    )
+    area_ratio = property(
+        lambda self: self._data.get("area_ratio"),
+        doc="a ring's or lattice's deformed over initial area (None for a chain; docs/metamaterials.md)",
+    )
+    snapped = property(
+        lambda self: bool(self._data.get("snapped", False)),
+        doc="in a sweep: the shape jumped to this point (snap-through; energy_released_mJ)",
+    )
     amplitude_mm = property(
         lambda self: self._data["amplitude_mm"],
         doc="highest minus lowest point of the deformed centerline (mm; None if not finite)",
@@ -137,6 +150,16 @@ class Sweep(Result):
     @property
     def amplitude_mm(self) -> np.ndarray:
         return np.array([_nan(p["amplitude_mm"]) for p in self._data["points"]], dtype=float)
+
+    @property
+    def area_ratio(self) -> np.ndarray:
+        """Each point's area ratio (NaN for a chain or a non-finite point)."""
+        return np.array([_nan(p.get("area_ratio")) for p in self._data["points"]], dtype=float)
+
+    @property
+    def snapped(self) -> np.ndarray:
+        """Each point's snap-through flag (bool)."""
+        return np.array([bool(p.get("snapped", False)) for p in self._data["points"]], dtype=bool)
 
     def strain_energy_mJ(self, part: str = "total") -> np.ndarray:
         """One part ("film", "cells" or "total") of the strain energy along the sweep (mJ)."""

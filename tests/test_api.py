@@ -9,6 +9,7 @@ import math
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import magbots
@@ -55,6 +56,22 @@ def test_sweep_to_dict_is_the_cli_json(capsys):
     assert without_wall_time(s.to_dict()) == without_wall_time(cli["out"])
     assert [p.field_mT for p in s.points] == [0.0, 10.0, 20.0]
     assert s.amplitude_mm.tolist() == [p["amplitude_mm"] for p in cli["out"]["points"]]
+
+
+def test_a_ring_sweep_gives_its_area_ratios_and_snaps(capsys):
+    """A ring's sweep: area_ratio and snapped are the JSON's values, point by point; a
+    chain's area ratio is None (NaN in the array)."""
+    argv = ["sweep", "ring-outside", "--from-mt", "-10", "--to-mt", "10", "--steps", "2", "--preset", "fast"]
+    cli = cli_json(capsys, [*argv, "--json"])
+    s = magbots.sweep("ring-outside", from_mT=-10, to_mT=10, steps=2, preset="fast")
+    points = cli["out"]["points"]
+    assert s.area_ratio.tolist() == [p["area_ratio"] for p in points]
+    assert [p.area_ratio for p in s.points] == [p["area_ratio"] for p in points]
+    assert s.snapped.tolist() == [p["snapped"] for p in points]
+    assert s.area_ratio[0] < 0.9 < s.area_ratio[1] < 1.1  # the star closes the ring
+    chain = magbots.static("two-cell-a", field_mT=-5, preset="fast")
+    assert chain.area_ratio is None and not chain.snapped
+    assert np.isnan(magbots.sweep("cantilever", 0, 10, 1, preset="fast").area_ratio).all()
 
 
 def test_crawl_to_dict_is_the_cli_json(capsys):
