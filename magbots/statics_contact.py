@@ -160,17 +160,28 @@ class Solution:
     indefinite_steps: int = 0
 
 
+@dataclass
+class _Progress:
+    """What one solve carries from Newton step to Newton step."""
+
+    #: steps taken on a Newton matrix that was not positive definite
+    indefinite: int = 0
+    #: the lowest eigenvalue _lowest_eigenpair last found (where its next shift is tried
+    #: first; None: none yet in this solve)
+    lowest: float | None = None
+
+
 def solve(problem: StaticProblem, q0: np.ndarray, settings: Settings,
           lam0: np.ndarray | None = None, mu0: np.ndarray | None = None) -> Solution:
     """Minimize ``problem``'s energy from ``q0`` (see the module docstring)."""
-    stats = {"indefinite": 0}
-    sol = _solve(problem, q0, settings, lam0, mu0, stats)
-    sol.indefinite_steps = stats["indefinite"]
+    progress = _Progress()
+    sol = _solve(problem, q0, settings, lam0, mu0, progress)
+    sol.indefinite_steps = progress.indefinite
     return sol
 
 
 def _solve(problem: StaticProblem, q0: np.ndarray, settings: Settings, lam0: np.ndarray | None,
-           mu0: np.ndarray | None, stats: dict) -> Solution:
+           mu0: np.ndarray | None, progress: _Progress) -> Solution:
     q = np.array(q0, dtype=float)
     free = settings.free
     m, k = len(problem.inequalities(q)), len(problem.equalities(q))
@@ -180,7 +191,7 @@ def _solve(problem: StaticProblem, q0: np.ndarray, settings: Settings, lam0: np.
     iterations, escapes, previous_violation = 0, 0, math.inf
     for outer in range(1, MAX_OUTER + 1):
         budget = min(MAX_INNER, settings.max_iterations - iterations)
-        q, n_inner, ok = _minimize(problem, q, lam, mu, rho, settings, budget, stats)
+        q, n_inner, ok = _minimize(problem, q, lam, mu, rho, settings, budget, progress)
         iterations += n_inner
         if ok is None:
             sol = _finish(problem, q, lam, mu, settings, iterations, outer, escapes, False,
@@ -280,10 +291,11 @@ def _sparse_hessian(problem: StaticProblem, q: np.ndarray, hess: np.ndarray, jac
 
 def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
               rho: float, settings: Settings, budget: int = MAX_INNER,
-              stats: dict | None = None) -> tuple[np.ndarray, int, bool | None]:
+              progress: _Progress | None = None) -> tuple[np.ndarray, int, bool | None]:
     """Newton on L(.; lam, mu) over the free coordinates from q, at most ``budget``
     iterations; (q, iterations, converged; None: stopped where settings.watch asked);
-    ``stats["indefinite"]`` counts the steps taken on a Hessian not positive definite."""
+    ``progress.indefinite`` counts the steps taken on a Hessian not positive definite."""
+    progress = _Progress() if progress is None else progress
     free, scale = settings.free, settings.scale[settings.free]
     q = q.copy()
     for it in range(1, budget + 1):
@@ -295,7 +307,8 @@ def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.nda
             hs = ev.hess.scaled(scale)
         else:
             hs = ev.hess * np.outer(scale, scale)
-        step, definite = _contact_aware_direction(problem, q, ev, lam, rho, settings, hs, gs)
+        step, definite = _contact_aware_direction(problem, q, ev, lam, rho, settings, hs, gs,
+                                                  progress)
         largest = float(np.max(np.abs(step), initial=0.0))
         if not math.isfinite(largest):
             return q, it, False
@@ -331,8 +344,8 @@ def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.nda
             # is still well above tolerance
             return q, it, float(np.max(np.abs(gs))) <= 1e3 * settings.force_tol_Nm
         q = trial.copy()
-        if stats is not None and not definite:
-            stats["indefinite"] += 1
+        if not definite:
+            progress.indefinite += 1
         if verdict == WATCH_RECHOOSE:
             return q, it, None
     ev = _Eval(problem, q, lam, mu, rho, free)
@@ -341,7 +354,8 @@ def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.nda
 
 def _contact_aware_direction(problem: StaticProblem, q: np.ndarray, ev: _Eval, lam: np.ndarray,
                              rho: float, settings: Settings, hs: np.ndarray,
-                             gs: np.ndarray) -> tuple[np.ndarray, bool]:
+                             gs: np.ndarray, progress: _Progress | None = None
+                             ) -> tuple[np.ndarray, bool]:
     """Newton's step on the piecewise-quadratic model of L: the contacts that the step
     would push through the floor (linearized gap below lam / rho) join the model's active
     set and the step is solved again (a primal-dual active-set pass), so a chain lifting off
@@ -350,7 +364,7 @@ def _contact_aware_direction(problem: StaticProblem, q: np.ndarray, ev: _Eval, l
     (scaled)."""
     free, scale = settings.free, settings.scale[settings.free]
     candidates = np.flatnonzero(~ev.active)
-    base, definite, _ = _direction(hs, gs)
+    base, definite, _ = _direction(hs, gs, progress)
     step, joined, rows_all = base, np.zeros(0, dtype=int), None
     for _ in range(MAX_MODEL_PASSES):
         if len(candidates) == 0 or not np.all(np.isfinite(step)):
@@ -369,7 +383,7 @@ def _contact_aware_direction(problem: StaticProblem, q: np.ndarray, ev: _Eval, l
         rows = rows_all[np.searchsorted(candidates, joined)]
         model = (hs.plus_gram(rows, rho) if isinstance(hs, SparseLowRank)
                  else add_gram(hs.copy(), rows, scale=rho))
-        step, _, _ = _direction(model, gs - rows.T @ (lam - rho * ev.g)[joined])
+        step, _, _ = _direction(model, gs - rows.T @ (lam - rho * ev.g)[joined], progress)
     else:
         step = base  # the passes cycled: the plain step, and the line search
     if not (np.all(np.isfinite(step)) and float(gs @ step) < 0.0):
@@ -395,7 +409,8 @@ def _contact_aware_direction(problem: StaticProblem, q: np.ndarray, ev: _Eval, l
     return step, definite
 
 
-def _direction(hs: np.ndarray, gs: np.ndarray) -> tuple[np.ndarray, bool, float]:
+def _direction(hs: np.ndarray, gs: np.ndarray, progress: _Progress | None = None
+               ) -> tuple[np.ndarray, bool, float]:
     """A descent direction for the scaled Hessian and gradient: Newton's when the Hessian is
     positive definite (Cholesky). Otherwise, away from a stationary point, Newton's on the
     Hessian shifted by delta x its diagonal's magnitudes, delta raised tenfold until the
@@ -406,7 +421,7 @@ def _direction(hs: np.ndarray, gs: np.ndarray) -> tuple[np.ndarray, bool, float]
     A SparseLowRank matrix (a lattice) takes the same branches by sparse factorizations
     (_sparse_direction)."""
     if isinstance(hs, SparseLowRank):
-        return _sparse_direction(hs, gs)
+        return _sparse_direction(hs, gs, progress)
     try:
         factor = scipy.linalg.cho_factor(hs, check_finite=False)
         return scipy.linalg.cho_solve(factor, -gs, check_finite=False), True, 0.0
@@ -422,7 +437,7 @@ def _direction(hs: np.ndarray, gs: np.ndarray) -> tuple[np.ndarray, bool, float]
         if float(np.max(np.abs(step), initial=0.0)) >= SADDLE_STEP:
             return step, False, 0.0
         if len(gs) > QR_NULL_SPACE_MIN:
-            return _large_saddle_step(hs, gs, step)
+            return _large_saddle_step(hs, gs, step, progress=progress)
         break
     w, v = scipy.linalg.eigh(hs, check_finite=False)
     top = float(np.max(np.abs(w), initial=0.0))
@@ -439,8 +454,8 @@ def _direction(hs: np.ndarray, gs: np.ndarray) -> tuple[np.ndarray, bool, float]
     return step, False, float(w[0])
 
 
-def _large_saddle_step(hs, gs: np.ndarray, step: np.ndarray, below: float | None = None
-                       ) -> tuple[np.ndarray, bool, float]:
+def _large_saddle_step(hs, gs: np.ndarray, step: np.ndarray, below: float | None = None,
+                       progress: _Progress | None = None) -> tuple[np.ndarray, bool, float]:
     """_direction's saddle treatment for a large problem (more than QR_NULL_SPACE_MIN
     coordinates, a lattice): the shifted Newton step stands for the absolute-eigenvalue one
     and only the lowest eigenpair is computed (a full eigendecomposition of a 1000-square
@@ -451,7 +466,7 @@ def _large_saddle_step(hs, gs: np.ndarray, step: np.ndarray, below: float | None
     pair = None
     if isinstance(hs, SparseLowRank):
         start = step if np.any(step) else np.ones(len(step))
-        pair = _lowest_eigenpair(hs, below, start) if below is not None else None
+        pair = _lowest_eigenpair(hs, below, start, progress) if below is not None else None
         if pair is None:
             hs = hs.dense()
     if pair is None:
@@ -469,7 +484,8 @@ def _large_saddle_step(hs, gs: np.ndarray, step: np.ndarray, below: float | None
     return step, False, float(w[0])
 
 
-def _sparse_direction(hs: SparseLowRank, gs: np.ndarray) -> tuple[np.ndarray, bool, float]:
+def _sparse_direction(hs: SparseLowRank, gs: np.ndarray, progress: _Progress | None = None
+                      ) -> tuple[np.ndarray, bool, float]:
     """_direction's branches for a lattice's SparseLowRank Newton matrix: a sparse
     factorization (BorderedFactor) stands for each dense Cholesky (the plain one, then the
     shift ladder), its inertia deciding definiteness; a small shifted step goes to
@@ -487,27 +503,28 @@ def _sparse_direction(hs: SparseLowRank, gs: np.ndarray) -> tuple[np.ndarray, bo
         if float(np.max(np.abs(step), initial=0.0)) >= SADDLE_STEP:
             return step, False, 0.0
         # hs + delta diag(diagonal) > 0, so every eigenvalue of hs exceeds -delta max(diagonal)
-        return _large_saddle_step(hs, gs, step, -delta * float(np.max(diagonal)))
-    return _direction(hs.dense(), gs)
+        return _large_saddle_step(hs, gs, step, -delta * float(np.max(diagonal)), progress)
+    return _direction(hs.dense(), gs, progress)
 
 
-def _lowest_eigenpair(hs: SparseLowRank, below: float, start: np.ndarray
-                      ) -> tuple[float, np.ndarray] | None:
+def _lowest_eigenpair(hs: SparseLowRank, below: float, start: np.ndarray,
+                      progress: _Progress | None = None) -> tuple[float, np.ndarray] | None:
     """The lowest eigenpair of ``hs`` by shift-invert Lanczos (ARPACK) about a shift sigma
     under its whole spectrum (so the eigenvalue nearest sigma is the lowest), solves by the
     BorderedFactor of hs - sigma I; ``below`` is such a bound (from the shift ladder) and
     ``start`` the Lanczos start vector. Lanczos converges at the rate the shifted spectrum
     separates the lowest eigenvalue, so sigma is moved up towards it: from the last lowest
-    eigenvalue found (_LOWEST, the previous Newton step's) or from ``below``, a shift is
-    kept where the factor of hs - sigma I stays definite (Sylvester: no eigenvalue under
-    sigma), at most four factorizations. The eigenvalues of a lattice come in
-    clusters of nearly equal ones (identical rings): the residual tolerance LANCZOS_TOL
+    eigenvalue found in this solve (``progress.lowest``, an earlier Newton step's) or
+    from ``below``, a shift is kept where the factor of hs - sigma I stays definite
+    (Sylvester: no eigenvalue under sigma), at most four factorizations. The eigenvalues
+    of a lattice come in clusters of nearly equal ones (identical rings): the residual tolerance LANCZOS_TOL
     accepts any vector of such a cluster, as the dense eigh's choice among them is
     rounding. None where no definite factor is found or ARPACK does not converge."""
     n = hs.shape[0]
     factor, sigma = None, below
-    if _LOWEST[0] is not None and below < _LOWEST[0] < 0.0:
-        tries = [f * _LOWEST[0] for f in (1.5, 4.0, 16.0) if f * _LOWEST[0] > below] + [below]
+    last = None if progress is None else progress.lowest
+    if last is not None and below < last < 0.0:
+        tries = [f * last for f in (1.5, 4.0, 16.0) if f * last > below] + [below]
     else:
         tries = [below / 64.0, below / 8.0, below]
     for s in tries:  # ``below``, a bound under the spectrum, last
@@ -525,12 +542,10 @@ def _lowest_eigenpair(hs: SparseLowRank, below: float, start: np.ndarray
                                          tol=LANCZOS_TOL)
     except scipy.sparse.linalg.ArpackNoConvergence:
         return None
-    _LOWEST[0] = float(w[0])
+    if progress is not None:
+        progress.lowest = float(w[0])
     return float(w[0]), v[:, 0]
 
-
-#: the last lowest eigenvalue _lowest_eigenpair found: where the next shift is tried first
-_LOWEST: list[float | None] = [None]
 
 def reduced_stability(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
                       settings: Settings) -> tuple[bool, float, np.ndarray | None]:

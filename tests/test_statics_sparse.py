@@ -163,8 +163,8 @@ def test_small_lattice_sparse_directions_equal_dense(monkeypatch):
     sparse_direction = statics_contact._sparse_direction
     compared = []
 
-    def checked(hs, gs):
-        step, definite, w0 = sparse_direction(hs, gs)
+    def checked(hs, gs, progress=None):
+        step, definite, w0 = sparse_direction(hs, gs, progress)
         step_d, definite_d, w0_d = statics_contact._direction(hs.dense(), gs)
         compared.append((definite, definite_d, w0, w0_d,
                          float(np.max(np.abs(step - step_d)) / max(np.max(np.abs(step_d)), 1e-300)),

@@ -167,9 +167,9 @@ def cost(scene: str, preset: str, fields: list[float]) -> list[dict]:
                        "outer": sol.outer})
         return sol
 
-    def counted_direction(hs, gs):
+    def counted_direction(hs, gs, progress=None):
         before = branches["lowest_eigenpair"]
-        step, definite, w0 = direction(hs, gs)
+        step, definite, w0 = direction(hs, gs, progress)
         if definite:
             branches["plain_cholesky"] += 1
         elif branches["lowest_eigenpair"] == before and w0 == 0.0:
@@ -178,9 +178,9 @@ def cost(scene: str, preset: str, fields: list[float]) -> list[dict]:
             branches["lowest_eigenpair"] += 1
         return step, definite, w0
 
-    def counted_saddle(hs, gs, step, below=None):
+    def counted_saddle(hs, gs, step, below=None, progress=None):
         branches["lowest_eigenpair"] += 1
-        return saddle(hs, gs, step, below)
+        return saddle(hs, gs, step, below, progress)
 
     statics_contact.solve, statics_contact._direction = counted_solve, counted_direction
     statics_contact._large_saddle_step = counted_saddle
