@@ -126,6 +126,9 @@ class Settings:
             (take the step, then stop: the solution says ``rechoose`` so that the caller
             chooses its inequalities again there and solves on).
         penalty_start: the soft start's ratio (0: PENALTY_START).
+        blocking_cut_min: the shortest fraction of a Newton step that the blocking
+            contact (_contact_aware_direction) cuts it to; where the first kink lies
+            closer, the step is not cut and the line search takes the kink (0: always cut).
     """
 
     force_tol_Nm: float
@@ -136,6 +139,7 @@ class Settings:
     max_iterations: int = MAX_INNER * MAX_OUTER
     watch: Callable[[np.ndarray], int] | None = None
     penalty_start: float = 0.0  # rho starts at penalty / this (0: PENALTY_START)
+    blocking_cut_min: float = 0.0
 
 
 @dataclass
@@ -404,7 +408,7 @@ def _contact_aware_direction(problem: StaticProblem, q: np.ndarray, ev: _Eval, l
         closing = rate < 0.0
         if np.any(closing):
             alpha = float(np.min(room[closing] / -rate[closing]))
-            if alpha < 1.0:
+            if settings.blocking_cut_min <= alpha < 1.0:
                 step = step * max(alpha * (1.0 + 1e-6), 1e-12)
     return step, definite
 

@@ -38,6 +38,7 @@ previous shape at the new field minus that of the new equilibrium.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -105,6 +106,25 @@ INTERACTION_PENALTY_START = 1e3
 #: the rings' and the spaced lattice's 9-point sweeps equal to the digits, as fast or
 #: 1.2-1.4x slower (1.8 / 4.6 / 87 against 1.5 / 3.2 / 86 CPU s)
 CONTACT_FIELD_STEP_T = 0.005
+#: with cell contact, the shortest fraction of a Newton step the blocking contact may cut
+#: it to (statics_contact.Settings.blocking_cut_min). A lattice has hundreds of candidate
+#: corners near their kinks: cut to the first, the steps shrank to 1e-5 - 1e-10 of
+#: Newton's and the packed lattice's first 5 mT sub-step from rest at +5 mT stalled (60
+#: inner iterations, 26 s, then the 2.5 mT sub-steps); at 1e-2 it converges (cold +10 /
+#: +20 / +40 mT: 55 / 77 / 91 -> 32 / 45 / 57 CPU s, at 0.1 or never cutting the same
+#: within 10 %; the 9-point sweep's states to 1e-14, its time unchanged). The cut stays
+#: for the chains (0), whose unresisted fall onto the floor it stops at the first contact
+BLOCKING_CUT_MIN = 1e-2
+#: the augmented Lagrangian's soft start (statics_contact.Settings.penalty_start: the
+#: penalty starts this many times below its final value) of a solve after the first in
+#: one field's contact rounds (candidates chosen again at the last solution, the contact
+#: forces carried over): the cold start's 1e4 (statics_contact.PENALTY_START) let those
+#: contacts give way and took 4-8 multiplier updates to win them back (packed, cold +10
+#: mT: the 5 -> 10 mT sub-step's last two rounds 29 + 34 -> 13 + 14 Newton iterations;
+#: cold +20 mT 45 -> 36 CPU s; the 9-point sweep 70 -> 64 CPU s, its states to 1e-9). Not
+#: across fields: there (a warm start at 1e3 on every warm solve) the cold -40 mT solve
+#: was 1.2x faster but the sweep's +10 mT point 1.7x slower
+ROUND_PENALTY_START = 1e2
 #: how the energy solve takes the magnetic interaction: "fixed-point" (the default: the
 #: surface-charge force, 0-5 % from magpylib-force at 0.1-2 mm, as a load refreshed to a
 #: fixed point, INTERACTION_ROUNDS at most per solve) or "energy" (energy_J's volume
@@ -347,7 +367,7 @@ class _EnergyNewton:
         return statics_contact.Settings(
             force_tol_Nm=tol * load, gap_tol_m=GAP_TOLERANCE_M,
             penalty_N_per_m=CONTACT_PENALTY_FACTOR * stiffest / self.shortest_m**2,
-            scale=self.scale, free=free)
+            scale=self.scale, free=free, blocking_cut_min=BLOCKING_CUT_MIN)
 
     def interaction_force(self, q: np.ndarray) -> np.ndarray:
         """The magnetic interaction's generalized force (nv,) at q."""
@@ -456,7 +476,10 @@ class _EnergyNewton:
             self._rechoose_known = rechosen < self._known_rechoose_rounds
             keys = self._candidates(q)
             lam0 = np.array([self._lam.get(k, 0.0) for k in keys]) if keys else None
-            sol = statics_contact.solve(problem, q, settings, lam0, mu0)
+            again = (rounds or rechosen) and lam0 is not None and np.any(lam0 > 0.0)
+            sol = statics_contact.solve(
+                problem, q, dataclasses.replace(settings, penalty_start=ROUND_PENALTY_START)
+                if again and not settings.penalty_start else settings, lam0, mu0)
             iterations += sol.iterations
             indefinite += sol.indefinite_steps
             if sol.rechoose and rechosen < RECHOOSE_ROUNDS:
