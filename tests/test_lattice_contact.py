@@ -182,3 +182,30 @@ def test_contact_solve_reports_a_cut_budget_as_not_converged(pushed):
     result = solver.solve(np.array([0.0, 0.03, 0.0]), max_steps=3)
     assert not result.converged and result.warnings
     np.testing.assert_array_equal(solver.data.qpos, start)
+
+
+def test_packed_lattice_presses_into_its_neighbours_in_one_sub_step():
+    """From rest to +5 mT (one 5 mT field step) the 4 x 4 packed rings press into each
+    other at 1806 candidate corners. With the blocking contact cutting each Newton step to
+    the nearest of those kinks (statics_planar.BLOCKING_CUT_MIN = 0, the chains' rule) the
+    steps shrank to 1e-5 - 1e-10 of Newton's, the inner solve stalled at 60 iterations and
+    the solve had to restart in 2.5 mT sub-steps (26 CPU s lost); with the 1e-2 floor the
+    first attempt converges, to a stable state with the cells apart."""
+    from magbots import statics_planar
+
+    built = build(load_scene("metamaterial-packed"), "balanced")
+    solver = PlanarStaticSolver(built, "newton")
+    attempts = []
+    solve = solver.energy_newton.solve
+
+    def counted(q0, field_T, *args, **kwargs):
+        sol = solve(q0, field_T, *args, **kwargs)
+        attempts.append((float(field_T[1]), sol.converged))
+        return sol
+
+    solver.energy_newton.solve = counted
+    result = solver.solve(np.array([0.0, 0.005, 0.0]))
+    assert result.converged and result.method == "newton", result.warnings
+    assert statics_planar.BLOCKING_CUT_MIN == 1e-2
+    assert attempts == [(0.005, True)]  # no failed attempt, no sub-steps
+    assert solver.energy_newton.last.penetration_m <= statics_planar.GAP_TOLERANCE_M
