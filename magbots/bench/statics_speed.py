@@ -47,6 +47,8 @@ DEFAULT_CASES: tuple[tuple, ...] = (  # (scene, field mT[, segment shape])
     ("ring-inside", -10.0),
     ("ring-inside", 10.0),
     ("metamaterial-packed", -10.0),
+    # the rings pressed into their neighbours: the lattice's slowest solve from rest
+    ("metamaterial-packed", 10.0),
     ("metamaterial-spaced", -10.0),
 )
 #: the lattices (16 rings) run at the fast preset in the bench, their relaxation capped at
