@@ -117,13 +117,16 @@ CONTACT_FIELD_STEP_T = 0.005
 BLOCKING_CUT_MIN = 1e-2
 #: the augmented Lagrangian's soft start (statics_contact.Settings.penalty_start: the
 #: penalty starts this many times below its final value) of a solve after the first in
-#: one field's contact rounds (candidates chosen again at the last solution, the contact
-#: forces carried over): the cold start's 1e4 (statics_contact.PENALTY_START) let those
+#: one field's contact rounds (candidates chosen again at the last solution, starting
+#: from the contact forces kept at the last converged solve, _keep_contact_forces, where
+#: any are known): the cold start's 1e4 (statics_contact.PENALTY_START) let those
 #: contacts give way and took 4-8 multiplier updates to win them back (packed, cold +10
 #: mT: the 5 -> 10 mT sub-step's last two rounds 29 + 34 -> 13 + 14 Newton iterations;
 #: cold +20 mT 45 -> 36 CPU s; the 9-point sweep 70 -> 64 CPU s, its states to 1e-9). Not
 #: across fields: there (a warm start at 1e3 on every warm solve) the cold -40 mT solve
-#: was 1.2x faster but the sweep's +10 mT point 1.7x slower
+#: was 1.2x faster but the sweep's +10 mT point 1.7x slower. (Carrying the last round's
+#: own contact forces into the next, instead of the last converged solve's: no faster,
+#: +10 mT 23 -> 25 CPU s.)
 ROUND_PENALTY_START = 1e2
 #: how the energy solve takes the magnetic interaction: "fixed-point" (the default: the
 #: surface-charge force, 0-5 % from magpylib-force at 0.1-2 mm, as a load refreshed to a
