@@ -15,6 +15,10 @@ import scipy.sparse
 from magbots import statics_algebra, statics_contact
 from magbots.statics_algebra import BorderedFactor, SparseLowRank
 
+#: a sparse linear solve may differ from the dense one by this fraction of the rounding
+#: bound cond(H) x eps (where it is above 1e-6 relative)
+LINEAR_SOLVE_ERROR_FACTOR = 0.1
+
 
 def _random_case(seed: int, n: int = 40, rank: int = 1, shift: float = 0.0):
     """A sparse symmetric S (a banded stiffness-like matrix with random couplings, its
@@ -166,9 +170,12 @@ def test_small_lattice_sparse_directions_equal_dense(monkeypatch):
     def checked(hs, gs, progress=None):
         step, definite, w0 = sparse_direction(hs, gs, progress)
         step_d, definite_d, w0_d = statics_contact._direction(hs.dense(), gs)
-        compared.append((definite, definite_d, w0, w0_d,
-                         float(np.max(np.abs(step - step_d)) / max(np.max(np.abs(step_d)), 1e-300)),
-                         hs.max_abs()))
+        difference = float(np.max(np.abs(step - step_d)) / max(np.max(np.abs(step_d)), 1e-300))
+        # a linear solve's forward error is bounded by ~cond x eps (both sides backward
+        # stable): the allowance where 1e-6 is not met (cond up to 2.7e11 measured)
+        allowed = 1e-6 if difference < 1e-6 else LINEAR_SOLVE_ERROR_FACTOR * float(
+            np.linalg.cond(hs.dense())) * np.finfo(float).eps
+        compared.append((definite, definite_d, w0, w0_d, difference, hs.max_abs(), allowed))
         return step, definite, w0
 
     monkeypatch.setattr(statics_contact, "_sparse_direction", checked)
@@ -178,7 +185,10 @@ def test_small_lattice_sparse_directions_equal_dense(monkeypatch):
     saddles = [c for c in compared if c[3] != 0.0]  # the lowest eigenpair added
     assert len(solves) > 10 and len(saddles) > 10
     assert all(c[0] == c[1] for c in compared)
-    assert max(c[4] for c in solves) < 1e-6  # measured 2.8e-7
+    # 1e-6 (measured 2.8e-7) or, on the ill-conditioned matrices near contact kinks, a
+    # tenth of the rounding bound (1.5e-6 at cond 2.7e11 with multithreaded BLAS, where
+    # the bound is 6e-5; 4e-7 single-threaded)
+    assert all(c[4] <= c[6] for c in solves), max((c[4], c[6]) for c in solves)
     assert max(c[4] for c in saddles) < 1e-4  # measured 1.4e-5
     # the lowest eigenvalue: to 1e-6 relative, or within the dense eigh's absolute accuracy
     # (1e-12 x max |H|; one measured case, -8.69e-9 sparse / -8.60e-9 dense with max |H|
