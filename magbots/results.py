@@ -11,7 +11,7 @@ of a static point, the curves of a sweep) and returns the matplotlib Axes.
 from __future__ import annotations
 
 import copy
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -147,14 +147,18 @@ class Sweep(Result):
     def field_mT(self) -> np.ndarray:
         return np.array([p["field_mT"] for p in self._data["points"]], dtype=float)
 
+    def _curve(self, value: Callable[[dict], float | None]) -> np.ndarray:
+        """``value`` of each point, None as NaN."""
+        return np.array([_nan(value(p)) for p in self._data["points"]], dtype=float)
+
     @property
     def amplitude_mm(self) -> np.ndarray:
-        return np.array([_nan(p["amplitude_mm"]) for p in self._data["points"]], dtype=float)
+        return self._curve(lambda p: p["amplitude_mm"])
 
     @property
     def area_ratio(self) -> np.ndarray:
         """Each point's area ratio (NaN for a chain or a non-finite point)."""
-        return np.array([_nan(p.get("area_ratio")) for p in self._data["points"]], dtype=float)
+        return self._curve(lambda p: p.get("area_ratio"))
 
     @property
     def snapped(self) -> np.ndarray:
@@ -163,7 +167,7 @@ class Sweep(Result):
 
     def strain_energy_mJ(self, part: str = "total") -> np.ndarray:
         """One part ("film", "cells" or "total") of the strain energy along the sweep (mJ)."""
-        return np.array([_nan(p["strain_energy_mJ"][part]) for p in self._data["points"]], dtype=float)
+        return self._curve(lambda p: p["strain_energy_mJ"][part])
 
     @property
     def converged(self) -> bool:

@@ -472,8 +472,8 @@ class _EnergyNewton:
             # the attraction can pull cells from afar into contact within one solve: stop
             # where new candidates come within reach (and never step through a cell that
             # the chosen candidates do not see), choose again there and solve on
-            settings.watch = self._watch
-            settings.penalty_start = INTERACTION_PENALTY_START
+            settings = dataclasses.replace(settings, watch=self._watch,
+                                           penalty_start=INTERACTION_PENALTY_START)
         rounds, rechosen, indefinite = 0, 0, 0
         while rounds < CONTACT_ROUNDS:
             self._rechoose_known = rechosen < self._known_rechoose_rounds
