@@ -30,14 +30,65 @@ def operator(matrix: np.ndarray):
     return matrix
 
 
-def add_gram(out: np.ndarray, rows, weights=None, scale: float = 1.0) -> np.ndarray:
+class SparseSum:
+    """An (n, n) matrix gathered as a sum of sparse parts, where a lattice's Newton matrix
+    is formed (statics_contact._sparse_hessian): the problems' Hessian and curvature
+    functions add into one given as ``out`` where they would add into a dense array
+    (add_gram, add_symmetric_product and add_sparse take either), so no dense (n, n) array
+    is formed or scanned. ``csr`` sums the parts once."""
+
+    def __init__(self, n: int):
+        self.shape = (n, n)
+        self._rows: list[np.ndarray] = []
+        self._cols: list[np.ndarray] = []
+        self._data: list[np.ndarray] = []
+
+    def add(self, matrix, scale: float = 1.0) -> SparseSum:
+        """self += scale matrix (sparse, or dense: its nonzero entries)."""
+        coo = scipy.sparse.coo_matrix(matrix)
+        return self.add_entries(coo.row, coo.col, scale * coo.data)
+
+    def add_entries(self, rows: np.ndarray, cols: np.ndarray, values: np.ndarray) -> SparseSum:
+        """self[rows, cols] += values (repeated positions add up)."""
+        self._rows.append(np.asarray(rows, dtype=np.int64).ravel())
+        self._cols.append(np.asarray(cols, dtype=np.int64).ravel())
+        self._data.append(np.asarray(values, dtype=float).ravel())
+        return self
+
+    def add_diagonal(self, values: np.ndarray, scale: float = 1.0) -> SparseSum:
+        index = np.arange(self.shape[0])
+        return self.add_entries(index, index, scale * np.asarray(values, dtype=float))
+
+    def csr(self, keep: np.ndarray | None = None) -> scipy.sparse.csr_matrix:
+        """The sum as CSR, duplicates summed; ``keep`` (n,) bool: only those rows and
+        columns, in their order."""
+        n = self.shape[0]
+        rows = np.concatenate(self._rows) if self._rows else np.zeros(0, dtype=np.int64)
+        cols = np.concatenate(self._cols) if self._cols else np.zeros(0, dtype=np.int64)
+        data = np.concatenate(self._data) if self._data else np.zeros(0)
+        if keep is not None and not np.all(keep):
+            new = np.full(n, -1)
+            new[keep] = np.arange(int(np.count_nonzero(keep)))
+            rows, cols = new[rows], new[cols]
+            inside = (rows >= 0) & (cols >= 0)
+            rows, cols, data, n = rows[inside], cols[inside], data[inside], int(np.count_nonzero(keep))
+        out = scipy.sparse.csr_matrix((data, (rows, cols)), shape=(n, n))
+        out.sum_duplicates()
+        return out
+
+
+def add_gram(out, rows, weights=None, scale: float = 1.0):
     """out += scale rows^T diag(weights) rows (weights None: all ones), in place; returns
-    out. ``rows`` (k, n), dense or sparse; out (n, n) dense. Dense rows of a wide matrix are
-    split by their fill: those with more than SPARSE_MAX_DENSITY of their entries nonzero
-    (the rigid-turn hold's mean angle, over every hinge) are taken dense, the rest sparse."""
+    out. ``rows`` (k, n), dense or sparse; out (n, n) dense, or a SparseSum. Dense rows of a
+    wide matrix are split by their fill: those with more than SPARSE_MAX_DENSITY of their
+    entries nonzero (the rigid-turn hold's mean angle, over every hinge) are taken dense,
+    the rest sparse."""
     if rows.shape[0] == 0:
         return out
     w = np.ones(rows.shape[0]) if weights is None else np.asarray(weights, dtype=float)
+    if isinstance(out, SparseSum):
+        sp = scipy.sparse.csr_matrix(rows)
+        return out.add(sp.T @ scipy.sparse.diags(w) @ sp, scale)
     if scipy.sparse.issparse(rows):
         rows = scipy.sparse.csr_matrix(rows)
         return add_sparse(out, rows.T @ scipy.sparse.diags(w) @ rows, scale)
@@ -54,8 +105,12 @@ def add_gram(out: np.ndarray, rows, weights=None, scale: float = 1.0) -> np.ndar
     return out
 
 
-def add_symmetric_product(out: np.ndarray, a, b: np.ndarray) -> np.ndarray:
-    """out += a^T b + b^T a for a (k, n) dense or sparse and b (k, n) dense, in place."""
+def add_symmetric_product(out, a, b: np.ndarray):
+    """out += a^T b + b^T a for a (k, n) dense or sparse and b (k, n) dense, in place (out
+    dense or a SparseSum)."""
+    if isinstance(out, SparseSum):
+        product = scipy.sparse.csr_matrix(a).T @ scipy.sparse.csr_matrix(b)
+        return out.add(product + product.T)
     if scipy.sparse.issparse(a):
         product = scipy.sparse.csr_matrix(a).T @ scipy.sparse.csr_matrix(b)
         return add_sparse(out, product + product.T)
@@ -64,8 +119,11 @@ def add_symmetric_product(out: np.ndarray, a, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def add_sparse(out: np.ndarray, matrix, scale: float = 1.0) -> np.ndarray:
-    """out += scale matrix for a sparse (n, n) matrix, in place; returns out."""
+def add_sparse(out, matrix, scale: float = 1.0):
+    """out += scale matrix for a sparse (n, n) matrix, in place (out dense or a SparseSum);
+    returns out."""
+    if isinstance(out, SparseSum):
+        return out.add(matrix, scale)
     coo = scipy.sparse.coo_matrix(matrix)
     coo.sum_duplicates()  # unique (row, col): the fancy-indexed += below adds each once
     out[coo.row, coo.col] += scale * coo.data

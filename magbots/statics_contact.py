@@ -42,6 +42,7 @@ from magbots.statics_algebra import (
     SPARSE_MIN_COLUMNS,
     BorderedFactor,
     SparseLowRank,
+    SparseSum,
     add_gram,
     dense_rows,
 )
@@ -173,6 +174,9 @@ class _Progress:
     #: the lowest eigenvalue _lowest_eigenpair last found (where its next shift is tried
     #: first; None: none yet in this solve)
     lowest: float | None = None
+    #: the diagonal shift of the last _direction's matrix (zeros: none; None: its step
+    #: is not a shifted Newton step, the absolute-eigenvalue one)
+    shift: np.ndarray | None = None
 
 
 def solve(problem: StaticProblem, q0: np.ndarray, settings: Settings,
@@ -206,7 +210,7 @@ def _solve(problem: StaticProblem, q0: np.ndarray, settings: Settings, lam0: np.
             return _finish(problem, q, lam, mu, settings, iterations, outer, escapes, False,
                            f"the inner Newton solve did not converge in {n_inner} iterations"
                            f" ({iterations} in all, budget {settings.max_iterations})")
-        state = _Eval(problem, q, lam, mu, rho, free)
+        state = _Eval(problem, q, lam, mu, rho, free, derivatives=False)
         g, c = state.g, state.c
         lam = np.maximum(lam - rho * g, 0.0)
         mu = mu + rho * c
@@ -240,7 +244,10 @@ class _Eval:
     def __init__(self, problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
                  rho: float, free: np.ndarray, derivatives: bool = True):
         if derivatives:
-            e, grad, hess = problem.energy_derivatives(q)
+            if int(np.count_nonzero(free)) >= SPARSE_MIN_COLUMNS:  # a lattice: summed sparse
+                e, grad, hess = problem.energy_derivatives(q, out=SparseSum(problem.n))
+            else:
+                e, grad, hess = problem.energy_derivatives(q)
         else:
             e = problem.energy(q)
         g, c = problem.inequalities(q), problem.equalities(q)
@@ -261,35 +268,45 @@ class _Eval:
         if a is not None:
             grad = grad + a.T @ mu_hat
         self.grad = grad[free]
-        if int(np.count_nonzero(free)) >= SPARSE_MIN_COLUMNS:  # a lattice
-            self.hess = _sparse_hessian(problem, q, hess, jac, a, lam_hat, mu_hat, rho, free)
-            return
-        hess = add_gram(hess - problem.inequality_curvature(q, lam_hat), jac, scale=rho)
-        if a is not None:
-            hess = add_gram(hess + problem.equality_curvature(q, mu_hat), a, scale=rho)
-        self.hess = hess[np.ix_(free, free)]
+        self._parts = (problem, q, hess, jac, a, lam_hat, mu_hat, rho, free)
+        self._hess = None
+
+    @property
+    def hess(self) -> np.ndarray | SparseLowRank:
+        """The Hessian of L on the free coordinates, formed where it is first asked for (a
+        converged point, and the multiplier update, need only the gradient and gaps)."""
+        if self._hess is None:
+            problem, q, hess, jac, a, lam_hat, mu_hat, rho, free = self._parts
+            if int(np.count_nonzero(free)) >= SPARSE_MIN_COLUMNS:  # a lattice
+                self._hess = _sparse_hessian(problem, q, hess, jac, a, lam_hat, mu_hat, rho, free)
+            else:
+                hess = add_gram(hess - problem.inequality_curvature(q, lam_hat), jac, scale=rho)
+                if a is not None:
+                    hess = add_gram(hess + problem.equality_curvature(q, mu_hat), a, scale=rho)
+                self._hess = hess[np.ix_(free, free)]
+            self._parts = None
+        return self._hess
 
 
-def _sparse_hessian(problem: StaticProblem, q: np.ndarray, hess: np.ndarray, jac: np.ndarray,
+def _sparse_hessian(problem: StaticProblem, q: np.ndarray, hess: SparseSum, jac: np.ndarray,
                     a: np.ndarray | None, lam_hat: np.ndarray, mu_hat: np.ndarray, rho: float,
                     free: np.ndarray) -> SparseLowRank:
     """_Eval's Hessian of L on the free coordinates of a lattice (SPARSE_MIN_COLUMNS free
-    coordinates and more) as a SparseLowRank: the energy's and constraints' curvature (dense
-    from the problem, 5-8 % nonzero) and the penalty Gram terms rho J^T J, rho A^T A summed
-    sparse, except the dense rows of A (the rigid-turn hold's mean angle over every hinge),
-    whose rho a a^T would fill the matrix: they are the low-rank part. S is made exactly
+    coordinates and more) as a SparseLowRank: the energy's Hessian (``hess``, summed sparse
+    by the problem), the constraints' curvature added into it by the problem, and the
+    penalty Gram terms rho J^T J, rho A^T A summed sparse, except the dense rows of A (the
+    rigid-turn hold's mean angle over every hinge), whose rho a a^T would fill the matrix:
+    they are the low-rank part. No dense (n, n) array is formed. S is made exactly
     symmetric from its upper triangle (the dense Cholesky reads that triangle too)."""
-    dense = hess - problem.inequality_curvature(q, lam_hat)
+    problem.inequality_curvature(q, -lam_hat, hess)  # L has -sum lam d2g
     rows, low = [jac], np.zeros((0, int(np.count_nonzero(free))))
     if a is not None:
-        dense += problem.equality_curvature(q, mu_hat)
+        problem.equality_curvature(q, mu_hat, hess)
         full = dense_rows(a)
         rows.append(a[~full])
         low = a[full][:, free]
-    if not np.all(free):
-        dense = dense[np.ix_(free, free)]
     gram = scipy.sparse.csr_matrix(np.vstack(rows)[:, free])
-    upper = scipy.sparse.triu(scipy.sparse.csr_matrix(dense) + rho * (gram.T @ gram), format="csr")
+    upper = scipy.sparse.triu(hess.csr(free) + rho * (gram.T @ gram), format="csr")
     return SparseLowRank(upper + scipy.sparse.triu(upper, 1).T, low, np.full(len(low), rho))
 
 
@@ -362,34 +379,24 @@ def _contact_aware_direction(problem: StaticProblem, q: np.ndarray, ev: _Eval, l
                              ) -> tuple[np.ndarray, bool]:
     """Newton's step on the piecewise-quadratic model of L: the contacts that the step
     would push through the floor (linearized gap below lam / rho) join the model's active
-    set and the step is solved again (a primal-dual active-set pass), so a chain lifting off
-    or falling back lands on its contacts instead of the line search cutting the step by the
-    stiffness ratio. At most MAX_MODEL_PASSES passes; the step is limited to MAX_STEP
-    (scaled)."""
+    set and the step is solved again (a lattice's: _model_passes; a chain's or a ring's:
+    _undamped_passes), so a chain lifting off or falling back lands on its contacts instead
+    of the line search cutting the step by the stiffness ratio. The step is limited to
+    MAX_STEP (scaled)."""
+    progress = _Progress() if progress is None else progress
     free, scale = settings.free, settings.scale[settings.free]
     candidates = np.flatnonzero(~ev.active)
     base, definite, _ = _direction(hs, gs, progress)
-    step, joined, rows_all = base, np.zeros(0, dtype=int), None
-    for _ in range(MAX_MODEL_PASSES):
-        if len(candidates) == 0 or not np.all(np.isfinite(step)):
-            break
-        full = np.zeros(problem.n)
-        full[free] = step * scale
-        predicted = ev.g[candidates] + problem.inequality_directional(q, full)[candidates]
-        now = candidates[lam[candidates] - rho * predicted > 0.0]
-        if np.array_equal(now, joined):  # consistent: the model's own minimizer
-            break
-        joined = now
-        if rows_all is None:
-            rows_all = problem.inequality_jacobian(q, candidates)[:, free] * scale
-            if isinstance(hs, SparseLowRank):
-                rows_all = scipy.sparse.csr_matrix(rows_all)
-        rows = rows_all[np.searchsorted(candidates, joined)]
-        model = (hs.plus_gram(rows, rho) if isinstance(hs, SparseLowRank)
-                 else add_gram(hs.copy(), rows, scale=rho))
-        step, _, _ = _direction(model, gs - rows.T @ (lam - rho * ev.g)[joined], progress)
+    step, joined = base, np.zeros(0, dtype=int)
+    if not len(candidates) or not np.all(np.isfinite(base)):
+        pass
+    elif isinstance(hs, SparseLowRank):
+        if progress.shift is not None:
+            step, joined = _model_passes(problem, q, ev, lam, rho, settings, hs, gs,
+                                         progress.shift, candidates, base)
     else:
-        step = base  # the passes cycled: the plain step, and the line search
+        step, joined = _undamped_passes(problem, q, ev, lam, rho, settings, hs, gs, progress,
+                                        candidates, base)
     if not (np.all(np.isfinite(step)) and float(gs @ step) < 0.0):
         step, joined = base, np.zeros(0, dtype=int)
     largest = float(np.max(np.abs(step), initial=0.0))
@@ -413,6 +420,99 @@ def _contact_aware_direction(problem: StaticProblem, q: np.ndarray, ev: _Eval, l
     return step, definite
 
 
+def _undamped_passes(problem: StaticProblem, q: np.ndarray, ev: _Eval, lam: np.ndarray,
+                     rho: float, settings: Settings, hs, gs: np.ndarray,
+                     progress: _Progress, candidates: np.ndarray, base: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """The contact passes of a dense Newton matrix (a chain, a ring; a lattice's before
+    _model_passes, which tests/test_lattice_contact.py compares): each pass joins the
+    candidates that the last step pushes in and solves the step again (_direction on the
+    model's matrix), at most MAX_MODEL_PASSES; where they cycle, the plain step ``base``
+    (then the line search takes the kinks). The rings' energy-interaction snap
+    (tests/test_ring_cross.py) needs these: with _model_passes it took 14x as long and
+    failed. Returns (step, the joined candidates)."""
+    free, scale = settings.free, settings.scale[settings.free]
+    step, joined, rows_all = base, np.zeros(0, dtype=int), None
+    for _ in range(MAX_MODEL_PASSES):
+        full = np.zeros(problem.n)
+        full[free] = step * scale
+        predicted = ev.g[candidates] + problem.inequality_directional(q, full)[candidates]
+        now = candidates[lam[candidates] - rho * predicted > 0.0]
+        if np.array_equal(now, joined):  # consistent: the model's own minimizer
+            return step, joined
+        joined = now
+        if rows_all is None:
+            rows_all = problem.inequality_jacobian(q, candidates)[:, free] * scale
+            if isinstance(hs, SparseLowRank):
+                rows_all = scipy.sparse.csr_matrix(rows_all)
+        rows = rows_all[np.searchsorted(candidates, joined)]
+        model = (hs.plus_gram(rows, rho) if isinstance(hs, SparseLowRank)
+                 else add_gram(hs.copy(), rows, scale=rho))
+        step, _, _ = _direction(model, gs - rows.T @ (lam - rho * ev.g)[joined], progress)
+        if not np.all(np.isfinite(step)):
+            return step, joined
+    return base, joined  # the passes cycled: the plain step (the blocking contact then
+    # sees the candidates out of the last pass's set)
+
+
+def _model_passes(problem: StaticProblem, q: np.ndarray, ev: _Eval, lam: np.ndarray, rho: float,
+                  settings: Settings, hs: SparseLowRank, gs: np.ndarray, shift: np.ndarray,
+                  candidates: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The contact passes of a lattice's (SparseLowRank) Newton matrix: a globalized
+    semismooth Newton method on the step's convex piecewise-quadratic model
+
+        m(s) = gs . s + s . (H + diag(shift)) s / 2 + sum_c max(0, b_c - rho J_c s)^2 / (2 rho),
+
+    b = lam - rho g over the ``candidates`` (the contacts out of the Newton matrix), H +
+    diag(shift) the positive definite matrix of the plain step ``base`` (shift 0 where H is
+    definite). Each pass solves the model's quadratic on the candidates active at the
+    current s (a primal-dual active-set pass) and moves s towards it, halving the move
+    until m does not increase, so the passes cannot cycle; they end where the active set of
+    a full move repeats (the model's own minimizer) or after MAX_MODEL_PASSES. Undamped, the
+    passes cycled on the packed lattice's hundreds of kinks and the plain step went to the
+    line search (docs/statics.md). Returns (step, the candidates active at it)."""
+    free, scale = settings.free, settings.scale[settings.free]
+    b = lam[candidates] - rho * ev.g[candidates]  # <= 0: out of the Newton matrix
+    full = np.zeros(problem.n)
+    full[free] = base * scale
+    js = problem.inequality_directional(q, full)[candidates]  # J s, m
+    if not np.any(b - rho * js > 0.0):  # the plain step pushes no candidate in
+        return base, np.zeros(0, dtype=int)
+    rows_all = scipy.sparse.csr_matrix(problem.inequality_jacobian(q, candidates)[:, free] * scale)
+
+    def model(x: np.ndarray, jx: np.ndarray) -> float:
+        return float(gs @ x + 0.5 * x @ (hs @ x + shift * x)
+                     + np.sum(np.maximum(b - rho * jx, 0.0) ** 2) / (2.0 * rho))
+
+    step, value, joined, exact = base, model(base, js), None, False
+    for _ in range(MAX_MODEL_PASSES):
+        active = b - rho * js > 0.0
+        if exact and np.array_equal(active, joined):
+            break
+        joined, rows = active, rows_all[active]
+        rhs = rows.T @ b[active] - gs
+        factor = BorderedFactor(hs.plus_gram(rows, rho), shift)
+        if not factor.definite:
+            break
+        target = factor.solve(rhs)
+        move, jmove = target - step, rows_all @ target - js
+        t = 1.0
+        for _ in range(MAX_HALVINGS):
+            trial = model(step + t * move, js + t * jmove)
+            if trial <= value:
+                break
+            t *= 0.5
+        else:
+            break
+        step, js, value, exact = step + t * move, js + t * jmove, trial, t == 1.0
+    return step, candidates[b - rho * js > 0.0]
+
+
+def _record(progress: _Progress | None, shift: np.ndarray | None) -> None:
+    if progress is not None:
+        progress.shift = shift
+
+
 def _direction(hs: np.ndarray, gs: np.ndarray, progress: _Progress | None = None
                ) -> tuple[np.ndarray, bool, float]:
     """A descent direction for the scaled Hessian and gradient: Newton's when the Hessian is
@@ -426,8 +526,10 @@ def _direction(hs: np.ndarray, gs: np.ndarray, progress: _Progress | None = None
     (_sparse_direction)."""
     if isinstance(hs, SparseLowRank):
         return _sparse_direction(hs, gs, progress)
+    _record(progress, None)
     try:
         factor = scipy.linalg.cho_factor(hs, check_finite=False)
+        _record(progress, np.zeros(len(gs)))
         return scipy.linalg.cho_solve(factor, -gs, check_finite=False), True, 0.0
     except np.linalg.LinAlgError:
         pass
@@ -438,6 +540,7 @@ def _direction(hs: np.ndarray, gs: np.ndarray, progress: _Progress | None = None
         except np.linalg.LinAlgError:
             continue
         step = scipy.linalg.cho_solve(factor, -gs, check_finite=False)
+        _record(progress, delta * diagonal)
         if float(np.max(np.abs(step), initial=0.0)) >= SADDLE_STEP:
             return step, False, 0.0
         if len(gs) > QR_NULL_SPACE_MIN:
@@ -496,6 +599,7 @@ def _sparse_direction(hs: SparseLowRank, gs: np.ndarray, progress: _Progress | N
     _large_saddle_step with the lower bound on the spectrum that the successful shift
     gives. Where no shift succeeds, the dense matrix takes _direction's full treatment."""
     factor = BorderedFactor(hs)
+    _record(progress, np.zeros(len(gs)))
     if factor.definite:
         return factor.solve(-gs), True, 0.0
     diagonal = np.maximum(np.abs(hs.diagonal()), EIG_FLOOR * hs.max_abs() + 1e-300)
@@ -504,10 +608,12 @@ def _sparse_direction(hs: SparseLowRank, gs: np.ndarray, progress: _Progress | N
         if not factor.definite:
             continue
         step = factor.solve(-gs)
+        _record(progress, delta * diagonal)
         if float(np.max(np.abs(step), initial=0.0)) >= SADDLE_STEP:
             return step, False, 0.0
         # hs + delta diag(diagonal) > 0, so every eigenvalue of hs exceeds -delta max(diagonal)
         return _large_saddle_step(hs, gs, step, -delta * float(np.max(diagonal)), progress)
+    _record(progress, None)
     return _direction(hs.dense(), gs, progress)
 
 

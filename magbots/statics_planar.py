@@ -99,13 +99,15 @@ RECHOOSE_ROUNDS = 200
 #: 1.78 mT, 1e3 converges; 1 fails before the fold)
 INTERACTION_PENALTY_START = 1e3
 #: with cell contact, the largest field step (T) the energy solve takes in one go
-#: (docs/metamaterials.md, "Cell contact in the lattices"). 5 mT, was 10: the packed
-#: lattice's 9-point sweep is 1.37x faster with it (94.8 against 130.5 CPU s, one quiet
-#: machine; the positive fields' 10 mT steps took 120-230 Newton iterations), the same
-#: states to 3e-8 in area but +10 mT (2.2e-5: the augmented Lagrangian's kink, kkt10);
-#: the rings' and the spaced lattice's 9-point sweeps equal to the digits, as fast or
-#: 1.2-1.4x slower (1.8 / 4.6 / 87 against 1.5 / 3.2 / 86 CPU s)
-CONTACT_FIELD_STEP_T = 0.005
+#: (docs/metamaterials.md, "Cell contact in the lattices"). 10 mT. It was 5 mT while the
+#: contact passes were undamped (their cycling made a 10 mT step take 120-230 Newton
+#: iterations); with the damped passes (statics_contact._model_passes) 10 mT is faster:
+#: the packed lattice's 9-point sweep 53.3 -> 35.7 CPU s, cold +10 / +40 mT in 1 / 4
+#: sub-steps instead of 2 / 8, the same states (area to 1e-7) but +10 mT, which lands
+#: on the other of its two states 2.2e-5 apart (the augmented Lagrangian's kink, kkt10).
+#: 20 mT is not: from rest to -20 mT in one step the packed lattice lands on another
+#: branch (area 0.836 against the sweep's 0.807)
+CONTACT_FIELD_STEP_T = 0.01
 #: with cell contact, the shortest fraction of a Newton step the blocking contact may cut
 #: it to (statics_contact.Settings.blocking_cut_min). A lattice has hundreds of candidate
 #: corners near their kinks: cut to the first, the steps shrank to 1e-5 - 1e-10 of
@@ -442,7 +444,7 @@ class _EnergyNewton:
                 abs(float(sol.mu[-1])) > settings.force_tol_Nm:  # a net torque: let it turn
             problem.linear = None
             self._keep_contact_forces(sol)  # the turned solve starts from these
-            more = self._solve_rounds(sol.q, settings, sol.mu[:-1])
+            more = self._solve_rounds(sol.q, settings, sol.mu[:-1], warm=True)
             more.iterations += sol.iterations
             more.indefinite_steps += sol.indefinite_steps
             sol = more
@@ -466,7 +468,12 @@ class _EnergyNewton:
         self._lam = {k: float(v) for k, v in zip(self._keys, sol.lam, strict=True) if v > 0.0}
 
     def _solve_rounds(self, q: np.ndarray, settings: statics_contact.Settings,
-                      mu0: np.ndarray | None) -> statics_contact.Solution:
+                      mu0: np.ndarray | None, warm: bool = False) -> statics_contact.Solution:
+        """The contact rounds at one field from q. Every round but the first starts the
+        penalty at ROUND_PENALTY_START where contact forces are kept; ``warm``: the first
+        too (the turned solve, which starts from a converged solve at the same field: from
+        the cold start it took 57 Newton iterations at the packed lattice's first +5 mT
+        sub-step, from the round start 33)."""
         problem, sol, iterations = self.problem, None, 0
         if self.outlines is not None and self.interaction is not None and self.interaction_model == "energy":
             # the attraction can pull cells from afar into contact within one solve: stop
@@ -479,7 +486,7 @@ class _EnergyNewton:
             self._rechoose_known = rechosen < self._known_rechoose_rounds
             keys = self._candidates(q)
             lam0 = np.array([self._lam.get(k, 0.0) for k in keys]) if keys else None
-            again = (rounds or rechosen) and lam0 is not None and np.any(lam0 > 0.0)
+            again = (rounds or rechosen or warm) and lam0 is not None and np.any(lam0 > 0.0)
             sol = statics_contact.solve(
                 problem, q, dataclasses.replace(settings, penalty_start=ROUND_PENALTY_START)
                 if again and not settings.penalty_start else settings, lam0, mu0)

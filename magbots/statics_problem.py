@@ -43,7 +43,7 @@ import numpy as np
 import scipy.sparse
 
 from magbots.errors import MagbotsError
-from magbots.statics_algebra import add_gram, add_symmetric_product, operator
+from magbots.statics_algebra import SparseSum, add_gram, add_symmetric_product, operator
 
 #: the in-plane axes (e1, e2) and the normal n = e1 x e2 of each supported plane; a hinge
 #: about +n turns e1 towards e2 (counter-clockwise in the plane)
@@ -206,9 +206,12 @@ class PlanarKinematics:
         slid = (anchor_slides_op @ q).reshape(-1, 2)
         return phi, self.base + ancestor_t_op @ rotated + slid
 
-    def hessian_of_moments(self, moment: np.ndarray) -> np.ndarray:
+    def hessian_of_moments(self, moment: np.ndarray, out: SparseSum | None = None):
         """(nv, nv) from per-hinge moments M_k = sum_i w_i . (p_i - A_k) over the points
-        beyond hinge k: the entry of hinges j, k (k the distal one) is -s_j s_k M_k."""
+        beyond hinge k: the entry of hinges j, k (k the distal one) is -s_j s_k M_k. With
+        ``out`` (a SparseSum) added into it, the hinges' blocks only, and returned."""
+        if out is not None:
+            return self._add_hessian_of_moments(moment, out)
         out = np.zeros((self.nv, self.nv))
         if self._tree_blocks is not None:
             for g, where, anc, sign in self._tree_blocks:
@@ -224,6 +227,29 @@ class PlanarKinematics:
         else:
             out[self._hinge_block] = -self._sign_outer * m
         return out
+
+    def _add_hessian_of_moments(self, moment: np.ndarray, out: SparseSum) -> SparseSum:
+        if self._tree_blocks is None:
+            m = self._ancestor_f * moment[None, :] + self._ancestor_t * moment[:, None]
+            m.flat[:: len(moment) + 1] -= moment
+            dofs = self.hinge_dofs
+            return out.add_entries(np.repeat(dofs, len(dofs)), np.tile(dofs, len(dofs)),
+                                   -self._sign_outer * m)
+        values = []
+        for g, _, anc, sign in self._tree_blocks:
+            mg = moment[g]
+            block = anc * mg[None, :] + anc.T * mg[:, None]
+            block.flat[:: len(g) + 1] -= mg
+            values.append((-sign * block).ravel())
+        rows, cols = self._tree_entries
+        return out.add_entries(rows, cols, np.concatenate(values))
+
+    @cached_property
+    def _tree_entries(self) -> tuple[np.ndarray, np.ndarray]:
+        """The (row, col) of every entry of the trees' blocks, in their row-major order."""
+        dofs = [self.hinge_dofs[g] for g, _, _, _ in self._tree_blocks]
+        return (np.concatenate([np.repeat(d, len(d)) for d in dofs]),
+                np.concatenate([np.tile(d, len(d)) for d in dofs]))
 
     def points(self, bodies: np.ndarray, reference_world: np.ndarray) -> PointSet:
         """A set of material points: ``bodies[i]`` carries the point at world position
@@ -398,11 +424,12 @@ class PointSet:
         total = self._mask_t_op @ w  # (nh, 2) the weights beyond each hinge
         return self._mask_t_op @ np.sum(w * pos, axis=1) - np.sum(total * anchors, axis=1)
 
-    def weighted_hessian(self, q: np.ndarray, w: np.ndarray) -> np.ndarray:
+    def weighted_hessian(self, q: np.ndarray, w: np.ndarray, out: SparseSum | None = None):
         """sum_i w_i . d^2 p_i / dq^2 (nv, nv) for weights ``w``: shape (n,) on the heights
         only, or (n, 2) on both coordinates. Of hinges j, k on a point's path (k the distal
-        one) it is -s_j s_k (p - A_k) . w; slides are linear and add nothing."""
-        return self.kinematics.hessian_of_moments(self.hinge_moments(q, w))
+        one) it is -s_j s_k (p - A_k) . w; slides are linear and add nothing. With ``out``
+        (a SparseSum): added into it."""
+        return self.kinematics.hessian_of_moments(self.hinge_moments(q, w), out)
 
 
 @dataclass
@@ -489,12 +516,12 @@ class PointCoincidence:
         jac = self.points.jacobian(q)
         return (jac[0::2] - jac[1::2]).reshape(-1, jac.shape[2])
 
-    def curvature(self, q: np.ndarray, mu: np.ndarray) -> np.ndarray:
-        """sum_j mu_j d2 c_j / dq2."""
+    def curvature(self, q: np.ndarray, mu: np.ndarray, out: SparseSum | None = None):
+        """sum_j mu_j d2 c_j / dq2 (added into ``out``, a SparseSum, where given)."""
         w = np.zeros((len(self.points.last), 2))
         w[0::2] = mu.reshape(-1, 2)
         w[1::2] = -mu.reshape(-1, 2)
-        return self.points.weighted_hessian(q, w)
+        return self.points.weighted_hessian(q, w, out)
 
 
 @dataclass
@@ -530,8 +557,8 @@ class PointCoordinates:
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         return np.einsum("kc,kcn->kn", self.directions, self.points.jacobian(q))
 
-    def curvature(self, q: np.ndarray, mu: np.ndarray) -> np.ndarray:
-        return self.points.weighted_hessian(q, mu[:, None] * self.directions)
+    def curvature(self, q: np.ndarray, mu: np.ndarray, out: SparseSum | None = None):
+        return self.points.weighted_hessian(q, mu[:, None] * self.directions, out)
 
 
 @dataclass
@@ -553,8 +580,8 @@ class LinearEquality:
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         return self.rows
 
-    def curvature(self, q: np.ndarray, mu: np.ndarray) -> np.ndarray:
-        return np.zeros((self.rows.shape[1], self.rows.shape[1]))
+    def curvature(self, q: np.ndarray, mu: np.ndarray, out: SparseSum | None = None):
+        return np.zeros((self.rows.shape[1], self.rows.shape[1])) if out is None else out
 
 
 def _perp(v: np.ndarray) -> np.ndarray:
@@ -708,12 +735,14 @@ class CellContact:
         turn = (o.angle_rows_op @ dq)[self.face]
         return np.sum(n * drel, axis=1) + np.sum(_perp(n) * rel, axis=1) * turn
 
-    def curvature(self, q: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    def curvature(self, q: np.ndarray, lam: np.ndarray, out: SparseSum | None = None):
         """sum_i lam_i d2 g_i / dq2 (nv, nv): n . d2(p - a) + the turning normal's cross
-        terms (perp(n) . d(p - a)) x d theta + sym, and -(n . (p - a)) d theta x d theta."""
+        terms (perp(n) . d(p - a)) x d theta + sym, and -(n . (p - a)) d theta x d theta.
+        With ``out`` (a SparseSum): added into it."""
         o = self.outlines
         rows = np.flatnonzero(lam)
-        out = np.zeros((o.kinematics.nv, o.kinematics.nv))
+        if out is None:
+            out = np.zeros((o.kinematics.nv, o.kinematics.nv))
         if not len(rows):
             return out
         rel, n = self._parts(q)
@@ -723,8 +752,11 @@ class CellContact:
         np.add.at(wc, self.corner[rows], w[:, None] * n)
         np.add.at(wf, self.face[rows], -w[:, None] * n)
         # the points' Hessians are linear in their hinge moments: one dense matrix for both
-        out = o.kinematics.hessian_of_moments(o.corners.hinge_moments(q, wc)
-                                              + o.faces.hinge_moments(q, wf))
+        moments = o.corners.hinge_moments(q, wc) + o.faces.hinge_moments(q, wf)
+        if isinstance(out, SparseSum):
+            o.kinematics.hessian_of_moments(moments, out)
+        else:
+            out = o.kinematics.hessian_of_moments(moments)
         # the products over the candidates run sparse: each row has one ring's coordinates
         theta = o.angle_rows_op[self.face[rows]]  # (k, nv)
         cross = self._rel_projected(q, rows, _perp(n)) * w[:, None]
@@ -866,12 +898,14 @@ class ChainProblem:
             e += self.extra_energy.energy(q)
         return e
 
-    def energy_derivatives(self, q: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        """(E, dE/dq, d2E/dq2), J and J per unit q."""
+    def energy_derivatives(self, q: np.ndarray, out: SparseSum | None = None
+                           ) -> tuple[float, np.ndarray, np.ndarray | SparseSum]:
+        """(E, dE/dq, d2E/dq2), J and J per unit q; with ``out`` (a SparseSum) the Hessian
+        is added into it and returned."""
         dq = q - self.reference
         e = 0.5 * float(self.stiffness @ dq**2)
         grad = self.stiffness * dq
-        hess = self._stiffness_matrix.copy()
+        hess = self._stiffness_matrix.copy() if out is None else out.add_diagonal(self.stiffness)
         if len(self.tendon_stiffness):
             length = self._tendon_op @ q
             stretch = (np.maximum(length - self._hi, 0.0) + np.minimum(length - self._lo, 0.0))
@@ -883,7 +917,10 @@ class ChainProblem:
             weights = self.gravity_up_m_s2 * self.masses
             e += float(weights @ self.com_points.height(q))
             grad += self.com_points.weighted_gradient(q, weights)
-            hess += self.com_points.weighted_hessian(q, weights)
+            if out is None:
+                hess += self.com_points.weighted_hessian(q, weights)
+            else:
+                self.com_points.weighted_hessian(q, weights, out)
         if len(self.moment_plane):
             bu, bv = self._field_plane()
             rows = self.moment_angle_rows
@@ -893,15 +930,15 @@ class ChainProblem:
             wu, wv = c * mu - s * mv, s * mu + c * mv  # the moments in the plane now
             e -= float(np.sum(bu * wu + bv * wv))
             grad += self._moment_rows_op.T @ (bu * wv - bv * wu)
-            if self._sparse_rows is not None:
-                add_gram(hess, self._sparse_rows, bu * wu + bv * wv)
+            if self._sparse_rows is not None or out is not None:
+                add_gram(hess, self._moment_rows_op, bu * wu + bv * wv)
             else:
                 hess += (rows.T * (bu * wu + bv * wv)) @ rows
         if self.extra_energy is not None:
             e2, g2, h2 = self.extra_energy.derivatives(q)
             e, grad = e + e2, grad + g2
             if h2 is not None:  # None: a term without curvature (a fixed load)
-                hess = hess + h2
+                hess = hess + h2 if out is None else out.add(h2)
         return e, grad, hess
 
     def inequalities(self, q: np.ndarray) -> np.ndarray:
@@ -927,8 +964,15 @@ class ChainProblem:
         floor = np.zeros(0) if self.contact is None else self.contact.height_directional(q, dq)
         return floor if self.cells is None else np.concatenate([floor, self.cells.directional(q, dq)])
 
-    def inequality_curvature(self, q: np.ndarray, lam: np.ndarray) -> np.ndarray:
-        """sum_i lam_i d2 g_i / dq2 (nv, nv)."""
+    def inequality_curvature(self, q: np.ndarray, lam: np.ndarray, out: SparseSum | None = None):
+        """sum_i lam_i d2 g_i / dq2 (nv, nv); with ``out`` (a SparseSum) added into it."""
+        if out is not None:
+            nf = self._n_floor
+            if self.contact is not None and np.any(lam[:nf]):
+                self.contact.weighted_hessian(q, lam[:nf], out)
+            if self.cells is not None and np.any(lam[nf:]):
+                self.cells.curvature(q, lam[nf:], out)
+            return out
         out = np.zeros((self.n, self.n))
         if not np.any(lam):
             return out
@@ -952,14 +996,18 @@ class ChainProblem:
         blocks = self._equality_blocks()
         return np.vstack([b.jacobian(q) for b in blocks]) if blocks else np.zeros((0, self.n))
 
-    def equality_curvature(self, q: np.ndarray, mu: np.ndarray) -> np.ndarray:
-        """sum_j mu_j d2 c_j / dq2 (nv, nv)."""
-        out = np.zeros((self.n, self.n))
+    def equality_curvature(self, q: np.ndarray, mu: np.ndarray, out: SparseSum | None = None):
+        """sum_j mu_j d2 c_j / dq2 (nv, nv); with ``out`` (a SparseSum) added into it."""
+        sparse = out is not None
+        out = np.zeros((self.n, self.n)) if out is None else out
         start = 0
         for block in self._equality_blocks():
             k = block.size
             part = mu[start:start + k]
             if np.any(part):
-                out += block.curvature(q, part)
+                if sparse:
+                    block.curvature(q, part, out)
+                else:
+                    out += block.curvature(q, part)
             start += k
         return out

@@ -209,3 +209,31 @@ def test_packed_lattice_presses_into_its_neighbours_in_one_sub_step():
     assert statics_planar.BLOCKING_CUT_MIN == 1e-2
     assert attempts == [(0.005, True)]  # no failed attempt, no sub-steps
     assert solver.energy_newton.last.penetration_m <= statics_planar.GAP_TOLERANCE_M
+
+
+def test_packed_lattice_reaches_10_mT_in_one_sub_step_with_damped_passes():
+    """From rest to +10 mT (statics_planar.CONTACT_FIELD_STEP_T) in one field step: the
+    lattice's contact passes are damped (statics_contact._model_passes), so they do not
+    cycle on the hundreds of kinks and the solve converges in few Newton iterations
+    (measured 77 in this step's two solves, the held and the turned one; with the undamped
+    passes of the chains, statics_contact._undamped_passes, 128: they cycle and the
+    line search cuts the plain step to 1e-4 - 1e-6)."""
+    from magbots import statics_planar
+
+    built = build(load_scene("metamaterial-packed"), "balanced")
+    solver = PlanarStaticSolver(built, "newton")
+    attempts = []
+    solve = solver.energy_newton.solve
+
+    def counted(q0, field_T, *args, **kwargs):
+        sol = solve(q0, field_T, *args, **kwargs)
+        attempts.append((float(field_T[1]), sol.converged, sol.iterations))
+        return sol
+
+    solver.energy_newton.solve = counted
+    result = solver.solve(np.array([0.0, 0.01, 0.0]))
+    assert result.converged and result.method == "newton", result.warnings
+    assert statics_planar.CONTACT_FIELD_STEP_T == 0.01
+    assert [(b, ok) for b, ok, _ in attempts] == [(0.01, True)]
+    assert attempts[0][2] < 100, attempts
+    assert solver.energy_newton.last.stable
