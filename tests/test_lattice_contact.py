@@ -184,6 +184,23 @@ def test_contact_solve_reports_a_cut_budget_as_not_converged(pushed):
     np.testing.assert_array_equal(solver.data.qpos, start)
 
 
+def _packed_solver_counting_solves() -> tuple[PlanarStaticSolver, list[tuple[float, bool, int]]]:
+    """A balanced metamaterial-packed newton solver whose energy solves are recorded as
+    (field along y in T, converged, Newton iterations), one per field step."""
+    built = build(load_scene("metamaterial-packed"), "balanced")
+    solver = PlanarStaticSolver(built, "newton")
+    attempts: list[tuple[float, bool, int]] = []
+    solve = solver.energy_newton.solve
+
+    def counted(q0, field_T, *args, **kwargs):
+        sol = solve(q0, field_T, *args, **kwargs)
+        attempts.append((float(field_T[1]), sol.converged, sol.iterations))
+        return sol
+
+    solver.energy_newton.solve = counted
+    return solver, attempts
+
+
 def test_packed_lattice_presses_into_its_neighbours_in_one_sub_step():
     """From rest to +5 mT (one 5 mT field step) the 4 x 4 packed rings press into each
     other at 1806 candidate corners. With the blocking contact cutting each Newton step to
@@ -193,21 +210,11 @@ def test_packed_lattice_presses_into_its_neighbours_in_one_sub_step():
     first attempt converges, to a stable state with the cells apart."""
     from magbots import statics_planar
 
-    built = build(load_scene("metamaterial-packed"), "balanced")
-    solver = PlanarStaticSolver(built, "newton")
-    attempts = []
-    solve = solver.energy_newton.solve
-
-    def counted(q0, field_T, *args, **kwargs):
-        sol = solve(q0, field_T, *args, **kwargs)
-        attempts.append((float(field_T[1]), sol.converged))
-        return sol
-
-    solver.energy_newton.solve = counted
+    solver, attempts = _packed_solver_counting_solves()
     result = solver.solve(np.array([0.0, 0.005, 0.0]))
     assert result.converged and result.method == "newton", result.warnings
     assert statics_planar.BLOCKING_CUT_MIN == 1e-2
-    assert attempts == [(0.005, True)]  # no failed attempt, no sub-steps
+    assert [(b, ok) for b, ok, _ in attempts] == [(0.005, True)]  # no failed attempt, no sub-steps
     assert solver.energy_newton.last.penetration_m <= statics_planar.GAP_TOLERANCE_M
 
 
@@ -220,17 +227,7 @@ def test_packed_lattice_reaches_10_mT_in_one_sub_step_with_damped_passes():
     line search cuts the plain step to 1e-4 - 1e-6)."""
     from magbots import statics_planar
 
-    built = build(load_scene("metamaterial-packed"), "balanced")
-    solver = PlanarStaticSolver(built, "newton")
-    attempts = []
-    solve = solver.energy_newton.solve
-
-    def counted(q0, field_T, *args, **kwargs):
-        sol = solve(q0, field_T, *args, **kwargs)
-        attempts.append((float(field_T[1]), sol.converged, sol.iterations))
-        return sol
-
-    solver.energy_newton.solve = counted
+    solver, attempts = _packed_solver_counting_solves()
     result = solver.solve(np.array([0.0, 0.01, 0.0]))
     assert result.converged and result.method == "newton", result.warnings
     assert statics_planar.CONTACT_FIELD_STEP_T == 0.01
