@@ -388,15 +388,13 @@ def _contact_aware_direction(problem: StaticProblem, q: np.ndarray, ev: _Eval, l
     candidates = np.flatnonzero(~ev.active)
     base, definite, _ = _direction(hs, gs, progress)
     step, joined = base, np.zeros(0, dtype=int)
-    if not len(candidates) or not np.all(np.isfinite(base)):
-        pass
-    elif isinstance(hs, SparseLowRank):
-        if progress.shift is not None:
-            step, joined = _model_passes(problem, q, ev, lam, rho, settings, hs, gs,
-                                         progress.shift, candidates, base)
-    else:
+    passes = len(candidates) > 0 and bool(np.all(np.isfinite(base)))
+    if passes and not isinstance(hs, SparseLowRank):
         step, joined = _undamped_passes(problem, q, ev, lam, rho, settings, hs, gs, progress,
                                         candidates, base)
+    elif passes and progress.shift is not None:  # a lattice whose plain step has a definite matrix
+        step, joined = _model_passes(problem, q, ev, lam, rho, settings, hs, gs, progress.shift,
+                                     candidates, base)
     if not (np.all(np.isfinite(step)) and float(gs @ step) < 0.0):
         step, joined = base, np.zeros(0, dtype=int)
     largest = float(np.max(np.abs(step), initial=0.0))
@@ -509,6 +507,8 @@ def _model_passes(problem: StaticProblem, q: np.ndarray, ev: _Eval, lam: np.ndar
 
 
 def _record(progress: _Progress | None, shift: np.ndarray | None) -> None:
+    """Keep the diagonal shift of the matrix _direction's step solved with (None: not a
+    shifted Newton step) for _model_passes."""
     if progress is not None:
         progress.shift = shift
 
