@@ -34,9 +34,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 
+import mujoco
 import numpy as np
 
 from magbots import measure, measure_2d
@@ -130,6 +132,7 @@ def overlap(scene: str, preset: str, fields: list[float], contact_at: list[float
                      "deepest_overlap_mm": _depth_mm(gaps),
                      "between_rings_mm": _depth_mm(gaps[between]),
                      "within_a_ring_mm": _depth_mm(gaps[~between]),
+                     "bond_excluded_mm": _bond_excluded_depth_mm(solver.model, solver.data),
                      "near_box_pairs": len(near), "candidates": len(cands[0]),
                      "broad_phase_cpu_s": t2 - t1, "all_pairs_cpu_s": t3 - t2})
     for b in contact_at:
@@ -206,6 +209,31 @@ def cost(scene: str, preset: str, fields: list[float]) -> list[dict]:
         statics_contact._large_saddle_step = saddle
     rows.append({"scene": scene, "preset": preset, "sweep_cpu_s": time.process_time() - t_all})
     return rows
+
+
+#: a lattice body's ring (its bodies are named r<ring>_...)
+_RING = re.compile(r"^r(\d+)_")
+
+
+def _bond_excluded_depth_mm(model: mujoco.MjModel, data: mujoco.MjData) -> float:
+    """The deepest overlap (mm, 0 where none) of the boxes of different rings whose
+    contact the model excludes (a packed lattice's bonds: builder._bond_exclusions), by
+    MuJoCo's geom distance at data's pose; a ring's own excluded joint neighbours (which
+    overlap by construction) are left out."""
+    mujoco.mj_kinematics(model, data)
+    geoms: dict[int, list[int]] = {}
+    for g in range(model.ngeom):
+        geoms.setdefault(int(model.geom_bodyid[g]), []).append(g)
+    deepest, fromto = 0.0, np.zeros(6)
+    for signature in model.exclude_signature:
+        a, b = int(signature) >> 16, int(signature) & 0xFFFF
+        ring_a, ring_b = _RING.match(model.body(a).name), _RING.match(model.body(b).name)
+        if ring_a is None or ring_b is None or ring_a[1] == ring_b[1]:
+            continue  # not a lattice's, or the same ring (bodies r<ring>_c<cell>s<segment>)
+        for ga in geoms.get(a, []):
+            for gb in geoms.get(b, []):
+                deepest = max(deepest, -mujoco.mj_geomDistance(model, data, ga, gb, 1e-3, fromto))
+    return deepest * 1e3
 
 
 def _depth_mm(gaps: np.ndarray) -> float:
