@@ -234,3 +234,23 @@ def test_packed_lattice_reaches_10_mT_in_one_sub_step_with_damped_passes():
     assert [(b, ok) for b, ok, _ in attempts] == [(0.01, True)]
     assert attempts[0][2] < 100, attempts
     assert solver.energy_newton.last.stable
+
+
+def test_bond_excluded_overlap_is_measured_between_rings_only():
+    """bench planar_statics' bond-excluded overlap: 0 for a ring (its own joint neighbours
+    overlap by construction and are left out) and for the flat 2 x 2 lattice; positive once
+    -20 mT turns the 2 x 2's rings into each other about their bonds (docs/metamaterials.md
+    "Overlap": measured 0.2554 mm, as on the 4 x 4; the deepest corner of those boxes inside
+    a face is only 0.032 mm: a wedge about the pivot)."""
+    from magbots.bench.planar_statics import _bond_excluded_depth_mm
+
+    ring = build(load_scene("ring-outside"), "balanced")
+    ring_solver = PlanarStaticSolver(ring, "newton")
+    assert ring_solver.solve(np.array([0.0, -0.04, 0.0])).converged
+    assert _bond_excluded_depth_mm(ring_solver.model, ring_solver.data) == 0.0
+    built = build(_small(load_scene("metamaterial-packed")), "balanced")
+    solver = PlanarStaticSolver(built, "newton")
+    assert _bond_excluded_depth_mm(solver.model, solver.data) == 0.0
+    assert solver.solve(np.array([0.0, -0.02, 0.0])).converged
+    depth = _bond_excluded_depth_mm(solver.model, solver.data)
+    assert 0.2 < depth < 0.3, depth
