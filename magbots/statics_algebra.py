@@ -86,10 +86,7 @@ def add_gram(out, rows, weights=None, scale: float = 1.0):
     if rows.shape[0] == 0:
         return out
     w = np.ones(rows.shape[0]) if weights is None else np.asarray(weights, dtype=float)
-    if isinstance(out, SparseSum):
-        sp = scipy.sparse.csr_matrix(rows)
-        return out.add(sp.T @ scipy.sparse.diags(w) @ sp, scale)
-    if scipy.sparse.issparse(rows):
+    if isinstance(out, SparseSum) or scipy.sparse.issparse(rows):
         rows = scipy.sparse.csr_matrix(rows)
         return add_sparse(out, rows.T @ scipy.sparse.diags(w) @ rows, scale)
     if rows.shape[1] < SPARSE_MIN_COLUMNS:
@@ -108,10 +105,7 @@ def add_gram(out, rows, weights=None, scale: float = 1.0):
 def add_symmetric_product(out, a, b: np.ndarray):
     """out += a^T b + b^T a for a (k, n) dense or sparse and b (k, n) dense, in place (out
     dense or a SparseSum)."""
-    if isinstance(out, SparseSum):
-        product = scipy.sparse.csr_matrix(a).T @ scipy.sparse.csr_matrix(b)
-        return out.add(product + product.T)
-    if scipy.sparse.issparse(a):
+    if isinstance(out, SparseSum) or scipy.sparse.issparse(a):
         product = scipy.sparse.csr_matrix(a).T @ scipy.sparse.csr_matrix(b)
         return add_sparse(out, product + product.T)
     product = a.T @ b

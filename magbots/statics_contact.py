@@ -243,8 +243,9 @@ class _Eval:
 
     def __init__(self, problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
                  rho: float, free: np.ndarray, derivatives: bool = True):
+        self._sparse = int(np.count_nonzero(free)) >= SPARSE_MIN_COLUMNS  # a lattice
         if derivatives:
-            if int(np.count_nonzero(free)) >= SPARSE_MIN_COLUMNS:  # a lattice: summed sparse
+            if self._sparse:  # the Hessian summed sparse
                 e, grad, hess = problem.energy_derivatives(q, out=SparseSum(problem.n))
             else:
                 e, grad, hess = problem.energy_derivatives(q)
@@ -277,7 +278,7 @@ class _Eval:
         converged point, and the multiplier update, need only the gradient and gaps)."""
         if self._hess is None:
             problem, q, hess, jac, a, lam_hat, mu_hat, rho, free = self._parts
-            if int(np.count_nonzero(free)) >= SPARSE_MIN_COLUMNS:  # a lattice
+            if self._sparse:
                 self._hess = _sparse_hessian(problem, q, hess, jac, a, lam_hat, mu_hat, rho, free)
             else:
                 hess = add_gram(hess - problem.inequality_curvature(q, lam_hat), jac, scale=rho)
@@ -419,11 +420,12 @@ def _contact_aware_direction(problem: StaticProblem, q: np.ndarray, ev: _Eval, l
 
 
 def _undamped_passes(problem: StaticProblem, q: np.ndarray, ev: _Eval, lam: np.ndarray,
-                     rho: float, settings: Settings, hs, gs: np.ndarray,
+                     rho: float, settings: Settings, hs: np.ndarray, gs: np.ndarray,
                      progress: _Progress, candidates: np.ndarray, base: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray]:
     """The contact passes of a dense Newton matrix (a chain, a ring; a lattice's before
-    _model_passes, which tests/test_lattice_contact.py compares): each pass joins the
+    _model_passes: 128 Newton iterations where those take 77, tests/test_lattice_contact.py,
+    measured at 0ee5cae with these passes made sparse-aware): each pass joins the
     candidates that the last step pushes in and solves the step again (_direction on the
     model's matrix), at most MAX_MODEL_PASSES; where they cycle, the plain step ``base``
     (then the line search takes the kinks). The rings' energy-interaction snap
@@ -441,12 +443,9 @@ def _undamped_passes(problem: StaticProblem, q: np.ndarray, ev: _Eval, lam: np.n
         joined = now
         if rows_all is None:
             rows_all = problem.inequality_jacobian(q, candidates)[:, free] * scale
-            if isinstance(hs, SparseLowRank):
-                rows_all = scipy.sparse.csr_matrix(rows_all)
         rows = rows_all[np.searchsorted(candidates, joined)]
-        model = (hs.plus_gram(rows, rho) if isinstance(hs, SparseLowRank)
-                 else add_gram(hs.copy(), rows, scale=rho))
-        step, _, _ = _direction(model, gs - rows.T @ (lam - rho * ev.g)[joined], progress)
+        step, _, _ = _direction(add_gram(hs.copy(), rows, scale=rho),
+                                gs - rows.T @ (lam - rho * ev.g)[joined], progress)
         if not np.all(np.isfinite(step)):
             return step, joined
     return base, joined  # the passes cycled: the plain step (the blocking contact then

@@ -214,35 +214,39 @@ class PlanarKinematics:
             return self._add_hessian_of_moments(moment, out)
         out = np.zeros((self.nv, self.nv))
         if self._tree_blocks is not None:
-            for g, where, anc, sign in self._tree_blocks:
-                mg = moment[g]
-                block = anc * mg[None, :] + anc.T * mg[:, None]
-                block.flat[:: len(g) + 1] -= mg
-                out[where] = -sign * block
+            for (_, where, _, _), block in zip(self._tree_blocks, self._tree_block_values(moment),
+                                               strict=True):
+                out[where] = block
             return out
-        m = self._ancestor_f * moment[None, :] + self._ancestor_t * moment[:, None]
-        m.flat[:: len(moment) + 1] -= moment
+        m = self._one_tree_values(moment)
         if self._hinge_slice is not None:
-            out[self._hinge_slice, self._hinge_slice] = -self._sign_outer * m
+            out[self._hinge_slice, self._hinge_slice] = m
         else:
-            out[self._hinge_block] = -self._sign_outer * m
+            out[self._hinge_block] = m
         return out
 
-    def _add_hessian_of_moments(self, moment: np.ndarray, out: SparseSum) -> SparseSum:
-        if self._tree_blocks is None:
-            m = self._ancestor_f * moment[None, :] + self._ancestor_t * moment[:, None]
-            m.flat[:: len(moment) + 1] -= moment
-            dofs = self.hinge_dofs
-            return out.add_entries(np.repeat(dofs, len(dofs)), np.tile(dofs, len(dofs)),
-                                   -self._sign_outer * m)
-        values = []
+    def _tree_block_values(self, moment: np.ndarray):
+        """hessian_of_moments' block of each independent tree (self._tree_blocks' order)."""
         for g, _, anc, sign in self._tree_blocks:
             mg = moment[g]
             block = anc * mg[None, :] + anc.T * mg[:, None]
             block.flat[:: len(g) + 1] -= mg
-            values.append((-sign * block).ravel())
+            yield -sign * block
+
+    def _one_tree_values(self, moment: np.ndarray) -> np.ndarray:
+        """hessian_of_moments on the hinges (nh, nh) where they form one tree."""
+        m = self._ancestor_f * moment[None, :] + self._ancestor_t * moment[:, None]
+        m.flat[:: len(moment) + 1] -= moment
+        return -self._sign_outer * m
+
+    def _add_hessian_of_moments(self, moment: np.ndarray, out: SparseSum) -> SparseSum:
+        if self._tree_blocks is None:
+            dofs = self.hinge_dofs
+            return out.add_entries(np.repeat(dofs, len(dofs)), np.tile(dofs, len(dofs)),
+                                   self._one_tree_values(moment))
         rows, cols = self._tree_entries
-        return out.add_entries(rows, cols, np.concatenate(values))
+        values = np.concatenate([b.ravel() for b in self._tree_block_values(moment)])
+        return out.add_entries(rows, cols, values)
 
     @cached_property
     def _tree_entries(self) -> tuple[np.ndarray, np.ndarray]:
