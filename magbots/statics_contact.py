@@ -96,7 +96,7 @@ class StaticProblem(Protocol):
 
     def inequalities(self, q: np.ndarray) -> np.ndarray: ...
 
-    def inequality_jacobian(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray: ...
+    def inequality_jacobian(self, q: np.ndarray, rows: np.ndarray, sparse: bool = False): ...
 
     def inequality_directional(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray: ...
 
@@ -263,7 +263,8 @@ class _Eval:
         # matrix, so a chain resting on the floor has the floor's stiffness from the start
         self.active = lam - rho * g >= 0.0
         active = np.flatnonzero(self.active)
-        jac = problem.inequality_jacobian(q, active)
+        jac = (problem.inequality_jacobian(q, active, sparse=True) if self._sparse
+               else problem.inequality_jacobian(q, active))
         grad = grad - jac.T @ lam_hat[active]
         a = problem.equality_jacobian(q) if len(c) else None
         if a is not None:
@@ -300,13 +301,13 @@ def _sparse_hessian(problem: StaticProblem, q: np.ndarray, hess: SparseSum, jac:
     they are the low-rank part. No dense (n, n) array is formed. S is made exactly
     symmetric from its upper triangle (the dense Cholesky reads that triangle too)."""
     problem.inequality_curvature(q, -lam_hat, hess)  # L has -sum lam d2g
-    rows, low = [jac], np.zeros((0, int(np.count_nonzero(free))))
+    rows, low = [scipy.sparse.csr_matrix(jac)], np.zeros((0, int(np.count_nonzero(free))))
     if a is not None:
         problem.equality_curvature(q, mu_hat, hess)
         full = dense_rows(a)
-        rows.append(a[~full])
+        rows.append(scipy.sparse.csr_matrix(a[~full]))
         low = a[full][:, free]
-    gram = scipy.sparse.csr_matrix(np.vstack(rows)[:, free])
+    gram = scipy.sparse.vstack(rows, format="csr")[:, free]
     upper = scipy.sparse.triu(hess.csr(free) + rho * (gram.T @ gram), format="csr")
     return SparseLowRank(upper + scipy.sparse.triu(upper, 1).T, low, np.full(len(low), rho))
 
@@ -475,7 +476,8 @@ def _model_passes(problem: StaticProblem, q: np.ndarray, ev: _Eval, lam: np.ndar
     js = problem.inequality_directional(q, full)[candidates]  # J s, m
     if not np.any(b - rho * js > 0.0):  # the plain step pushes no candidate in
         return base, np.zeros(0, dtype=int)
-    rows_all = scipy.sparse.csr_matrix(problem.inequality_jacobian(q, candidates)[:, free] * scale)
+    rows_all = (problem.inequality_jacobian(q, candidates, sparse=True)[:, free]
+                @ scipy.sparse.diags(scale)).tocsr()
 
     def model(x: np.ndarray, jx: np.ndarray) -> float:
         return float(gs @ x + 0.5 * x @ (hs @ x + shift * x)
@@ -663,6 +665,9 @@ def reduced_stability(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu
     Returns (positive definite, its smallest eigenvalue relative to the largest, and a full
     (n,) direction of most negative curvature when not definite)."""
     free, scale = settings.free, settings.scale[settings.free]
+    if int(np.count_nonzero(free)) >= SPARSE_MIN_COLUMNS and \
+            _penalized_definite(problem, q, lam, mu, settings):
+        return True, EIG_FLOOR, None
     _, _, hess = problem.energy_derivatives(q)
     active = np.flatnonzero(lam > 0.0)
     jac = problem.inequality_jacobian(q, active)
@@ -691,6 +696,35 @@ def reduced_stability(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu
     direction = np.zeros(problem.n)
     direction[free] = (z @ v[:, 0]) * scale
     return False, relative, direction
+
+
+def _penalized_definite(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
+                        settings: Settings) -> bool:
+    """reduced_stability's sufficient test for a lattice, sparse: the scaled Lagrangian
+    Hessian H plus the final penalty's rho R^T R (R: the strongly active contacts' and the
+    equalities' rows), less EIG_FLOOR x its largest diagonal entry, positive definite
+    (BorderedFactor's inertia). On the null space of R the sum is H itself, so this proves
+    the dense test's margin there without forming the null space (a QR of ~1000 columns
+    and a dense (n, n) triple product: ~0.25 s on the packed lattice, a sparse
+    factorization ~10 ms). Where it does not prove it (a penalty too soft for the
+    constraint directions, or an unstable point), the dense test decides."""
+    free, scale = settings.free, settings.scale[settings.free]
+    _, _, hess = problem.energy_derivatives(q, out=SparseSum(problem.n))
+    active = np.flatnonzero(lam > 0.0)
+    strong = np.where(lam > 0.0, lam, 0.0)
+    problem.inequality_curvature(q, -strong, hess)
+    a = problem.equality_jacobian(q)
+    problem.equality_curvature(q, mu, hess)
+    lagrangian = hess.csr(free)
+    top = max(float(np.max(np.abs(lagrangian.diagonal() * scale**2), initial=0.0)), 1e-300)
+    full = dense_rows(a)
+    rows = scipy.sparse.vstack([scipy.sparse.csr_matrix(problem.inequality_jacobian(q, active, sparse=True)),
+                                scipy.sparse.csr_matrix(a[~full])], format="csr")[:, free]
+    rho = settings.penalty_N_per_m
+    upper = scipy.sparse.triu(lagrangian + rho * (rows.T @ rows), format="csr")
+    penalized = SparseLowRank(upper + scipy.sparse.triu(upper, 1).T, a[full][:, free],
+                              np.full(int(np.count_nonzero(full)), rho)).scaled(scale)
+    return BorderedFactor(penalized, np.full(len(scale), -EIG_FLOOR * top)).definite
 
 
 def null_space(rows: np.ndarray, n: int) -> np.ndarray:

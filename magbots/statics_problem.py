@@ -356,21 +356,34 @@ class PointSet:
         out[:, 1, kin.hinge_dofs] += mask * rel_u
         return out
 
-    def projected_jacobian(self, q: np.ndarray, rows: np.ndarray, w: np.ndarray) -> np.ndarray:
+    def projected_jacobian(self, q: np.ndarray, rows: np.ndarray, w: np.ndarray,
+                           sparse: bool = False):
         """(k, nv): w_i . d p_i / d q of the points ``rows`` for in-plane weights ``w``
-        (k, 2), without forming the (k, 2, nv) Jacobian."""
+        (k, 2), without forming the (k, 2, nv) Jacobian; ``sparse``: as a CSR matrix (a
+        lattice point's row has its own ring's hinges only)."""
         pos, _, anchors = self._at(q)
         kin = self.kinematics
         rows = np.asarray(rows, dtype=int)
-        out = np.zeros((len(rows), kin.nv))
-        if len(self._slide_cols):
-            out[:, self._slide_cols] = np.einsum("kc,kcs->ks", w, self._slides_on[rows])
         sub = self._mask_csr[rows].tocoo()
         i, h = sub.row, sub.col
         p = pos[rows]
-        # w . perp(p - A_h) on the hinges of each point's path
-        out[i, kin.hinge_dofs[h]] += sub.data * kin.sign[h] * (
+        # w . perp(p - A_h) on the hinges of each point's path (each (point, hinge) once)
+        values = sub.data * kin.sign[h] * (
             w[i, 1] * (p[i, 0] - anchors[h, 0]) - w[i, 0] * (p[i, 1] - anchors[h, 1]))
+        slides = (np.einsum("kc,kcs->ks", w, self._slides_on[rows]) if len(self._slide_cols)
+                  else None)
+        if sparse:
+            i, cols = [i], [kin.hinge_dofs[h]]
+            if slides is not None:
+                i.append(np.repeat(np.arange(len(rows)), len(self._slide_cols)))
+                cols.append(np.tile(self._slide_cols, len(rows)))
+                values = np.concatenate([values, slides.ravel()])
+            return scipy.sparse.csr_matrix((values, (np.concatenate(i), np.concatenate(cols))),
+                                           shape=(len(rows), kin.nv))
+        out = np.zeros((len(rows), kin.nv))
+        if slides is not None:
+            out[:, self._slide_cols] = slides
+        out[i, kin.hinge_dofs[h]] += values
         return out
 
     def directional(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
@@ -718,18 +731,24 @@ class CellContact:
         rel, n = self._parts(q)
         return np.sum(rel * n, axis=1)
 
-    def _rel_projected(self, q: np.ndarray, rows: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """(k, nv): w_i . d (p_c - a_f) / d q of the candidates ``rows``."""
+    def _rel_projected(self, q: np.ndarray, rows: np.ndarray, w: np.ndarray,
+                       sparse: bool = False):
+        """(k, nv): w_i . d (p_c - a_f) / d q of the candidates ``rows`` (``sparse``: CSR)."""
         o = self.outlines
-        return (o.corners.projected_jacobian(q, self.corner[rows], w)
-                - o.faces.projected_jacobian(q, self.face[rows], w))
+        return (o.corners.projected_jacobian(q, self.corner[rows], w, sparse)
+                - o.faces.projected_jacobian(q, self.face[rows], w, sparse))
 
-    def jacobian(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    def jacobian(self, q: np.ndarray, rows: np.ndarray, sparse: bool = False):
+        """d g / d q (k, nv) of the candidates ``rows``; ``sparse``: as a CSR matrix."""
         rows = np.asarray(rows, dtype=int)
         rel, n = self._parts(q)
         rel, n = rel[rows], n[rows]
-        out = self._rel_projected(q, rows, n)
-        return out + np.sum(_perp(n) * rel, axis=1)[:, None] * self.outlines.angle_rows[self.face[rows]]
+        out = self._rel_projected(q, rows, n, sparse)
+        lever = np.sum(_perp(n) * rel, axis=1)
+        if sparse:
+            turn = scipy.sparse.csr_matrix(self.outlines.angle_rows_op[self.face[rows]])
+            return (out + scipy.sparse.diags(lever) @ turn).tocsr()
+        return out + lever[:, None] * self.outlines.angle_rows[self.face[rows]]
 
     def directional(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """d g / d q . dq of every gap (k,), without forming the Jacobian."""
@@ -951,10 +970,16 @@ class ChainProblem:
                  else self.contact.height(q) - self.contact_radius - self.floor_height_m)
         return floor if self.cells is None else np.concatenate([floor, self.cells.values(q)])
 
-    def inequality_jacobian(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """d g / d q of the gaps ``rows`` (len(rows), nv), in the order of ``rows``."""
+    def inequality_jacobian(self, q: np.ndarray, rows: np.ndarray, sparse: bool = False):
+        """d g / d q of the gaps ``rows`` (len(rows), nv), in the order of ``rows``;
+        ``sparse``: as a CSR matrix (formed sparse where there is no floor: a ring's or a
+        lattice's cell contact)."""
         rows = np.asarray(rows, dtype=int)
         nf = self._n_floor
+        if sparse:
+            if nf == 0 and self.cells is not None:
+                return self.cells.jacobian(q, rows, sparse=True)
+            return scipy.sparse.csr_matrix(self.inequality_jacobian(q, rows))
         out = np.zeros((len(rows), self.n))
         floor = rows < nf
         if np.any(floor):

@@ -216,3 +216,32 @@ def test_bordered_matrix_layout(rank):
     np.testing.assert_array_equal(k.indices[diagonal], np.arange(50))
     column = np.repeat(np.arange(k.shape[1]), np.diff(k.indptr))
     np.testing.assert_array_equal(column[diagonal], np.arange(50))
+
+
+def test_penalized_stability_test_agrees_with_the_dense_one():
+    """statics_contact._penalized_definite, reduced_stability's sparse sufficient test for a
+    lattice (the Lagrangian Hessian plus the final penalty's rho R^T R, less the dense
+    test's margin, positive definite), on a 2 x 2 packed lattice solved at +30 mT: at the
+    equilibrium both say stable (dense: lowest reduced eigenvalue 2.7e-2 relative); with
+    the contact forces or the closures' multipliers scaled tenfold (lowest reduced
+    eigenvalue -0.48 / -0.029 relative) both say unstable. It can only be stricter than the
+    dense test (where it fails the dense test decides), never laxer."""
+    from magbots.physics import build
+    from magbots.scene import load_scene
+    from magbots.statics_planar import PlanarStaticSolver
+
+    scene = load_scene("metamaterial-packed")
+    lattice = dataclasses.replace(scene.structure.lattice, rows=2, cols=2)
+    scene = dataclasses.replace(scene, structure=dataclasses.replace(scene.structure, lattice=lattice))
+    built = build(scene, "balanced")
+    solver = PlanarStaticSolver(built, "newton")
+    assert solver.solve(np.array([0.0, 0.03, 0.0])).converged
+    newton = solver.energy_newton
+    sol, problem = newton.last, newton.problem
+    settings = newton.settings(problem.field_T, built.preset.static_tolerance, solver._released, sol.q)
+    assert np.count_nonzero(sol.lam > 0.0) > 5
+    cases = [(sol.lam, sol.mu, True), (10.0 * sol.lam, sol.mu, False), (sol.lam, 10.0 * sol.mu, False)]
+    for lam, mu, stable in cases:
+        dense, eig, _ = statics_contact.reduced_stability(problem, sol.q, lam, mu, settings)
+        assert dense == stable and abs(eig) > 1e-2, eig
+        assert statics_contact._penalized_definite(problem, sol.q, lam, mu, settings) == stable
