@@ -35,13 +35,28 @@ class SparseSum:
     is formed (statics_contact._sparse_hessian): the problems' Hessian and curvature
     functions add into one given as ``out`` where they would add into a dense array
     (add_gram, add_symmetric_product and add_sparse take either), so no dense (n, n) array
-    is formed or scanned. ``csr`` sums the parts once."""
+    is formed or scanned. ``csr`` sums the parts once. The hinge trees' Hessians, linear in
+    their per-hinge moments (the energy's, the contacts' and the closures' curvature: three
+    on a lattice), are summed as moments (``add_moments``) and expanded into their blocks
+    once, at ``csr``."""
 
     def __init__(self, n: int):
         self.shape = (n, n)
         self._rows: list[np.ndarray] = []
         self._cols: list[np.ndarray] = []
         self._data: list[np.ndarray] = []
+        #: id(kinematics) -> (kinematics, the summed moments) not yet expanded
+        self._moments: dict[int, tuple[object, np.ndarray]] = {}
+
+    def add_moments(self, kinematics, moment: np.ndarray) -> SparseSum:
+        """self += kinematics' Hessian of per-hinge ``moment`` (statics_problem.
+        PlanarKinematics.hessian_of_moments), deferred: moments of one kinematics add."""
+        key = id(kinematics)
+        if key in self._moments:
+            self._moments[key][1][:] += moment
+        else:
+            self._moments[key] = (kinematics, np.array(moment, dtype=float))
+        return self
 
     def add(self, matrix, scale: float = 1.0) -> SparseSum:
         """self += scale matrix (sparse, or dense: its nonzero entries)."""
@@ -63,6 +78,9 @@ class SparseSum:
         """The sum as CSR, duplicates summed; ``keep`` (n,) bool: only those rows and
         columns, in their order."""
         n = self.shape[0]
+        pending, self._moments = self._moments, {}
+        for kinematics, moment in pending.values():
+            kinematics.add_hessian_entries(moment, self)
         rows = np.concatenate(self._rows) if self._rows else np.zeros(0, dtype=np.int64)
         cols = np.concatenate(self._cols) if self._cols else np.zeros(0, dtype=np.int64)
         data = np.concatenate(self._data) if self._data else np.zeros(0)

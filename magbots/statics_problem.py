@@ -209,9 +209,10 @@ class PlanarKinematics:
     def hessian_of_moments(self, moment: np.ndarray, out: SparseSum | None = None):
         """(nv, nv) from per-hinge moments M_k = sum_i w_i . (p_i - A_k) over the points
         beyond hinge k: the entry of hinges j, k (k the distal one) is -s_j s_k M_k. With
-        ``out`` (a SparseSum) added into it, the hinges' blocks only, and returned."""
+        ``out`` (a SparseSum) added into it (as moments, expanded into the hinges' blocks
+        by add_hessian_entries at its csr), and returned."""
         if out is not None:
-            return self._add_hessian_of_moments(moment, out)
+            return out.add_moments(self, moment)
         out = np.zeros((self.nv, self.nv))
         if self._tree_blocks is not None:
             for (_, where, _, _), block in zip(self._tree_blocks, self._tree_block_values(moment),
@@ -239,7 +240,8 @@ class PlanarKinematics:
         m.flat[:: len(moment) + 1] -= moment
         return -self._sign_outer * m
 
-    def _add_hessian_of_moments(self, moment: np.ndarray, out: SparseSum) -> SparseSum:
+    def add_hessian_entries(self, moment: np.ndarray, out: SparseSum) -> SparseSum:
+        """hessian_of_moments' entries, the hinges' blocks only, added into ``out``."""
         if self._tree_blocks is None:
             dofs = self.hinge_dofs
             return out.add_entries(np.repeat(dofs, len(dofs)), np.tile(dofs, len(dofs)),
