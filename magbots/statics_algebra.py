@@ -239,7 +239,8 @@ class SparseLowRank:
         return self._permuted
 
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
-        return self.sparse @ x + self.rows.T @ (self.weights * (self.rows @ x))
+        w = self.weights.reshape((-1,) + (1,) * (np.ndim(x) - 1))  # x (n,) or (n, k)
+        return self.sparse @ x + self.rows.T @ (w * (self.rows @ x))
 
     def __rmatmul__(self, x: np.ndarray) -> np.ndarray:  # symmetric
         return self @ x
@@ -289,7 +290,8 @@ class BorderedFactor:
     than M, and M is positive definite iff K has exactly r negative pivots and no zero one.
     The factorization is SuperLU in symmetric mode without row pivoting (as
     magbots.reference.solver.positive_definite), a fill-reducing order, the dense border
-    last. ``solve`` solves M x = b by K with one step of iterative refinement on M."""
+    last. ``solve`` solves M x = b by K with one step of iterative refinement on M (for one
+    right-hand side or several)."""
 
     def __init__(self, matrix: SparseLowRank, shift: np.ndarray | None = None):
         self.matrix, n, r = matrix, matrix.shape[0], len(matrix.weights)
@@ -324,13 +326,17 @@ class BorderedFactor:
 
     def _apply(self, b: np.ndarray) -> np.ndarray:
         r = len(self.matrix.weights)
-        full = np.concatenate([b, np.zeros(r)])
+        full = np.concatenate([b, np.zeros((r, *b.shape[1:]))])
         if self.order is None:
             return self.lu.solve(full)[: self.n]
         x = np.empty_like(full)
         x[self.order] = self.lu.solve(full[self.order])
         return x[: self.n]
 
-    def solve(self, b: np.ndarray) -> np.ndarray:
+    def solve(self, b: np.ndarray, refine: bool = True) -> np.ndarray:
+        """M x = b for b (n,) or (n, k); ``refine``: with one step of iterative refinement."""
         x = self._apply(b)
-        return x + self._apply(b - (self.matrix @ x + self.shift * x))
+        if not refine:
+            return x
+        shift = self.shift if b.ndim == 1 else self.shift[:, None]
+        return x + self._apply(b - (self.matrix @ x + shift * x))

@@ -69,8 +69,12 @@ PENALTY_START = 1e4
 #: below which an indefinite point counts as near-stationary (the saddle treatment).
 SHIFTS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0, 100.0)
 SADDLE_STEP = 0.05
-#: Passes of the contact-aware Newton step (_contact_aware_direction).
+#: Passes of the contact-aware Newton step (_contact_aware_direction); a lattice's pass
+#: that joins at most WOODBURY_MAX_ROWS contacts solves by the plain step's factor and the
+#: Woodbury identity instead of a new factorization (~10 ms on the packed lattice, a
+#: solve ~0.1 ms: 64 to 200 rows measured alike, 7-11 % off a cold +40 mT solve)
 MAX_MODEL_PASSES = 8
+WOODBURY_MAX_ROWS = 100
 PENALTY_GROWTH = 10.0
 PENALTY_RATE = 0.1
 #: coordinates above which the dense eigen- and singular-value decompositions give way to
@@ -177,6 +181,9 @@ class _Progress:
     #: the diagonal shift of the last _direction's matrix (zeros: none; None: its step
     #: is not a shifted Newton step, the absolute-eigenvalue one)
     shift: np.ndarray | None = None
+    #: that shifted matrix's sparse factor (a lattice's; None: a dense step), which
+    #: _model_passes reuses for the passes that join few contacts
+    factor: BorderedFactor | None = None
 
 
 def solve(problem: StaticProblem, q0: np.ndarray, settings: Settings,
@@ -396,7 +403,7 @@ def _contact_aware_direction(problem: StaticProblem, q: np.ndarray, ev: _Eval, l
                                         candidates, base)
     elif passes and progress.shift is not None:  # a lattice whose plain step has a definite matrix
         step, joined = _model_passes(problem, q, ev, lam, rho, settings, hs, gs, progress.shift,
-                                     candidates, base)
+                                     candidates, base, progress.factor)
     if not (np.all(np.isfinite(step)) and float(gs @ step) < 0.0):
         step, joined = base, np.zeros(0, dtype=int)
     largest = float(np.max(np.abs(step), initial=0.0))
@@ -455,7 +462,8 @@ def _undamped_passes(problem: StaticProblem, q: np.ndarray, ev: _Eval, lam: np.n
 
 def _model_passes(problem: StaticProblem, q: np.ndarray, ev: _Eval, lam: np.ndarray, rho: float,
                   settings: Settings, hs: SparseLowRank, gs: np.ndarray, shift: np.ndarray,
-                  candidates: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                  candidates: np.ndarray, base: np.ndarray, plain: BorderedFactor | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """The contact passes of a lattice's (SparseLowRank) Newton matrix: a globalized
     semismooth Newton method on the step's convex piecewise-quadratic model
 
@@ -468,7 +476,10 @@ def _model_passes(problem: StaticProblem, q: np.ndarray, ev: _Eval, lam: np.ndar
     until m does not increase, so the passes cannot cycle; they end where the active set of
     a full move repeats (the model's own minimizer) or after MAX_MODEL_PASSES. Undamped, the
     passes cycled on the packed lattice's hundreds of kinks and the plain step went to the
-    line search (docs/statics.md). Returns (step, the candidates active at it)."""
+    line search (docs/statics.md). A pass joining at most WOODBURY_MAX_ROWS contacts solves
+    by ``plain``, the factor of H + diag(shift), and the Woodbury identity (_woodbury_solve;
+    the sum of a definite matrix and rho R^T R is definite). Returns (step, the candidates
+    active at it)."""
     free, scale = settings.free, settings.scale[settings.free]
     b = lam[candidates] - rho * ev.g[candidates]  # <= 0: out of the Newton matrix
     full = np.zeros(problem.n)
@@ -490,10 +501,13 @@ def _model_passes(problem: StaticProblem, q: np.ndarray, ev: _Eval, lam: np.ndar
             break
         joined, rows = active, rows_all[active]
         rhs = rows.T @ b[active] - gs
-        factor = BorderedFactor(hs.plus_gram(rows, rho), shift)
-        if not factor.definite:
-            break
-        target = factor.solve(rhs)
+        target = (_woodbury_solve(plain, hs, shift, rows, rho, rhs)
+                  if plain is not None and rows.shape[0] <= WOODBURY_MAX_ROWS else None)
+        if target is None:
+            factor = BorderedFactor(hs.plus_gram(rows, rho), shift)
+            if not factor.definite:
+                break
+            target = factor.solve(rhs)
         move, jmove = target - step, rows_all @ target - js
         t = 1.0
         for _ in range(MAX_HALVINGS):
@@ -507,11 +521,34 @@ def _model_passes(problem: StaticProblem, q: np.ndarray, ev: _Eval, lam: np.ndar
     return step, candidates[b - rho * js > 0.0]
 
 
-def _record(progress: _Progress | None, shift: np.ndarray | None) -> None:
+def _woodbury_solve(plain: BorderedFactor, hs: SparseLowRank, shift: np.ndarray,
+                    rows: scipy.sparse.csr_matrix, rho: float, rhs: np.ndarray
+                    ) -> np.ndarray | None:
+    """(H + diag(shift) + rho R^T R) x = rhs by the factor ``plain`` of H + diag(shift)
+    and the Woodbury identity, x = y - Y (I / rho + R Y)^-1 R y with y = plain^-1 rhs,
+    Y = plain^-1 R^T (k solves for k rows of R), with one step of iterative refinement
+    on the whole matrix; None where it is not finite (the caller factorizes)."""
+    y_rows = plain.solve(rows.toarray().T, refine=False)
+    capacitance = np.eye(rows.shape[0]) / rho + rows @ y_rows
+
+    def apply(v: np.ndarray) -> np.ndarray:
+        y = plain.solve(v, refine=False)
+        return y - y_rows @ np.linalg.solve(capacitance, rows @ y)
+
+    try:
+        x = apply(rhs)
+        x = x + apply(rhs - (hs @ x + shift * x + rho * (rows.T @ (rows @ x))))
+    except np.linalg.LinAlgError:
+        return None
+    return x if np.all(np.isfinite(x)) else None
+
+
+def _record(progress: _Progress | None, shift: np.ndarray | None,
+            factor: BorderedFactor | None = None) -> None:
     """Keep the diagonal shift of the matrix _direction's step solved with (None: not a
-    shifted Newton step) for _model_passes."""
+    shifted Newton step) and its sparse factor (None: a dense one) for _model_passes."""
     if progress is not None:
-        progress.shift = shift
+        progress.shift, progress.factor = shift, factor
 
 
 def _direction(hs: np.ndarray, gs: np.ndarray, progress: _Progress | None = None
@@ -600,7 +637,7 @@ def _sparse_direction(hs: SparseLowRank, gs: np.ndarray, progress: _Progress | N
     _large_saddle_step with the lower bound on the spectrum that the successful shift
     gives. Where no shift succeeds, the dense matrix takes _direction's full treatment."""
     factor = BorderedFactor(hs)
-    _record(progress, np.zeros(len(gs)))
+    _record(progress, np.zeros(len(gs)), factor)
     if factor.definite:
         return factor.solve(-gs), True, 0.0
     diagonal = np.maximum(np.abs(hs.diagonal()), EIG_FLOOR * hs.max_abs() + 1e-300)
@@ -609,7 +646,7 @@ def _sparse_direction(hs: SparseLowRank, gs: np.ndarray, progress: _Progress | N
         if not factor.definite:
             continue
         step = factor.solve(-gs)
-        _record(progress, delta * diagonal)
+        _record(progress, delta * diagonal, factor)
         if float(np.max(np.abs(step), initial=0.0)) >= SADDLE_STEP:
             return step, False, 0.0
         # hs + delta diag(diagonal) > 0, so every eigenvalue of hs exceeds -delta max(diagonal)

@@ -245,3 +245,25 @@ def test_penalized_stability_test_agrees_with_the_dense_one():
         dense, eig, _ = statics_contact.reduced_stability(problem, sol.q, lam, mu, settings)
         assert dense == stable and abs(eig) > 1e-2, eig
         assert statics_contact._penalized_definite(problem, sol.q, lam, mu, settings) == stable
+
+
+@pytest.mark.parametrize("rank", [0, 1])
+@pytest.mark.parametrize("seed", range(4))
+def test_woodbury_pass_solve_equals_the_dense_solve(seed, rank):
+    """statics_contact._woodbury_solve, a lattice contact pass that joins few rows solved by
+    the plain step's factor: (H + diag(shift) + rho R^T R) x = b to 1e-10 relative against
+    numpy, for a definite H + diag(shift) (H itself indefinite for half the seeds) and rho
+    from 1 to 1e6 (the penalty's range, scaled)."""
+    m, s, rows, weights = _random_case(seed, rank=rank, shift=[-1.0, 2.0][seed % 2])
+    dense = s + rows.T @ (rows * weights[:, None])
+    shift = np.full(len(s), 1.5 - np.linalg.eigvalsh(dense)[0]) if seed % 2 == 0 else np.zeros(len(s))
+    plain = BorderedFactor(m, shift)
+    assert plain.definite
+    rng = np.random.default_rng(seed + 7)
+    joined = scipy.sparse.random(6, len(s), density=0.2, random_state=rng, format="csr")
+    b = rng.normal(size=len(s))
+    for rho in (1.0, 1e3, 1e6):
+        x = statics_contact._woodbury_solve(plain, m, shift, joined, rho, b)
+        full = dense + np.diag(shift) + rho * (joined.T @ joined).toarray()
+        expected = np.linalg.solve(full, b)
+        np.testing.assert_allclose(x, expected, rtol=0, atol=1e-10 * np.max(np.abs(expected)))
