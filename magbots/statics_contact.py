@@ -160,7 +160,9 @@ class Solution:
     outer: int
     stationarity_Nm: float
     penetration_m: float
-    min_reduced_eigenvalue: float  # of the scaled reduced Hessian (< 0: unstable)
+    #: of the scaled reduced Hessian, relative to its largest diagonal entry (< 0: unstable;
+    #: EIG_FLOOR where a lattice's sparse test proved it at least that, _penalized_definite)
+    min_reduced_eigenvalue: float
     escapes: int
     reason: str
     rechoose: bool = False  # stopped where settings.watch asked for new inequalities
@@ -700,7 +702,9 @@ def reduced_stability(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu
     """Second-order test at a KKT point: the Lagrangian's Hessian on the null space of the
     strongly active constraints (lam > 0), the equalities and the fixed coordinates.
     Returns (positive definite, its smallest eigenvalue relative to the largest, and a full
-    (n,) direction of most negative curvature when not definite)."""
+    (n,) direction of most negative curvature when not definite). A lattice (
+    SPARSE_MIN_COLUMNS free coordinates) first tries _penalized_definite; where that proves
+    the margin, the eigenvalue returned is the margin, EIG_FLOOR (a lower bound)."""
     free, scale = settings.free, settings.scale[settings.free]
     if int(np.count_nonzero(free)) >= SPARSE_MIN_COLUMNS and \
             _penalized_definite(problem, q, lam, mu, settings):
