@@ -267,3 +267,46 @@ def test_woodbury_pass_solve_equals_the_dense_solve(seed, rank):
         full = dense + np.diag(shift) + rho * (joined.T @ joined).toarray()
         expected = np.linalg.solve(full, b)
         np.testing.assert_allclose(x, expected, rtol=0, atol=1e-10 * np.max(np.abs(expected)))
+
+
+def test_sparse_sums_equal_the_dense_problem_parts():
+    """On a 2 x 2 packed lattice at its +30 mT equilibrium (contacts carrying force, the
+    closures' multipliers nonzero): the parts the sparse path sums (statics_algebra.SparseSum,
+    the hinge trees' Hessians summed as moments and expanded once) equal the dense problem's
+    to 1e-12 of their largest entry, one by one and added into one sum (energy Hessian,
+    contact curvature, closure curvature), and the sparse cell-contact Jacobian equals the
+    dense one exactly."""
+    from magbots.physics import build
+    from magbots.scene import load_scene
+    from magbots.statics_algebra import SparseSum
+    from magbots.statics_planar import PlanarStaticSolver
+
+    scene = load_scene("metamaterial-packed")
+    lattice = dataclasses.replace(scene.structure.lattice, rows=2, cols=2)
+    scene = dataclasses.replace(scene, structure=dataclasses.replace(scene.structure, lattice=lattice))
+    built = build(scene, "balanced")
+    solver = PlanarStaticSolver(built, "newton")
+    assert solver.solve(np.array([0.0, 0.03, 0.0])).converged
+    newton = solver.energy_newton
+    sol, problem = newton.last, newton.problem
+    q, lam, mu = sol.q, sol.lam, sol.mu
+    assert np.count_nonzero(lam) > 5 and np.any(mu != 0.0)
+    _, _, energy = problem.energy_derivatives(q)
+    contact = problem.inequality_curvature(q, lam)
+    closure = problem.equality_curvature(q, mu)
+    parts = []
+    for add in (lambda out: problem.energy_derivatives(q, out=out)[2],
+                lambda out: problem.inequality_curvature(q, lam, out),
+                lambda out: problem.equality_curvature(q, mu, out)):
+        parts.append(add(SparseSum(problem.n)).csr().toarray())
+    total = SparseSum(problem.n)
+    problem.energy_derivatives(q, out=total)
+    problem.inequality_curvature(q, -lam, total)
+    problem.equality_curvature(q, mu, total)
+    for got, expected in zip([*parts, total.csr().toarray()],
+                             [energy, contact, closure, energy - contact + closure], strict=True):
+        assert np.max(np.abs(expected)) > 0.0
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12 * np.max(np.abs(expected)))
+    rows = np.arange(len(lam))
+    dense = problem.inequality_jacobian(q, rows)
+    np.testing.assert_array_equal(problem.inequality_jacobian(q, rows, sparse=True).toarray(), dense)
