@@ -96,7 +96,8 @@ class StaticProblem(Protocol):
 
     def energy(self, q: np.ndarray) -> float: ...
 
-    def energy_derivatives(self, q: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]: ...
+    def energy_derivatives(self, q: np.ndarray, out: SparseSum | None = None
+                           ) -> tuple[float, np.ndarray, np.ndarray | SparseSum]: ...
 
     def inequalities(self, q: np.ndarray) -> np.ndarray: ...
 
@@ -104,13 +105,15 @@ class StaticProblem(Protocol):
 
     def inequality_directional(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray: ...
 
-    def inequality_curvature(self, q: np.ndarray, lam: np.ndarray) -> np.ndarray: ...
+    def inequality_curvature(self, q: np.ndarray, lam: np.ndarray,
+                             out: SparseSum | None = None) -> np.ndarray | SparseSum: ...
 
     def equalities(self, q: np.ndarray) -> np.ndarray: ...
 
     def equality_jacobian(self, q: np.ndarray) -> np.ndarray: ...
 
-    def equality_curvature(self, q: np.ndarray, mu: np.ndarray) -> np.ndarray: ...
+    def equality_curvature(self, q: np.ndarray, mu: np.ndarray,
+                           out: SparseSum | None = None) -> np.ndarray | SparseSum: ...
 
 
 @dataclass
@@ -254,10 +257,7 @@ class _Eval:
                  rho: float, free: np.ndarray, derivatives: bool = True):
         self._sparse = int(np.count_nonzero(free)) >= SPARSE_MIN_COLUMNS  # a lattice
         if derivatives:
-            if self._sparse:  # the Hessian summed sparse
-                e, grad, hess = problem.energy_derivatives(q, out=SparseSum(problem.n))
-            else:
-                e, grad, hess = problem.energy_derivatives(q)
+            e, grad, hess = _energy_derivatives(problem, q, self._sparse)
         else:
             e = problem.energy(q)
         g, c = problem.inequalities(q), problem.equalities(q)
@@ -272,8 +272,7 @@ class _Eval:
         # matrix, so a chain resting on the floor has the floor's stiffness from the start
         self.active = lam - rho * g >= 0.0
         active = np.flatnonzero(self.active)
-        jac = (problem.inequality_jacobian(q, active, sparse=True) if self._sparse
-               else problem.inequality_jacobian(q, active))
+        jac = _inequality_jacobian(problem, q, active, self._sparse)
         grad = grad - jac.T @ lam_hat[active]
         a = problem.equality_jacobian(q) if len(c) else None
         if a is not None:
@@ -310,15 +309,39 @@ def _sparse_hessian(problem: StaticProblem, q: np.ndarray, hess: SparseSum, jac:
     they are the low-rank part. No dense (n, n) array is formed. S is made exactly
     symmetric from its upper triangle (the dense Cholesky reads that triangle too)."""
     problem.inequality_curvature(q, -lam_hat, hess)  # L has -sum lam d2g
-    rows, low = [scipy.sparse.csr_matrix(jac)], np.zeros((0, int(np.count_nonzero(free))))
     if a is not None:
         problem.equality_curvature(q, mu_hat, hess)
+    return _plus_penalty(hess.csr(free), jac, a, rho, free)
+
+
+def _plus_penalty(lagrangian: scipy.sparse.csr_matrix, jac, a: np.ndarray | None, rho: float,
+                  free: np.ndarray) -> SparseLowRank:
+    """``lagrangian`` (sparse, on the free coordinates) + rho (J^T J + A^T A) as a
+    SparseLowRank: the Gram terms summed sparse but A's dense rows' (the rigid-turn hold's
+    mean angle over every hinge, whose rho a a^T would fill the matrix), which are the
+    low-rank part. S is made exactly symmetric from its upper triangle (the dense Cholesky
+    reads that triangle too)."""
+    rows, low = [scipy.sparse.csr_matrix(jac)], np.zeros((0, int(np.count_nonzero(free))))
+    if a is not None and len(a):
         full = dense_rows(a)
         rows.append(scipy.sparse.csr_matrix(a[~full]))
         low = a[full][:, free]
     gram = scipy.sparse.vstack(rows, format="csr")[:, free]
-    upper = scipy.sparse.triu(hess.csr(free) + rho * (gram.T @ gram), format="csr")
+    upper = scipy.sparse.triu(lagrangian + rho * (gram.T @ gram), format="csr")
     return SparseLowRank(upper + scipy.sparse.triu(upper, 1).T, low, np.full(len(low), rho))
+
+
+def _energy_derivatives(problem: StaticProblem, q: np.ndarray, sparse: bool):
+    """problem.energy_derivatives, its Hessian summed sparse (a SparseSum) where ``sparse``
+    (a lattice: SPARSE_MIN_COLUMNS free coordinates and more)."""
+    return problem.energy_derivatives(q, out=SparseSum(problem.n)) if sparse \
+        else problem.energy_derivatives(q)
+
+
+def _inequality_jacobian(problem: StaticProblem, q: np.ndarray, rows: np.ndarray, sparse: bool):
+    """problem.inequality_jacobian of ``rows``, as a CSR matrix where ``sparse``."""
+    return problem.inequality_jacobian(q, rows, sparse=True) if sparse \
+        else problem.inequality_jacobian(q, rows)
 
 
 def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
@@ -750,21 +773,14 @@ def _penalized_definite(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, 
     factorization ~10 ms). Where it does not prove it (a penalty too soft for the
     constraint directions, or an unstable point), the dense test decides."""
     free, scale = settings.free, settings.scale[settings.free]
-    _, _, hess = problem.energy_derivatives(q, out=SparseSum(problem.n))
-    active = np.flatnonzero(lam > 0.0)
-    strong = np.where(lam > 0.0, lam, 0.0)
-    problem.inequality_curvature(q, -strong, hess)
-    a = problem.equality_jacobian(q)
+    _, _, hess = _energy_derivatives(problem, q, sparse=True)
+    problem.inequality_curvature(q, -np.where(lam > 0.0, lam, 0.0), hess)
     problem.equality_curvature(q, mu, hess)
     lagrangian = hess.csr(free)
     top = max(float(np.max(np.abs(lagrangian.diagonal() * scale**2), initial=0.0)), 1e-300)
-    full = dense_rows(a)
-    rows = scipy.sparse.vstack([scipy.sparse.csr_matrix(problem.inequality_jacobian(q, active, sparse=True)),
-                                scipy.sparse.csr_matrix(a[~full])], format="csr")[:, free]
-    rho = settings.penalty_N_per_m
-    upper = scipy.sparse.triu(lagrangian + rho * (rows.T @ rows), format="csr")
-    penalized = SparseLowRank(upper + scipy.sparse.triu(upper, 1).T, a[full][:, free],
-                              np.full(int(np.count_nonzero(full)), rho)).scaled(scale)
+    jac = _inequality_jacobian(problem, q, np.flatnonzero(lam > 0.0), sparse=True)
+    penalized = _plus_penalty(lagrangian, jac, problem.equality_jacobian(q),
+                              settings.penalty_N_per_m, free).scaled(scale)
     return BorderedFactor(penalized, np.full(len(scale), -EIG_FLOOR * top)).definite
 
 
@@ -798,10 +814,11 @@ def _escape(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarr
 def _finish(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
             settings: Settings, iterations: int, outer: int, escapes: int, converged: bool,
             reason: str, stability: tuple[bool, float] | None = None) -> Solution:
-    _, grad, _ = problem.energy_derivatives(q)
+    sparse = int(np.count_nonzero(settings.free)) >= SPARSE_MIN_COLUMNS  # a lattice
+    _, grad, _ = _energy_derivatives(problem, q, sparse)  # its Hessian is not needed
     g = problem.inequalities(q)
     active = np.flatnonzero(lam > 0.0)
-    jac = problem.inequality_jacobian(q, active)
+    jac = _inequality_jacobian(problem, q, active, sparse)
     a = problem.equality_jacobian(q)
     force = (grad - jac.T @ lam[active] + a.T @ mu)[settings.free] * settings.scale[settings.free]
     stationarity = float(np.max(np.abs(force), initial=0.0))

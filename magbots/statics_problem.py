@@ -766,22 +766,17 @@ class CellContact:
         With ``out`` (a SparseSum): added into it."""
         o = self.outlines
         rows = np.flatnonzero(lam)
-        if out is None:
-            out = np.zeros((o.kinematics.nv, o.kinematics.nv))
         if not len(rows):
-            return out
+            return np.zeros((o.kinematics.nv, o.kinematics.nv)) if out is None else out
         rel, n = self._parts(q)
         rel, n, w = rel[rows], n[rows], lam[rows]
         wc = np.zeros((len(o.corners.last), 2))
         wf = np.zeros((len(o.faces.last), 2))
         np.add.at(wc, self.corner[rows], w[:, None] * n)
         np.add.at(wf, self.face[rows], -w[:, None] * n)
-        # the points' Hessians are linear in their hinge moments: one dense matrix for both
-        moments = o.corners.hinge_moments(q, wc) + o.faces.hinge_moments(q, wf)
-        if isinstance(out, SparseSum):
-            o.kinematics.hessian_of_moments(moments, out)
-        else:
-            out = o.kinematics.hessian_of_moments(moments)
+        # the points' Hessians are linear in their hinge moments: one Hessian of the summed moments
+        out = o.kinematics.hessian_of_moments(o.corners.hinge_moments(q, wc)
+                                              + o.faces.hinge_moments(q, wf), out)
         # the products over the candidates run sparse: each row has one ring's coordinates
         theta = o.angle_rows_op[self.face[rows]]  # (k, nv)
         cross = self._rel_projected(q, rows, _perp(n)) * w[:, None]

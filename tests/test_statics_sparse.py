@@ -138,7 +138,28 @@ def test_sparse_direction_branches_are_covered():
     assert seen == {"plain", "shifted", "saddle"}
 
 
-def test_small_lattice_sparse_directions_equal_dense(monkeypatch):
+#: the 2 x 2 lattice's field (T): tests/test_lattice_contact.py's pushed lattice
+LATTICE_FIELD_T = np.array([0.0, 0.03, 0.0])
+
+
+@pytest.fixture(scope="module")
+def lattice_2x2():
+    """A 2 x 2 packed lattice (under SPARSE_MIN_COLUMNS coordinates, so the dense path)
+    solved at +30 mT from rest at the balanced preset: (built model, its solver)."""
+    from magbots.physics import build
+    from magbots.scene import load_scene
+    from magbots.statics_planar import PlanarStaticSolver
+
+    scene = load_scene("metamaterial-packed")
+    lattice = dataclasses.replace(scene.structure.lattice, rows=2, cols=2)
+    scene = dataclasses.replace(scene, structure=dataclasses.replace(scene.structure, lattice=lattice))
+    built = build(scene, "balanced")
+    solver = PlanarStaticSolver(built, "newton")
+    assert solver.solve(LATTICE_FIELD_T).converged
+    return built, solver
+
+
+def test_small_lattice_sparse_directions_equal_dense(monkeypatch, lattice_2x2):
     """A 2 x 2 packed lattice (under SPARSE_MIN_COLUMNS coordinates) solved at +30 mT
     (balanced preset, from rest, as tests/test_lattice_contact.py's pushed lattice)
     with the sparse path forced (threshold 100, and QR_NULL_SPACE_MIN so that the dense side
@@ -149,17 +170,9 @@ def test_small_lattice_sparse_directions_equal_dense(monkeypatch):
     converges to a stable equilibrium with the area ratio of the dense path to 1e-6 (the
     two take different contact passes: the sparse path's are damped, _model_passes)."""
     from magbots import measure_2d
-    from magbots.physics import build
-    from magbots.scene import load_scene
     from magbots.statics_planar import PlanarStaticSolver
 
-    scene = load_scene("metamaterial-packed")
-    lattice = dataclasses.replace(scene.structure.lattice, rows=2, cols=2)
-    scene = dataclasses.replace(scene, structure=dataclasses.replace(scene.structure, lattice=lattice))
-    field = np.array([0.0, 0.03, 0.0])
-    built = build(scene, "balanced")
-    dense_solver = PlanarStaticSolver(built, "newton")
-    assert dense_solver.solve(field).converged
+    built, dense_solver = lattice_2x2
     dense_area = measure_2d.area_ratio(built, dense_solver.data)
 
     monkeypatch.setattr(statics_contact, "SPARSE_MIN_COLUMNS", 100)
@@ -181,7 +194,7 @@ def test_small_lattice_sparse_directions_equal_dense(monkeypatch):
 
     monkeypatch.setattr(statics_contact, "_sparse_direction", checked)
     solver = PlanarStaticSolver(built, "newton")
-    result = solver.solve(field)
+    result = solver.solve(LATTICE_FIELD_T)
     solves = [c for c in compared if c[3] == 0.0]  # plain or shifted: linear solves
     saddles = [c for c in compared if c[3] != 0.0]  # the lowest eigenpair added
     assert len(solves) > 10 and len(saddles) >= 5  # measured 110 and 7
@@ -218,7 +231,7 @@ def test_bordered_matrix_layout(rank):
     np.testing.assert_array_equal(column[diagonal], np.arange(50))
 
 
-def test_penalized_stability_test_agrees_with_the_dense_one():
+def test_penalized_stability_test_agrees_with_the_dense_one(lattice_2x2):
     """statics_contact._penalized_definite, reduced_stability's sparse sufficient test for a
     lattice (the Lagrangian Hessian plus the final penalty's rho R^T R, less the dense
     test's margin, positive definite), on a 2 x 2 packed lattice solved at +30 mT: at the
@@ -226,16 +239,7 @@ def test_penalized_stability_test_agrees_with_the_dense_one():
     the contact forces or the closures' multipliers scaled tenfold (lowest reduced
     eigenvalue -0.48 / -0.029 relative) both say unstable. It can only be stricter than the
     dense test (where it fails the dense test decides), never laxer."""
-    from magbots.physics import build
-    from magbots.scene import load_scene
-    from magbots.statics_planar import PlanarStaticSolver
-
-    scene = load_scene("metamaterial-packed")
-    lattice = dataclasses.replace(scene.structure.lattice, rows=2, cols=2)
-    scene = dataclasses.replace(scene, structure=dataclasses.replace(scene.structure, lattice=lattice))
-    built = build(scene, "balanced")
-    solver = PlanarStaticSolver(built, "newton")
-    assert solver.solve(np.array([0.0, 0.03, 0.0])).converged
+    built, solver = lattice_2x2
     newton = solver.energy_newton
     sol, problem = newton.last, newton.problem
     settings = newton.settings(problem.field_T, built.preset.static_tolerance, solver._released, sol.q)
@@ -269,24 +273,16 @@ def test_woodbury_pass_solve_equals_the_dense_solve(seed, rank):
         np.testing.assert_allclose(x, expected, rtol=0, atol=1e-10 * np.max(np.abs(expected)))
 
 
-def test_sparse_sums_equal_the_dense_problem_parts():
+def test_sparse_sums_equal_the_dense_problem_parts(lattice_2x2):
     """On a 2 x 2 packed lattice at its +30 mT equilibrium (contacts carrying force, the
     closures' multipliers nonzero): the parts the sparse path sums (statics_algebra.SparseSum,
     the hinge trees' Hessians summed as moments and expanded once) equal the dense problem's
     to 1e-12 of their largest entry, one by one and added into one sum (energy Hessian,
     contact curvature, closure curvature), and the sparse cell-contact Jacobian equals the
     dense one exactly."""
-    from magbots.physics import build
-    from magbots.scene import load_scene
     from magbots.statics_algebra import SparseSum
-    from magbots.statics_planar import PlanarStaticSolver
 
-    scene = load_scene("metamaterial-packed")
-    lattice = dataclasses.replace(scene.structure.lattice, rows=2, cols=2)
-    scene = dataclasses.replace(scene, structure=dataclasses.replace(scene.structure, lattice=lattice))
-    built = build(scene, "balanced")
-    solver = PlanarStaticSolver(built, "newton")
-    assert solver.solve(np.array([0.0, 0.03, 0.0])).converged
+    _, solver = lattice_2x2
     newton = solver.energy_newton
     sol, problem = newton.last, newton.problem
     q, lam, mu = sol.q, sol.lam, sol.mu
