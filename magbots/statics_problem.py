@@ -56,6 +56,14 @@ PLANES = {
 #: entries of the moments' pitch-row matrix above which a sparse product is used (a ring or
 #: lattice; the 1D chains stay dense)
 SPARSE_ROWS_MIN = 20_000
+#: a corner level with a face's end counts as in front of the face within this fraction of
+#: the face's half extent (rounding): the segments of cells side by side end at the same
+#: places, so every facing corner lies exactly at the ends of the faces across, and whether
+#: it is a contact candidate was decided by the last bit of its position (the fast preset's
+#: packed lattice at rest had 111 candidates for its 864, on 51 of its 192 touching cell
+#: pairs, and at +10 mT its sides passed through each other; docs/metamaterials.md, "Cell
+#: contact in the lattices" item 7)
+FACE_END_TOLERANCE = 1e-9
 
 
 class NotPlanar(MagbotsError):
@@ -676,8 +684,8 @@ class BoxOutlines:
         """(corner, face) index pairs for boxes that may touch: ``pairs`` are (box a, box b)
         indices into ``geoms`` (both ways are tried). A corner outside the other box counts
         against each face it lies in front of (0 <= gap <= reach_m, within the face's
-        extent); a corner inside it (a penetration) against the face along whose normal
-        its own box is least deep in the other (the separating-axis choice: the largest,
+        extent, its ends included: FACE_END_TOLERANCE); a corner inside it (a penetration)
+        against the face along whose normal its own box is least deep in the other (the separating-axis choice: the largest,
         over the other box's faces, of the smallest gap of the box's four corners). For a
         lone corner poking into a face that is the face the corner is least deep behind;
         where two boxes overlap in a thin wedge ending at a common corner (a fold shut flat,
@@ -701,7 +709,8 @@ class BoxOutlines:
         gap = np.sum(rel * nf, axis=3)
         along = np.abs(np.sum(rel * _perp(nf), axis=3))
         inside = np.all(gap < 0.0, axis=2)  # (P, 4)
-        front = ((gap >= 0.0) & (gap <= reach_m) & (along <= self.half_extent[fi][:, None, :])
+        ends = self.half_extent[fi][:, None, :] * (1.0 + FACE_END_TOLERANCE)
+        front = ((gap >= 0.0) & (gap <= reach_m) & (along <= ends)
                  & ~inside[:, :, None])
         pk, ck, fk = np.nonzero(front)
         corner, face = [ci[pk, ck].ravel()], [fi[pk, fk].ravel()]

@@ -83,6 +83,56 @@ def test_per_cell_broad_phase_keeps_every_candidate(packed, spread):
     assert sorted(zip(*map(list, fast), strict=True)) == sorted(zip(*map(list, full), strict=True))
 
 
+def test_corners_level_with_a_face_end_are_candidates(packed):
+    """At rest the cells of neighbouring rings lie side by side with their segments ending at
+    the same places, so each facing corner is exactly level with the ends of the faces
+    across. Every such corner is a candidate (statics_problem.FACE_END_TOLERANCE), and every
+    pair of cells whose sides face each other gets the same number of candidates: before,
+    the last bit of each position decided, and the fast preset's lattice had 111 candidates
+    on 51 of the 192 touching cell pairs (and at +10 mT its sides passed through each
+    other)."""
+    import collections
+
+    _, solver = packed
+    newton = solver.energy_newton
+    outlines = newton.outlines
+    q = solver.data.qpos.copy()
+    corner, face = outlines.candidates(q, newton.box_pairs, newton.reach_m)
+    chosen = set(zip(corner.tolist(), face.tolist(), strict=True))
+    p = outlines.corners.positions(q)
+    mid, n, _ = outlines.face_frames(q)
+    expected = set()
+    for a, b in newton.box_pairs.tolist():
+        for box, other in ((a, b), (b, a)):
+            for c in range(4 * box, 4 * box + 4):
+                for f in range(4 * other, 4 * other + 4):
+                    rel = p[c] - mid[f]
+                    gap = float(rel @ n[f])
+                    along = abs(float(rel @ np.array([-n[f, 1], n[f, 0]])))
+                    if 0.0 <= gap <= newton.reach_m and along <= outlines.half_extent[f] * (1 + 1e-6):
+                        expected.add((c, f))
+    assert len(expected) > 0 and expected <= chosen, len(expected - chosen)
+    cell = newton.box_cell
+    count = collections.Counter(tuple(sorted((int(cell[c // 4]), int(cell[f // 4])))) for c, f in chosen)
+    sides = [k for k in count.values() if k > 2]  # long sides face to face (corners alone: 1-2)
+    assert len(sides) >= 48 and len(set(sides)) == 1, collections.Counter(count.values())
+
+
+def test_fast_packed_lattice_reaches_10_mT_from_rest_by_newton():
+    """The fast preset's 4 x 4 packed lattice from rest to +10 mT: the energy Newton
+    converges (before the face-end fix its second contact round started with corners 1.8 mm
+    inside the neighbours' cells, failed, and the fallback took ~9 CPU min), to a state with
+    the cells apart."""
+    from magbots import statics_planar
+
+    built = build(load_scene("metamaterial-packed"), "fast")
+    solver = PlanarStaticSolver(built, "newton")
+    result = solver.solve(np.array([0.0, 0.01, 0.0]))
+    assert result.converged and result.method == "newton", result.warnings
+    assert solver.energy_newton.last.penetration_m <= statics_planar.GAP_TOLERANCE_M
+    assert _deepest_overlap_m(solver.energy_newton, solver.data.qpos.copy()) <= 2 * statics_planar.GAP_TOLERANCE_M
+
+
 def test_packed_reading_ring_gap_and_bonds(tmp_path):
     """The packed rings' facing outer sides lie ring_gap_m apart at rest (no candidate gap
     below it between rings), the bonds across the gap hold exactly at rest, the bond
@@ -203,7 +253,7 @@ def _packed_solver_counting_solves() -> tuple[PlanarStaticSolver, list[tuple[flo
 
 def test_packed_lattice_presses_into_its_neighbours_in_one_sub_step():
     """From rest to +5 mT (one 5 mT field step) the 4 x 4 packed rings press into each
-    other at 1806 candidate corners. With the blocking contact cutting each Newton step to
+    other at 2400 candidate corners. With the blocking contact cutting each Newton step to
     the nearest of those kinks (statics_planar.BLOCKING_CUT_MIN = 0, the chains' rule) the
     steps shrank to 1e-5 - 1e-10 of Newton's, the inner solve stalled at 60 iterations and
     the solve had to restart in 2.5 mT sub-steps (26 CPU s lost); with the 1e-2 floor the
@@ -222,9 +272,9 @@ def test_packed_lattice_reaches_10_mT_in_one_sub_step_with_damped_passes():
     """From rest to +10 mT (statics_planar.CONTACT_FIELD_STEP_T) in one field step: the
     lattice's contact passes are damped (statics_contact._model_passes), so they do not
     cycle on the hundreds of kinks and the solve converges in few Newton iterations
-    (measured 77 in this step's two solves, the held and the turned one; with the undamped
-    passes of the chains, statics_contact._undamped_passes, 128: they cycle and the
-    line search cuts the plain step to 1e-4 - 1e-6)."""
+    (measured 67 in this step's two solves, the held and the turned one, 77 before the
+    face-end fix; with the undamped passes of the chains, statics_contact._undamped_passes,
+    128 before it: they cycle and the line search cuts the plain step to 1e-4 - 1e-6)."""
     from magbots import statics_planar
 
     solver, attempts = _packed_solver_counting_solves()
