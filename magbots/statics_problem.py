@@ -685,8 +685,9 @@ class BoxOutlines:
         indices into ``geoms`` (both ways are tried). A corner outside the other box counts
         against each face it lies in front of (0 <= gap <= reach_m, within the face's
         extent, its ends included: FACE_END_TOLERANCE); a corner inside it (a penetration)
-        against the face along whose normal its own box is least deep in the other (the separating-axis choice: the largest,
-        over the other box's faces, of the smallest gap of the box's four corners). For a
+        against the face along whose normal its own box is least deep in the other (the
+        separating-axis choice: the largest, over the other box's faces, of the smallest
+        gap of the box's four corners). For a
         lone corner poking into a face that is the face the corner is least deep behind;
         where two boxes overlap in a thin wedge ending at a common corner (a fold shut flat,
         face on face), the corner alone is least deep behind the other box's end face, whose

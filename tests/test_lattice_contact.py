@@ -130,7 +130,8 @@ def test_fast_packed_lattice_reaches_10_mT_from_rest_by_newton():
     result = solver.solve(np.array([0.0, 0.01, 0.0]))
     assert result.converged and result.method == "newton", result.warnings
     assert solver.energy_newton.last.penetration_m <= statics_planar.GAP_TOLERANCE_M
-    assert _deepest_overlap_m(solver.energy_newton, solver.data.qpos.copy()) <= 2 * statics_planar.GAP_TOLERANCE_M
+    depth = _deepest_overlap_m(solver.energy_newton, solver.data.qpos.copy())
+    assert depth <= 2 * statics_planar.GAP_TOLERANCE_M
 
 
 def test_packed_reading_ring_gap_and_bonds(tmp_path):
