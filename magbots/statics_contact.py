@@ -137,6 +137,10 @@ class Settings:
         blocking_cut_min: the shortest fraction of a Newton step that the blocking
             contact (_contact_aware_direction) cuts it to; where the first kink lies
             closer, the step is not cut and the line search takes the kink (0: always cut).
+        inexact_factor: the inner solves stop at this multiple of force_tol_Nm while the
+            multipliers are still far from converged (the violation above gap_tol_m /
+            PENALTY_RATE: the next update moves the forces more than that); the last ones
+            are exact (1: every inner solve exact).
     """
 
     force_tol_Nm: float
@@ -148,6 +152,7 @@ class Settings:
     watch: Callable[[np.ndarray], int] | None = None
     penalty_start: float = 0.0  # rho starts at penalty / this (0: PENALTY_START)
     blocking_cut_min: float = 0.0
+    inexact_factor: float = 1.0
 
 
 @dataclass
@@ -209,9 +214,13 @@ def _solve(problem: StaticProblem, q0: np.ndarray, settings: Settings, lam0: np.
     mu = np.zeros(k) if mu0 is None or len(mu0) != k else np.array(mu0, dtype=float)
     rho = settings.penalty_N_per_m / (settings.penalty_start or PENALTY_START)
     iterations, escapes, previous_violation = 0, 0, math.inf
+    # an inexact augmented Lagrangian: the inner solves loose until the violation says the
+    # multipliers are near their values, then exact (the solution is an exact one's)
+    inner_tol = settings.force_tol_Nm * max(settings.inexact_factor, 1.0)
     for outer in range(1, MAX_OUTER + 1):
         budget = min(MAX_INNER, settings.max_iterations - iterations)
-        q, n_inner, ok = _minimize(problem, q, lam, mu, rho, settings, budget, progress)
+        q, n_inner, ok = _minimize(problem, q, lam, mu, rho, settings, budget, progress,
+                                   inner_tol)
         iterations += n_inner
         if ok is None:
             sol = _finish(problem, q, lam, mu, settings, iterations, outer, escapes, False,
@@ -229,6 +238,10 @@ def _solve(problem: StaticProblem, q0: np.ndarray, settings: Settings, lam0: np.
         violation = max(float(np.max(-g, initial=0.0)),
                         float(np.max(np.abs(g[lam > 0.0]), initial=0.0)),
                         float(np.max(np.abs(c), initial=0.0)))
+        exact = inner_tol <= settings.force_tol_Nm
+        inner_tol = settings.force_tol_Nm if violation <= settings.gap_tol_m / PENALTY_RATE else inner_tol
+        if violation <= settings.gap_tol_m and not exact:
+            continue  # the multipliers are right: solve the last inner problem exactly
         if violation <= settings.gap_tol_m:
             stable, eig, direction = reduced_stability(problem, q, lam, mu, settings)
             if stable:
@@ -346,17 +359,20 @@ def _inequality_jacobian(problem: StaticProblem, q: np.ndarray, rows: np.ndarray
 
 def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
               rho: float, settings: Settings, budget: int = MAX_INNER,
-              progress: _Progress | None = None) -> tuple[np.ndarray, int, bool | None]:
+              progress: _Progress | None = None, tol_Nm: float | None = None
+              ) -> tuple[np.ndarray, int, bool | None]:
     """Newton on L(.; lam, mu) over the free coordinates from q, at most ``budget``
-    iterations; (q, iterations, converged; None: stopped where settings.watch asked);
+    iterations, to the force tolerance ``tol_Nm`` (None: settings.force_tol_Nm); (q,
+    iterations, converged; None: stopped where settings.watch asked);
     ``progress.indefinite`` counts the steps taken on a Hessian not positive definite."""
     progress = _Progress() if progress is None else progress
+    tol = settings.force_tol_Nm if tol_Nm is None else tol_Nm
     free, scale = settings.free, settings.scale[settings.free]
     q = q.copy()
     for it in range(1, budget + 1):
         ev = _Eval(problem, q, lam, mu, rho, free)
         gs = ev.grad * scale  # N m per coordinate
-        if float(np.max(np.abs(gs), initial=0.0)) <= settings.force_tol_Nm:
+        if float(np.max(np.abs(gs), initial=0.0)) <= tol:
             return q, it - 1, True
         if isinstance(ev.hess, SparseLowRank):
             hs = ev.hess.scaled(scale)
@@ -397,14 +413,14 @@ def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.nda
         if not accepted:
             # no decrease within rounding: converged as far as L can tell, unless the force
             # is still well above tolerance
-            return q, it, float(np.max(np.abs(gs))) <= 1e3 * settings.force_tol_Nm
+            return q, it, float(np.max(np.abs(gs))) <= 1e3 * tol
         q = trial.copy()
         if not definite:
             progress.indefinite += 1
         if verdict == WATCH_RECHOOSE:
             return q, it, None
     ev = _Eval(problem, q, lam, mu, rho, free)
-    return q, max(budget, 0), float(np.max(np.abs(ev.grad * scale), initial=0.0)) <= settings.force_tol_Nm
+    return q, max(budget, 0), float(np.max(np.abs(ev.grad * scale), initial=0.0)) <= tol
 
 
 def _contact_aware_direction(problem: StaticProblem, q: np.ndarray, ev: _Eval, lam: np.ndarray,

@@ -52,6 +52,7 @@ from magbots.errors import InputError
 from magbots.physics import cell_contact
 from magbots.physics.model import BuiltModel
 from magbots.statics import CONTACT_PENALTY_FACTOR, METHODS, StaticResult, StaticSolver
+from magbots.statics_algebra import SPARSE_MIN_COLUMNS
 from magbots.statics_problem import (
     BoxOutlines,
     CellContact,
@@ -130,6 +131,25 @@ BLOCKING_CUT_MIN = 1e-2
 #: own contact forces into the next, instead of the last converged solve's: no faster,
 #: +10 mT 23 -> 25 CPU s.)
 ROUND_PENALTY_START = 1e2
+#: the energy solve's inner Newton solves stop at this multiple of the force tolerance
+#: while the contact multipliers are far from converged (statics_contact.Settings.
+#: inexact_factor: an inexact augmented Lagrangian, the last inner solves exact, so the
+#: solution meets the same tolerances). Each of a lattice's ~9 multiplier updates per
+#: field step solved its inner problem to the final tolerance, though the next update
+#: moves the contact forces by more: at 1e4 (1e-2 of the load scale at the balanced
+#: preset) the packed lattice's cold +40 / +10 / -40 mT solves take 148 / 62 / 47 Newton
+#: iterations instead of 193 / 77 / 62 (0.75-0.85 of the CPU time, interleaved in one
+#: process), the same states (area to 1e-8); 1e2 / 1e3 save less (177 / 162 at +40 mT).
+#: The lattices only (the sparse path, SPARSE_MIN_COLUMNS free coordinates and more): the
+#: rings' snap with the interaction's energy term (tests/test_ring_cross.py) took minutes
+#: with it instead of seconds
+INEXACT_INNER_FACTOR = 1e4
+#: whether a continuation's intermediate field steps let the structure turn rigidly too
+#: (_EnergyNewton.solve's turned solve, the mean-angle hold released). Off: they are a
+#: path to the last field, whose solve turns it (the packed lattice's cold +40 / +30 mT:
+#: 148 / 117 -> 128 / 99 Newton iterations, the first 10 mT step's turn alone took 19;
+#: the same states, area to 3e-9)
+INTERMEDIATE_TURN = False
 #: how the energy solve takes the magnetic interaction: "fixed-point" (the default: the
 #: surface-charge force, 0-5 % from magpylib-force at 0.1-2 mm, as a load refreshed to a
 #: fixed point, INTERACTION_ROUNDS at most per solve) or "energy" (energy_J's volume
@@ -372,7 +392,8 @@ class _EnergyNewton:
         return statics_contact.Settings(
             force_tol_Nm=tol * load, gap_tol_m=GAP_TOLERANCE_M,
             penalty_N_per_m=CONTACT_PENALTY_FACTOR * stiffest / self.shortest_m**2,
-            scale=self.scale, free=free, blocking_cut_min=BLOCKING_CUT_MIN)
+            scale=self.scale, free=free, blocking_cut_min=BLOCKING_CUT_MIN,
+            inexact_factor=INEXACT_INNER_FACTOR if int(np.sum(free)) >= SPARSE_MIN_COLUMNS else 1.0)
 
     def interaction_force(self, q: np.ndarray) -> np.ndarray:
         """The magnetic interaction's generalized force (nv,) at q."""
@@ -383,21 +404,23 @@ class _EnergyNewton:
         return self.interaction.generalized_force(self.model, d)
 
     def solve(self, q0: np.ndarray, field_T: np.ndarray, tol: float, released: list[int],
-              max_iterations: int | None = None) -> statics_contact.Solution:
-        """From q0 at ``field_T``. With the magnetic interaction: energy solves under the
+              max_iterations: int | None = None, turn: bool = True) -> statics_contact.Solution:
+        """From q0 at ``field_T``; ``turn``: then let the structure turn rigidly where the
+        field leaves a net torque on it (False: keep its mean angle, a continuation's
+        intermediate field step). With the magnetic interaction: energy solves under the
         interaction's generalized force held fixed (a load f: energy -f . q), f refreshed at
         each solution until it changes by less than the force tolerance
         (INTERACTION_ROUNDS at most; the stability test then sees the structure's stiffness
         without the interaction's, a small part of it: docs/metamaterials.md)."""
         if self.interaction is None:
-            return self._solve_once(q0, field_T, tol, released, max_iterations)
+            return self._solve_once(q0, field_T, tol, released, max_iterations, turn)
         if self.interaction_model == "energy":
             # new candidates for known corners re-chosen throughout (what follows ring-mixed's
             # snap at 1.8 mT), else, where that fails, never (what its cold 10 mT solve needs)
             iterations = 0
             for known in (RECHOOSE_ROUNDS, 0):
                 self._known_rechoose_rounds = known
-                sol = self._solve_once(q0, field_T, tol, released, max_iterations)
+                sol = self._solve_once(q0, field_T, tol, released, max_iterations, turn)
                 iterations += sol.iterations
                 if sol.converged:
                     break
@@ -407,7 +430,7 @@ class _EnergyNewton:
         force = self.interaction_force(q)
         for _ in range(INTERACTION_ROUNDS):
             self._load.force = force
-            sol = self._solve_once(q, field_T, tol, released, max_iterations)
+            sol = self._solve_once(q, field_T, tol, released, max_iterations, turn)
             iterations += sol.iterations
             if not sol.converged:
                 break
@@ -425,7 +448,7 @@ class _EnergyNewton:
         return sol
 
     def _solve_once(self, q0: np.ndarray, field_T: np.ndarray, tol: float, released: list[int],
-                    max_iterations: int | None = None) -> statics_contact.Solution:
+                    max_iterations: int | None = None, turn: bool = True) -> statics_contact.Solution:
         """One energy solve from q0 at ``field_T``; cell contact's candidate pairs are chosen
         at q0 and again at each solution until the solution penetrates none of the new
         candidates."""
@@ -440,7 +463,7 @@ class _EnergyNewton:
         problem.linear = LinearEquality(mean[None, :], np.array([float(mean @ q0)]))
         mu0 = None if self._mu is None else np.concatenate([self._mu, [0.0]])
         sol = self._solve_rounds(q0, settings, mu0)
-        if sol.converged and float(np.linalg.norm(field_T)) > 0.0 and \
+        if turn and sol.converged and float(np.linalg.norm(field_T)) > 0.0 and \
                 abs(float(sol.mu[-1])) > settings.force_tol_Nm:  # a net torque: let it turn
             problem.linear = None
             self._keep_contact_forces(sol)  # the turned solve starts from these
@@ -998,8 +1021,11 @@ class PlanarStaticSolver:
         for n in (first, *[c for c in CONTINUATION_STEPS if c > first]):
             q, indefinite = start, 0
             for k in range(1, n + 1):
+                # the rigid turn at the last field only (the intermediate ones are a path:
+                # INTERMEDIATE_TURN)
                 sol = self.energy_newton.solve(q, origin + (field_T - origin) * k / n, tol,
-                                               self._released, max_steps)
+                                               self._released, max_steps,
+                                               turn=k == n or INTERMEDIATE_TURN)
                 iterations += sol.iterations
                 indefinite += sol.indefinite_steps
                 if not sol.converged:
