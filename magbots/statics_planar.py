@@ -68,6 +68,11 @@ NEWTON_MAX_STEP_RAD = 0.2
 #: contact penalty per contact point (N/m): 0.05 N through one point overlaps 5 um
 CONTACT_PENALTY_N_PER_M = 1e4
 CONTINUATION_STEPS = (4, 16)
+#: where a sub-step of the energy solve's path fails, take it again in finer steps from
+#: the last converged sub-step (True) or from the start of the jump (False: the path
+#: before, which for the packed lattice with the FE joints at -40 mT from rest redid -10
+#: and -20 mT in 2.5 mT steps after its -30 mT sub-step failed)
+CONTINUATION_FROM_LAST = True
 LINE_SEARCH_HALVINGS = 8
 #: closure gap (m) weighing like one load scale of residual force in the line search
 GAP_SCALE_M = 1e-6
@@ -1017,22 +1022,29 @@ class PlanarStaticSolver:
         first = 1
         if self.contact:
             first = max(1, math.ceil(float(np.linalg.norm(field_T - origin)) / CONTACT_FIELD_STEP_T - 1e-9))
-        iterations = 0
-        for n in (first, *[c for c in CONTINUATION_STEPS if c > first]):
-            q, indefinite = start, 0
-            for k in range(1, n + 1):
-                # the rigid turn at the last field only (the intermediate ones are a path:
-                # INTERMEDIATE_TURN)
-                sol = self.energy_newton.solve(q, origin + (field_T - origin) * k / n, tol,
-                                               self._released, max_steps,
-                                               turn=k == n or INTERMEDIATE_TURN)
-                iterations += sol.iterations
-                indefinite += sol.indefinite_steps
-                if not sol.converged:
-                    break
-                q = sol.q
+        # a sub-step that fails is taken again from the last converged one in steps
+        # CONTINUATION_STEPS[0] times shorter, while they are longer than
+        # 1 / CONTINUATION_STEPS[-1] of the jump (CONTINUATION_FROM_LAST)
+        iterations, indefinite, q, done, n = 0, 0, start, 0, first
+        while True:  # n sub-steps of the jump, done of them reached
+            # the rigid turn at the last field only (the intermediate ones are a path:
+            # INTERMEDIATE_TURN)
+            sol = self.energy_newton.solve(q, origin + (field_T - origin) * (done + 1) / n, tol,
+                                           self._released, max_steps,
+                                           turn=done + 1 == n or INTERMEDIATE_TURN)
+            iterations += sol.iterations
             if sol.converged:
+                indefinite += sol.indefinite_steps
+                q, done = sol.q, done + 1
+                if done == n:
+                    break
+                continue
+            if n >= CONTINUATION_STEPS[-1]:
                 break
+            refine = CONTINUATION_STEPS[0]
+            if not CONTINUATION_FROM_LAST:
+                q, done, indefinite = start, 0, 0
+            done, n = done * refine, n * refine  # the same field reached, in finer steps
         sol.iterations = iterations
         warnings: list[str] = []
         converged = bool(sol.converged and np.all(np.isfinite(sol.q)))

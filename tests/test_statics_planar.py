@@ -219,3 +219,30 @@ def test_bench_cost_counts_the_energy_newtons_work_and_restores_the_solver():
     assert loaded["solves_held"] >= 1 and loaded["newton_held"] >= 1
     assert sum(loaded["directions"].values()) >= loaded["newton_held"] + loaded["newton_released"]
     assert loaded["area_ratio"] < 0.9  # a negative field contracts the ring
+
+
+@pytest.mark.parametrize("from_last", [True, False])
+def test_a_failed_sub_step_is_taken_again_in_finer_steps(monkeypatch, from_last):
+    """ring-outside from rest to -40 mT goes in 10 mT sub-steps (cell contact); where the
+    third fails (made to here) the path goes on in 2.5 mT steps from the last converged
+    sub-step, -20 mT (statics_planar.CONTINUATION_FROM_LAST), or, the path before, from
+    rest; only the last field step turns, and the solve converges at -40 mT."""
+    from magbots import statics_planar
+
+    monkeypatch.setattr(statics_planar, "CONTINUATION_FROM_LAST", from_last)
+    solver = PlanarStaticSolver(build(load_scene("ring-outside"), "fast"), "newton")
+    calls = []
+    solve = solver.energy_newton.solve
+
+    def failing_third(q0, field_T, *args, turn=True, **kwargs):
+        sol = solve(q0, field_T, *args, turn=turn, **kwargs)
+        calls.append((round(float(field_T[1]) * 1e3, 6), turn))
+        if len(calls) == 3:
+            sol.converged = False
+        return sol
+
+    monkeypatch.setattr(solver.energy_newton, "solve", failing_third)
+    assert solver.solve(np.array([0.0, -0.04, 0.0])).converged
+    again = [-22.5 - 2.5 * k for k in range(8)] if from_last else [-2.5 * k for k in range(1, 17)]
+    assert [b for b, _ in calls] == [-10.0, -20.0, -30.0, *again]
+    assert [t for _, t in calls] == [False] * (len(calls) - 1) + [True]
