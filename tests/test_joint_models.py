@@ -43,8 +43,8 @@ def test_the_two_files_differ_where_the_fe_derived_a_new_number():
 
 
 #: The scenes that pin the fitted joints, each with its reason in its file (the crawlers: their
-#: locomotion was fitted with them; the packed lattice: not re-measured, docs/fidelity.md).
-PINNED_FITTED = {"crawler", "dual-crawler", "metamaterial-packed"}
+#: locomotion was fitted with them, docs/fidelity.md).
+PINNED_FITTED = {"crawler", "dual-crawler"}
 
 
 def test_every_other_scene_uses_the_fe_derived_default():
