@@ -238,9 +238,10 @@ def _solve(problem: StaticProblem, q0: np.ndarray, settings: Settings, lam0: np.
         violation = max(float(np.max(-g, initial=0.0)),
                         float(np.max(np.abs(g[lam > 0.0]), initial=0.0)),
                         float(np.max(np.abs(c), initial=0.0)))
-        exact = inner_tol <= settings.force_tol_Nm
-        inner_tol = settings.force_tol_Nm if violation <= settings.gap_tol_m / PENALTY_RATE else inner_tol
-        if violation <= settings.gap_tol_m and not exact:
+        was_loose = inner_tol > settings.force_tol_Nm
+        if violation <= settings.gap_tol_m / PENALTY_RATE:
+            inner_tol = settings.force_tol_Nm
+        if violation <= settings.gap_tol_m and was_loose:
             continue  # the multipliers are right: solve the last inner problem exactly
         if violation <= settings.gap_tol_m:
             stable, eig, direction = reduced_stability(problem, q, lam, mu, settings)
@@ -268,7 +269,7 @@ class _Eval:
 
     def __init__(self, problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
                  rho: float, free: np.ndarray, derivatives: bool = True):
-        self._sparse = int(np.count_nonzero(free)) >= SPARSE_MIN_COLUMNS  # a lattice
+        self._sparse = _on_sparse_path(free)
         if derivatives:
             e, grad, hess = _energy_derivatives(problem, q, self._sparse)
         else:
@@ -342,6 +343,12 @@ def _plus_penalty(lagrangian: scipy.sparse.csr_matrix, jac, a: np.ndarray | None
     gram = scipy.sparse.vstack(rows, format="csr")[:, free]
     upper = scipy.sparse.triu(lagrangian + rho * (gram.T @ gram), format="csr")
     return SparseLowRank(upper + scipy.sparse.triu(upper, 1).T, low, np.full(len(low), rho))
+
+
+def _on_sparse_path(free: np.ndarray) -> bool:
+    """Whether a solve over the ``free`` coordinates takes the sparse algebra (a lattice:
+    SPARSE_MIN_COLUMNS free coordinates and more; a chain or a ring: dense)."""
+    return int(np.count_nonzero(free)) >= SPARSE_MIN_COLUMNS
 
 
 def _energy_derivatives(problem: StaticProblem, q: np.ndarray, sparse: bool):
@@ -745,8 +752,7 @@ def reduced_stability(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu
     SPARSE_MIN_COLUMNS free coordinates) first tries _penalized_definite; where that proves
     the margin, the eigenvalue returned is the margin, EIG_FLOOR (a lower bound)."""
     free, scale = settings.free, settings.scale[settings.free]
-    if int(np.count_nonzero(free)) >= SPARSE_MIN_COLUMNS and \
-            _penalized_definite(problem, q, lam, mu, settings):
+    if _on_sparse_path(free) and _penalized_definite(problem, q, lam, mu, settings):
         return True, EIG_FLOOR, None
     _, _, hess = problem.energy_derivatives(q)
     active = np.flatnonzero(lam > 0.0)
@@ -830,7 +836,7 @@ def _escape(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarr
 def _finish(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
             settings: Settings, iterations: int, outer: int, escapes: int, converged: bool,
             reason: str, stability: tuple[bool, float] | None = None) -> Solution:
-    sparse = int(np.count_nonzero(settings.free)) >= SPARSE_MIN_COLUMNS  # a lattice
+    sparse = _on_sparse_path(settings.free)
     _, grad, _ = _energy_derivatives(problem, q, sparse)  # its Hessian is not needed
     g = problem.inequalities(q)
     active = np.flatnonzero(lam > 0.0)

@@ -687,11 +687,11 @@ class BoxOutlines:
         extent, its ends included: FACE_END_TOLERANCE); a corner inside it (a penetration)
         against the face along whose normal its own box is least deep in the other (the
         separating-axis choice: the largest, over the other box's faces, of the smallest
-        gap of the box's four corners). For a
-        lone corner poking into a face that is the face the corner is least deep behind;
-        where two boxes overlap in a thin wedge ending at a common corner (a fold shut flat,
-        face on face), the corner alone is least deep behind the other box's end face, whose
-        normal no relative motion of the two boxes can follow (docs/metamaterials.md)."""
+        gap of the box's four corners). For a lone corner poking into a face that is the
+        face the corner is least deep behind; where two boxes overlap in a thin wedge
+        ending at a common corner (a fold shut flat, face on face), the corner alone is
+        least deep behind the other box's end face, whose normal no relative motion of the
+        two boxes can follow (docs/metamaterials.md)."""
         p = self.corners.positions(q)
         mid, n, _ = self.face_frames(q)
         pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)

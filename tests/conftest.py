@@ -7,6 +7,7 @@ fails its test instead of turning into a skip.
 """
 
 import os
+from typing import NamedTuple
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -38,3 +39,37 @@ def gl() -> None:
         pytest.skip(f"an OpenGL context was created but cannot render (MUJOCO_GL={backend}): {err}")
     finally:
         renderer.close()
+
+
+class EnergySolve(NamedTuple):
+    """One recorded energy solve (the energy_solves fixture)."""
+
+    field_y_T: float
+    converged: bool
+    iterations: int
+    turn: bool
+
+
+@pytest.fixture
+def energy_solves(monkeypatch):
+    """``record(solver, change=None)``: from then on every energy solve of the
+    PlanarStaticSolver ``solver`` (one per field step) is appended to the list it returns as
+    an EnergySolve (field along y in T, converged, Newton iterations, turn), taken when the
+    solve returns; ``change(solution, calls)`` may alter each solution first (e.g. mark one
+    failed)."""
+
+    def record(solver, change=None):
+        calls: list[EnergySolve] = []
+        solve = solver.energy_newton.solve
+
+        def recorded(q0, field_T, *args, turn=True, **kwargs):
+            sol = solve(q0, field_T, *args, turn=turn, **kwargs)
+            if change is not None:
+                change(sol, calls)
+            calls.append(EnergySolve(float(field_T[1]), bool(sol.converged), int(sol.iterations), turn))
+            return sol
+
+        monkeypatch.setattr(solver.energy_newton, "solve", recorded)
+        return calls
+
+    return record

@@ -235,24 +235,15 @@ def test_contact_solve_reports_a_cut_budget_as_not_converged(pushed):
     np.testing.assert_array_equal(solver.data.qpos, start)
 
 
-def _packed_solver_counting_solves() -> tuple[PlanarStaticSolver, list[tuple[float, bool, int]]]:
-    """A balanced metamaterial-packed newton solver whose energy solves are recorded as
-    (field along y in T, converged, Newton iterations), one per field step."""
-    built = build(load_scene("metamaterial-packed"), "balanced")
-    solver = PlanarStaticSolver(built, "newton")
-    attempts: list[tuple[float, bool, int]] = []
-    solve = solver.energy_newton.solve
-
-    def counted(q0, field_T, *args, **kwargs):
-        sol = solve(q0, field_T, *args, **kwargs)
-        attempts.append((float(field_T[1]), sol.converged, sol.iterations))
-        return sol
-
-    solver.energy_newton.solve = counted
-    return solver, attempts
+def _packed_solver_counting_solves(energy_solves) -> tuple[PlanarStaticSolver, list]:
+    """A balanced metamaterial-packed newton solver whose energy solves are recorded
+    (conftest.energy_solves: field along y in T, converged, Newton iterations, turn), one
+    per field step."""
+    solver = PlanarStaticSolver(build(load_scene("metamaterial-packed"), "balanced"), "newton")
+    return solver, energy_solves(solver)
 
 
-def test_packed_lattice_presses_into_its_neighbours_in_one_sub_step():
+def test_packed_lattice_presses_into_its_neighbours_in_one_sub_step(energy_solves):
     """From rest to +5 mT (one 5 mT field step) the 4 x 4 packed rings press into each
     other at 2400 candidate corners. With the blocking contact cutting each Newton step to
     the nearest of those kinks (statics_planar.BLOCKING_CUT_MIN = 0, the chains' rule) the
@@ -261,15 +252,15 @@ def test_packed_lattice_presses_into_its_neighbours_in_one_sub_step():
     first attempt converges, to a stable state with the cells apart."""
     from magbots import statics_planar
 
-    solver, attempts = _packed_solver_counting_solves()
+    solver, attempts = _packed_solver_counting_solves(energy_solves)
     result = solver.solve(np.array([0.0, 0.005, 0.0]))
     assert result.converged and result.method == "newton", result.warnings
     assert statics_planar.BLOCKING_CUT_MIN == 1e-2
-    assert [(b, ok) for b, ok, _ in attempts] == [(0.005, True)]  # no failed attempt, no sub-steps
+    assert [(b, ok) for b, ok, _, _ in attempts] == [(0.005, True)]  # no failed attempt, no sub-steps
     assert solver.energy_newton.last.penetration_m <= statics_planar.GAP_TOLERANCE_M
 
 
-def test_packed_lattice_reaches_10_mT_in_one_sub_step_with_damped_passes():
+def test_packed_lattice_reaches_10_mT_in_one_sub_step_with_damped_passes(energy_solves):
     """From rest to +10 mT (statics_planar.CONTACT_FIELD_STEP_T) in one field step: the
     lattice's contact passes are damped (statics_contact._model_passes), so they do not
     cycle on the hundreds of kinks and the solve converges in few Newton iterations
@@ -278,11 +269,11 @@ def test_packed_lattice_reaches_10_mT_in_one_sub_step_with_damped_passes():
     128 before it: they cycle and the line search cuts the plain step to 1e-4 - 1e-6)."""
     from magbots import statics_planar
 
-    solver, attempts = _packed_solver_counting_solves()
+    solver, attempts = _packed_solver_counting_solves(energy_solves)
     result = solver.solve(np.array([0.0, 0.01, 0.0]))
     assert result.converged and result.method == "newton", result.warnings
     assert statics_planar.CONTACT_FIELD_STEP_T == 0.01
-    assert [(b, ok) for b, ok, _ in attempts] == [(0.01, True)]
+    assert [(b, ok) for b, ok, _, _ in attempts] == [(0.01, True)]
     assert attempts[0][2] < 100, attempts
     assert solver.energy_newton.last.stable
 

@@ -222,7 +222,7 @@ def test_bench_cost_counts_the_energy_newtons_work_and_restores_the_solver():
 
 
 @pytest.mark.parametrize("from_last", [True, False])
-def test_a_failed_sub_step_is_taken_again_in_finer_steps(monkeypatch, from_last):
+def test_a_failed_sub_step_is_taken_again_in_finer_steps(monkeypatch, energy_solves, from_last):
     """ring-outside from rest to -40 mT goes in 10 mT sub-steps (cell contact); where the
     third fails (made to here) the path goes on in 2.5 mT steps from the last converged
     sub-step, -20 mT (statics_planar.CONTINUATION_FROM_LAST), or, the path before, from
@@ -231,18 +231,13 @@ def test_a_failed_sub_step_is_taken_again_in_finer_steps(monkeypatch, from_last)
 
     monkeypatch.setattr(statics_planar, "CONTINUATION_FROM_LAST", from_last)
     solver = PlanarStaticSolver(build(load_scene("ring-outside"), "fast"), "newton")
-    calls = []
-    solve = solver.energy_newton.solve
 
-    def failing_third(q0, field_T, *args, turn=True, **kwargs):
-        sol = solve(q0, field_T, *args, turn=turn, **kwargs)
-        calls.append((round(float(field_T[1]) * 1e3, 6), turn))
-        if len(calls) == 3:
+    def fail_the_third(sol, calls):
+        if len(calls) == 2:
             sol.converged = False
-        return sol
 
-    monkeypatch.setattr(solver.energy_newton, "solve", failing_third)
+    calls = energy_solves(solver, fail_the_third)
     assert solver.solve(np.array([0.0, -0.04, 0.0])).converged
     again = [-22.5 - 2.5 * k for k in range(8)] if from_last else [-2.5 * k for k in range(1, 17)]
-    assert [b for b, _ in calls] == [-10.0, -20.0, -30.0, *again]
-    assert [t for _, t in calls] == [False] * (len(calls) - 1) + [True]
+    assert [round(c.field_y_T * 1e3, 6) for c in calls] == [-10.0, -20.0, -30.0, *again]
+    assert [c.turn for c in calls] == [False] * (len(calls) - 1) + [True]

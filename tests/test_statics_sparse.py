@@ -308,7 +308,7 @@ def test_sparse_sums_equal_the_dense_problem_parts(lattice_2x2):
     np.testing.assert_array_equal(problem.inequality_jacobian(q, rows, sparse=True).toarray(), dense)
 
 
-def _solved_2x2(built, monkeypatch, **constants):
+def _solved_2x2(built, monkeypatch, energy_solves, **constants):
     """A new newton solver of the 2 x 2 lattice solved at LATTICE_FIELD_T from rest, with
     statics_planar's ``constants`` set; (solver, the energy solves' turn arguments)."""
     from magbots import statics_planar
@@ -316,20 +316,13 @@ def _solved_2x2(built, monkeypatch, **constants):
     for name, value in constants.items():
         monkeypatch.setattr(statics_planar, name, value)
     solver = statics_planar.PlanarStaticSolver(built, "newton")
-    turns = []
-    solve = solver.energy_newton.solve
-
-    def recorded(*args, turn=True, **kwargs):
-        turns.append(turn)
-        return solve(*args, turn=turn, **kwargs)
-
-    monkeypatch.setattr(solver.energy_newton, "solve", recorded)
+    calls = energy_solves(solver)
     result = solver.solve(LATTICE_FIELD_T)
     assert result.converged and result.method == "newton", result.warnings
-    return solver, turns
+    return solver, [c.turn for c in calls]
 
 
-def test_inexact_inner_solves_reach_the_exact_solution(monkeypatch, lattice_2x2):
+def test_inexact_inner_solves_reach_the_exact_solution(monkeypatch, energy_solves, lattice_2x2):
     """The lattices' inexact augmented Lagrangian (statics_planar.INEXACT_INNER_FACTOR; the
     2 x 2 given it by lowering the sparse path's threshold): the inner solves loose while
     the multipliers are far from converged, the last ones exact. The solution meets the
@@ -338,8 +331,10 @@ def test_inexact_inner_solves_reach_the_exact_solution(monkeypatch, lattice_2x2)
     from magbots import measure, measure_2d
 
     built, _ = lattice_2x2
-    exact, _ = _solved_2x2(built, monkeypatch, SPARSE_MIN_COLUMNS=100, INEXACT_INNER_FACTOR=1.0)
-    loose, _ = _solved_2x2(built, monkeypatch, SPARSE_MIN_COLUMNS=100, INEXACT_INNER_FACTOR=1e4)
+    exact, _ = _solved_2x2(built, monkeypatch, energy_solves, SPARSE_MIN_COLUMNS=100,
+                           INEXACT_INNER_FACTOR=1.0)
+    loose, _ = _solved_2x2(built, monkeypatch, energy_solves, SPARSE_MIN_COLUMNS=100,
+                           INEXACT_INNER_FACTOR=1e4)
     a, b = exact.energy_newton.last, loose.energy_newton.last
     assert a.converged and b.converged and b.stable
     assert b.stationarity_Nm <= loose.energy_newton._force_tol
@@ -350,15 +345,15 @@ def test_inexact_inner_solves_reach_the_exact_solution(monkeypatch, lattice_2x2)
         measure.energies(built, exact.data).strain_J, rel=1e-6)
 
 
-def test_only_the_last_field_step_turns(monkeypatch, lattice_2x2):
+def test_only_the_last_field_step_turns(monkeypatch, energy_solves, lattice_2x2):
     """From rest to +30 mT in three 10 mT steps: only the last lets the lattice turn
     rigidly (statics_planar.INTERMEDIATE_TURN off); the state is the one found with every
     step turning (area to 1e-7)."""
     from magbots import measure_2d
 
     built, _ = lattice_2x2
-    each, turns_each = _solved_2x2(built, monkeypatch, INTERMEDIATE_TURN=True)
-    last, turns_last = _solved_2x2(built, monkeypatch, INTERMEDIATE_TURN=False)
+    each, turns_each = _solved_2x2(built, monkeypatch, energy_solves, INTERMEDIATE_TURN=True)
+    last, turns_last = _solved_2x2(built, monkeypatch, energy_solves, INTERMEDIATE_TURN=False)
     assert turns_each == [True, True, True] and turns_last == [False, False, True]
     assert measure_2d.area_ratio(built, last.data) == pytest.approx(
         measure_2d.area_ratio(built, each.data), abs=1e-7)
