@@ -265,6 +265,16 @@ class PlanarKinematics:
         return (np.concatenate([np.repeat(d, len(d)) for d in dofs]),
                 np.concatenate([np.tile(d, len(d)) for d in dofs]))
 
+    def _body_path(self, body: int) -> tuple[int, np.ndarray]:
+        """(the last hinge on ``body``'s path (-1: none), the (2, nv) slides on it), cached
+        per body (a lattice's corner and face point sets ask for each body's again)."""
+        cache = self.__dict__.setdefault("_body_paths", {})
+        if body not in cache:
+            path = self._path[body]
+            hinges = [self._hinge_index[j] for j in path if j in self._hinge_index]
+            cache[body] = (hinges[-1] if hinges else -1, self._slides(path))
+        return cache[body]
+
     def points(self, bodies: np.ndarray, reference_world: np.ndarray) -> PointSet:
         """A set of material points: ``bodies[i]`` carries the point at world position
         ``reference_world[i]`` (m, shape (n, 3)) in the reference pose q = 0."""
@@ -273,16 +283,16 @@ class PlanarKinematics:
         bodies = np.asarray(bodies, dtype=int)
         p0 = self.to_plane(np.asarray(reference_world, dtype=float).reshape(-1, 3))
         n = len(bodies)
-        last = np.full(n, -1)
+        # per body (a lattice has 4 points on each of its ~1000 boxes): its path's last hinge
+        # and slides
+        unique, of_point = np.unique(bodies, return_inverse=True)
+        body_last = np.full(len(unique), -1)
+        body_slides = np.zeros((len(unique), 2, self.nv))
+        for k, b in enumerate(unique):
+            body_last[k], body_slides[k] = self._body_path(int(b))
+        last, slides = body_last[of_point], body_slides[of_point]
         local = p0.copy()
-        slides = np.zeros((n, 2, self.nv))
-        for i, b in enumerate(bodies):
-            path = self._path[b]
-            hinges = [self._hinge_index[j] for j in path if j in self._hinge_index]
-            slides[i] = self._slides(path)
-            if hinges:
-                last[i] = hinges[-1]
-                local[i] = p0[i] - self.anchor0[hinges[-1]]
+        local[last >= 0] -= self.anchor0[last[last >= 0]]
         mask = np.zeros((n, len(self.hinges)))
         has = last >= 0
         mask[has] = self.ancestor[:, last[has]].T
@@ -309,19 +319,29 @@ class PointSet:
         self._all_hinged = bool(np.all(has))
         self._unhinged = np.flatnonzero(~has)
         self._unhinged_slides = self.slides[~has]
-        self._slides_v = self.slides[:, 1].copy()  # (n, nv)
         self._lx, self._lz = self.local[:, 0].copy(), self.local[:, 1].copy()
-        self._mask_t = self.mask.T.copy()
-        self._mask_t_op = operator(self._mask_t)
-        #: the same for selecting columns (points)
-        self._mask_t_cols = (self._mask_t_op.tocsc() if scipy.sparse.issparse(self._mask_t_op)
-                             else self._mask_t)
         #: the path mask's nonzeros (point, hinge): a lattice point rides on its own ring's
         #: hinges only, so the directional and projected derivatives run over these
         self._mask_csr = scipy.sparse.csr_matrix(self.mask)
         #: the slide columns any point moves with, and the slides on them (n, 2, ns)
-        self._slide_cols = np.flatnonzero(np.any(self.slides != 0.0, axis=(0, 1)))
+        self._slide_cols = np.flatnonzero(np.any(self.slides, axis=(0, 1)))
         self._slides_on = self.slides[:, :, self._slide_cols].copy()
+
+    # the height terms' operators (a chain's floor contact), formed where first asked for: a
+    # lattice's point sets (4 points on each of ~1000 boxes, ~1000 coordinates) never are
+    @cached_property
+    def _slides_v(self) -> np.ndarray:
+        return self.slides[:, 1].copy()  # (n, nv)
+
+    @cached_property
+    def _mask_t_op(self):
+        return operator(self.mask.T.copy())
+
+    @cached_property
+    def _mask_t_cols(self):
+        """_mask_t_op for selecting columns (points)."""
+        op = self._mask_t_op
+        return op.tocsc() if scipy.sparse.issparse(op) else op
 
     def _at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(positions (n, 2), hinge angles, anchors), cached for the last q."""

@@ -49,8 +49,6 @@ from typing import overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.integrate import solve_ivp
-from scipy.optimize import brentq
 
 from magbots.errors import InputError
 
@@ -70,6 +68,23 @@ __all__ = [
     "v_bend",
     "v_fold",
 ]
+
+
+def solve_ivp(*args, **kwargs):
+    """scipy.integrate.solve_ivp, imported where first called: scipy.integrate and
+    scipy.optimize take about 0.4 s to import and most commands (every planar solve) never
+    shoot a beam."""
+    from scipy.integrate import solve_ivp as ivp
+
+    return ivp(*args, **kwargs)
+
+
+def brentq(*args, **kwargs):
+    """scipy.optimize.brentq, imported where first called (as solve_ivp)."""
+    from scipy.optimize import brentq as root
+
+    return root(*args, **kwargs)
+
 
 BEND_LENGTH_OVER_CELL_THICKNESS: float = 10.0
 """Aspect ratio ``L / T_cell`` behind the paper's Eq. (1) and Eq. (2).

@@ -145,8 +145,9 @@ def build(scene: Scene, preset: Preset | str | None = None, max_field_T: float |
     # pitch_matrix[i] . qvel = segment i's pitch rate (about HINGE_AXIS): the signed hinges on
     # its path from the root (the same sums as the stabilizer's tendons)
     pitch_matrix = np.zeros((len(segments), model.nv))
+    pitch_paths = chain.pitch_paths  # a lattice's is a property that merges its rings'
     for i, seg in enumerate(segments):
-        for joint, sign in chain.pitch_paths[model.body(seg.body_id).name]:
+        for joint, sign in pitch_paths[model.body(seg.body_id).name]:
             pitch_matrix[i, int(model.joint(joint).dofadr[0])] = sign
     closing = [Spring(model.tendon(n).id, k) for n, k in sorted(getattr(chain, "closing_films", []),
                                                                  key=by_joint)]
