@@ -48,6 +48,14 @@ class SparseSum:
         #: id(kinematics) -> (kinematics, the summed moments) not yet expanded
         self._moments: dict[int, tuple[object, np.ndarray]] = {}
 
+    def copy(self) -> SparseSum:
+        """An independent sum of the same parts (the parts' arrays are shared: they are
+        never changed in place, but the pending moments, which are)."""
+        out = SparseSum(self.shape[0])
+        out._rows, out._cols, out._data = list(self._rows), list(self._cols), list(self._data)
+        out._moments = {k: (kin, m.copy()) for k, (kin, m) in self._moments.items()}
+        return out
+
     def add_moments(self, kinematics, moment: np.ndarray) -> SparseSum:
         """self += kinematics' Hessian of per-hinge ``moment`` (statics_problem.
         PlanarKinematics.hessian_of_moments), deferred: moments of one kinematics add."""
@@ -106,7 +114,9 @@ def add_gram(out, rows, weights=None, scale: float = 1.0):
     w = np.ones(rows.shape[0]) if weights is None else np.asarray(weights, dtype=float)
     if isinstance(out, SparseSum) or scipy.sparse.issparse(rows):
         rows = scipy.sparse.csr_matrix(rows)
-        return add_sparse(out, rows.T @ scipy.sparse.diags(w) @ rows, scale)
+        weighted = rows.copy()  # diag(w) rows, without a product with the diagonal matrix
+        weighted.data *= np.repeat(w, np.diff(rows.indptr))
+        return add_sparse(out, rows.T @ weighted, scale)
     if rows.shape[1] < SPARSE_MIN_COLUMNS:
         out += scale * (rows.T @ (rows * w[:, None]))
         return out
@@ -121,8 +131,8 @@ def add_gram(out, rows, weights=None, scale: float = 1.0):
 
 
 def add_symmetric_product(out, a, b: np.ndarray):
-    """out += a^T b + b^T a for a (k, n) dense or sparse and b (k, n) dense, in place (out
-    dense or a SparseSum)."""
+    """out += a^T b + b^T a for a (k, n) dense or sparse and b (k, n) dense (or sparse, where
+    out is a SparseSum), in place (out dense or a SparseSum)."""
     if isinstance(out, SparseSum) or scipy.sparse.issparse(a):
         product = scipy.sparse.csr_matrix(a).T @ scipy.sparse.csr_matrix(b)
         return add_sparse(out, product + product.T)

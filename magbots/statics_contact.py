@@ -194,12 +194,35 @@ class _Progress:
     #: that shifted matrix's sparse factor (a lattice's; None: a dense step), which
     #: _model_passes reuses for the passes that join few contacts
     factor: BorderedFactor | None = None
+    #: the q-only parts of the last points evaluated (the problem is fixed within a solve)
+    memo: _Memo | None = None
+
+
+class _Memo:
+    """The parts of _Eval that depend on q alone (the energy and its derivatives, the gaps,
+    the equalities and their Jacobian), kept for the last q each was asked at: an inner
+    solve starts where the multiplier update evaluated the last one's end, and a Newton
+    iteration where the line search evaluated its accepted trial (on the packed lattice
+    about a sixth of an iteration's work). Each part is the same call's result as before,
+    so the iterates are unchanged; a SparseSum Hessian is handed out as a copy (the
+    curvature terms add into it)."""
+
+    def __init__(self) -> None:
+        self._parts: dict[str, tuple[bytes, object]] = {}
+
+    def get(self, name: str, q: np.ndarray, compute: Callable[[], object]):
+        key = q.tobytes()
+        hit = self._parts.get(name)
+        if hit is None or hit[0] != key:
+            hit = (key, compute())
+            self._parts[name] = hit
+        return hit[1]
 
 
 def solve(problem: StaticProblem, q0: np.ndarray, settings: Settings,
           lam0: np.ndarray | None = None, mu0: np.ndarray | None = None) -> Solution:
     """Minimize ``problem``'s energy from ``q0`` (see the module docstring)."""
-    progress = _Progress()
+    progress = _Progress(memo=_Memo())
     sol = _solve(problem, q0, settings, lam0, mu0, progress)
     sol.indefinite_steps = progress.indefinite
     return sol
@@ -231,7 +254,7 @@ def _solve(problem: StaticProblem, q0: np.ndarray, settings: Settings, lam0: np.
             return _finish(problem, q, lam, mu, settings, iterations, outer, escapes, False,
                            f"the inner Newton solve did not converge in {n_inner} iterations"
                            f" ({iterations} in all, budget {settings.max_iterations})")
-        state = _Eval(problem, q, lam, mu, rho, free, derivatives=False)
+        state = _Eval(problem, q, lam, mu, rho, free, derivatives=False, memo=progress.memo)
         g, c = state.g, state.c
         lam = np.maximum(lam - rho * g, 0.0)
         mu = mu + rho * c
@@ -268,13 +291,19 @@ class _Eval:
     """L, its gradient and Hessian on the free coordinates at one q."""
 
     def __init__(self, problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
-                 rho: float, free: np.ndarray, derivatives: bool = True):
-        self._sparse = _on_sparse_path(free)
+                 rho: float, free: np.ndarray, derivatives: bool = True,
+                 memo: _Memo | None = None):
+        self._sparse = sparse = _on_sparse_path(free)
+        memo = _Memo() if memo is None else memo
         if derivatives:
-            e, grad, hess = _energy_derivatives(problem, q, self._sparse)
+            e, grad, hess = memo.get("derivatives", q,
+                                     lambda: _energy_derivatives(problem, q, sparse))
+            if isinstance(hess, SparseSum):
+                hess = hess.copy()
         else:
-            e = problem.energy(q)
-        g, c = problem.inequalities(q), problem.equalities(q)
+            e = memo.get("energy", q, lambda: problem.energy(q))
+        g = memo.get("inequalities", q, lambda: problem.inequalities(q))
+        c = memo.get("equalities", q, lambda: problem.equalities(q))
         self.g, self.c = g, c
         lam_hat = np.maximum(lam - rho * g, 0.0)
         mu_hat = mu + rho * c
@@ -288,7 +317,7 @@ class _Eval:
         active = np.flatnonzero(self.active)
         jac = _inequality_jacobian(problem, q, active, self._sparse)
         grad = grad - jac.T @ lam_hat[active]
-        a = problem.equality_jacobian(q) if len(c) else None
+        a = memo.get("equality_jacobian", q, lambda: problem.equality_jacobian(q)) if len(c) else None
         if a is not None:
             grad = grad + a.T @ mu_hat
         self.grad = grad[free]
@@ -341,8 +370,20 @@ def _plus_penalty(lagrangian: scipy.sparse.csr_matrix, jac, a: np.ndarray | None
         rows.append(scipy.sparse.csr_matrix(a[~full]))
         low = a[full][:, free]
     gram = scipy.sparse.vstack(rows, format="csr")[:, free]
-    upper = scipy.sparse.triu(lagrangian + rho * (gram.T @ gram), format="csr")
-    return SparseLowRank(upper + scipy.sparse.triu(upper, 1).T, low, np.full(len(low), rho))
+    return SparseLowRank(_upper_mirrored(lagrangian + rho * (gram.T @ gram)), low,
+                         np.full(len(low), rho))
+
+
+def _upper_mirrored(matrix: scipy.sparse.spmatrix) -> scipy.sparse.csr_matrix:
+    """The symmetric matrix of ``matrix``'s upper triangle (triu(M) + triu(M, 1)^T), in one
+    conversion: the strict upper entries are copied to their mirror positions."""
+    coo = scipy.sparse.coo_matrix(matrix)
+    up = coo.row <= coo.col
+    r, c, v = coo.row[up], coo.col[up], coo.data[up]
+    strict = r < c
+    return scipy.sparse.csr_matrix(
+        (np.concatenate([v, v[strict]]), (np.concatenate([r, c[strict]]), np.concatenate([c, r[strict]]))),
+        shape=matrix.shape)
 
 
 def _on_sparse_path(free: np.ndarray) -> bool:
@@ -377,7 +418,7 @@ def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.nda
     free, scale = settings.free, settings.scale[settings.free]
     q = q.copy()
     for it in range(1, budget + 1):
-        ev = _Eval(problem, q, lam, mu, rho, free)
+        ev = _Eval(problem, q, lam, mu, rho, free, memo=progress.memo)
         gs = ev.grad * scale  # N m per coordinate
         if float(np.max(np.abs(gs), initial=0.0)) <= tol:
             return q, it - 1, True
@@ -412,7 +453,8 @@ def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.nda
             if verdict == WATCH_INFEASIBLE:
                 alpha *= 0.5
                 continue
-            value = _Eval(problem, trial, lam, mu, rho, free, derivatives=False).value
+            value = _Eval(problem, trial, lam, mu, rho, free, derivatives=False,
+                          memo=progress.memo).value
             if value <= ev.value + ARMIJO * min(alpha * slope + alpha**2 * bend, 0.0):
                 accepted = True
                 break

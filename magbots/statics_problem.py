@@ -327,8 +327,9 @@ class PointSet:
         self._slide_cols = np.flatnonzero(np.any(self.slides, axis=(0, 1)))
         self._slides_on = self.slides[:, :, self._slide_cols].copy()
 
-    # the height terms' operators (a chain's floor contact), formed where first asked for: a
-    # lattice's point sets (4 points on each of ~1000 boxes, ~1000 coordinates) never are
+    # operators formed where first asked for: a lattice's point sets (4 points on each of
+    # ~1000 boxes, ~1000 coordinates) never ask for the height terms' (a chain's floor
+    # contact), and only the corners and faces for the moments'
     @cached_property
     def _slides_v(self) -> np.ndarray:
         return self.slides[:, 1].copy()  # (n, nv)
@@ -809,7 +810,10 @@ class CellContact:
                                               + o.faces.hinge_moments(q, wf), out)
         # the products over the candidates run sparse: each row has one ring's coordinates
         theta = o.angle_rows_op[self.face[rows]]  # (k, nv)
-        cross = self._rel_projected(q, rows, _perp(n)) * w[:, None]
+        if out is None:
+            cross = self._rel_projected(q, rows, _perp(n)) * w[:, None]
+        else:  # formed sparse, not scanned out of a dense (k, nv) array
+            cross = scipy.sparse.diags(w) @ self._rel_projected(q, rows, _perp(n), sparse=True)
         add_symmetric_product(out, theta, cross)
         return add_gram(out, theta, w * np.sum(rel * n, axis=1), -1.0)
 

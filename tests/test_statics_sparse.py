@@ -357,3 +357,30 @@ def test_only_the_last_field_step_turns(monkeypatch, energy_solves, lattice_2x2)
     assert turns_each == [True, True, True] and turns_last == [False, False, True]
     assert measure_2d.area_ratio(built, last.data) == pytest.approx(
         measure_2d.area_ratio(built, each.data), abs=1e-7)
+
+
+def test_remembered_points_leave_the_iterates_unchanged(monkeypatch, energy_solves, lattice_2x2):
+    """statics_contact._Memo: the energy's derivatives, the gaps and the equalities kept for
+    the last point evaluated (an inner solve starts where the multiplier update evaluated,
+    a Newton step where the line search accepted). The 2 x 2 lattice on the sparse path
+    solved with the memo and with one that never remembers: the same iterates to the last
+    bit (the same Newton iterations, the same q), in fewer derivative evaluations."""
+    built, _ = lattice_2x2
+    counts, real = {}, statics_contact._energy_derivatives
+
+    def counted(label):
+        def wrapper(*args, **kwargs):
+            counts[label] = counts.get(label, 0) + 1
+            return real(*args, **kwargs)
+
+        return wrapper
+
+    monkeypatch.setattr(statics_contact, "_energy_derivatives", counted("memo"))
+    remembered, _ = _solved_2x2(built, monkeypatch, energy_solves, SPARSE_MIN_COLUMNS=100)
+    monkeypatch.setattr(statics_contact, "_energy_derivatives", counted("none"))
+    monkeypatch.setattr(statics_contact._Memo, "get", lambda self, name, q, compute: compute())
+    forgetful, _ = _solved_2x2(built, monkeypatch, energy_solves, SPARSE_MIN_COLUMNS=100)
+    a, b = remembered.energy_newton.last, forgetful.energy_newton.last
+    assert a.iterations == b.iterations and a.outer == b.outer
+    np.testing.assert_array_equal(remembered.data.qpos, forgetful.data.qpos)
+    assert counts["memo"] < counts["none"], counts
