@@ -265,6 +265,24 @@ class PlanarKinematics:
         return (np.concatenate([np.repeat(d, len(d)) for d in dofs]),
                 np.concatenate([np.tile(d, len(d)) for d in dofs]))
 
+    def are_root_paths(self, rows: np.ndarray) -> bool:
+        """Whether each of ``rows`` (k, nv) is zero or a root path's signed hinge row: sign
+        s_j at each hinge j from the root to some hinge h (C[h], a body's angle row), 0
+        elsewhere."""
+        rows = np.asarray(rows, dtype=float).reshape(-1, self.nv)
+        if not len(self.hinges):
+            return not np.any(rows)
+        if not hasattr(self, "ancestor"):
+            self._hinge_tree()
+        on = rows[:, self.hinge_dofs] * self.sign  # 1 on the path's hinges
+        if np.any(np.delete(rows, self.hinge_dofs, axis=1)) or not np.all((on == 0.0) | (on == 1.0)):
+            return False
+        depth = self.ancestor.sum(axis=0)  # hinges on each hinge's path, itself included
+        deepest = np.argmax(on * depth, axis=1)
+        paths = self.ancestor[:, deepest].T.astype(float)
+        paths[~np.any(on, axis=1)] = 0.0
+        return bool(np.array_equal(on, paths))
+
     def _body_path(self, body: int) -> tuple[int, np.ndarray]:
         """(the last hinge on ``body``'s path (-1: none), the (2, nv) slides on it), cached
         per body (a lattice's corner and face point sets ask for each body's again)."""
@@ -861,6 +879,10 @@ class ChainProblem:
                              if rows.size > SPARSE_ROWS_MIN and np.count_nonzero(rows) < 0.2 * rows.size
                              else None)
         self._moment_rows_op = rows if self._sparse_rows is None else self._sparse_rows
+        #: whether every pitch row is a root path of the hinge tree (as of_model builds
+        #: them): then the moments' Gram sum_i w_i r_i r_i^T is the tree's Hessian of the
+        #: per-hinge weight beyond each hinge, summed with the other tree terms
+        self._moment_paths = self.kinematics.are_root_paths(rows)
 
     @classmethod
     def of_model(cls, model: mujoco.MjModel, moments: list[tuple[int, np.ndarray]],
@@ -984,7 +1006,12 @@ class ChainProblem:
             wu, wv = c * mu - s * mv, s * mu + c * mv  # the moments in the plane now
             e -= float(np.sum(bu * wu + bv * wv))
             grad += self._moment_rows_op.T @ (bu * wv - bv * wu)
-            if self._sparse_rows is not None or out is not None:
+            if out is not None and self._moment_paths:
+                kin = self.kinematics
+                # entry (j, k), k distal: s_j s_k sum of the weights of the bodies beyond k
+                beyond = kin.sign * (self._moment_rows_op.T @ (bu * wu + bv * wv))[kin.hinge_dofs]
+                out.add_moments(kin, -beyond)
+            elif self._sparse_rows is not None or out is not None:
                 add_gram(hess, self._moment_rows_op, bu * wu + bv * wv)
             else:
                 hess += (rows.T * (bu * wu + bv * wv)) @ rows

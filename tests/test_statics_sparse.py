@@ -384,3 +384,25 @@ def test_remembered_points_leave_the_iterates_unchanged(monkeypatch, energy_solv
     assert a.iterations == b.iterations and a.outer == b.outer
     np.testing.assert_array_equal(remembered.data.qpos, forgetful.data.qpos)
     assert counts["memo"] < counts["none"], counts
+
+
+def test_root_paths_are_recognized(lattice_2x2):
+    """PlanarKinematics.are_root_paths, which lets the magnets' Gram go into the hinge
+    trees' Hessian (ChainProblem.energy_derivatives with a SparseSum): the bodies' angle
+    rows are root paths; a row over two rings' hinges, a path with a hinge missing, and
+    a row with a slide are not (those take the Gram itself)."""
+    _, solver = lattice_2x2
+    problem = solver.energy_newton.problem
+    kin = problem.kinematics
+    assert problem._moment_paths
+    rows = problem.moment_angle_rows
+    assert kin.are_root_paths(rows) and kin.are_root_paths(np.zeros((2, kin.nv)))
+    deep = int(np.argmax(np.count_nonzero(rows, axis=1)))
+    gapped = rows[deep].copy()
+    gapped[np.flatnonzero(gapped)[1]] = 0.0
+    slid = rows[deep].copy()
+    slid[np.setdiff1d(np.arange(kin.nv), kin.hinge_dofs)[0]] = 1.0
+    two_rings = rows[0] + rows[-1]
+    assert not np.any(rows[0] * rows[-1])  # the first and last magnets ride on different rings
+    for bad in (gapped, slid, two_rings):
+        assert not kin.are_root_paths(bad[None])
