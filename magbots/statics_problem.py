@@ -103,6 +103,7 @@ class PlanarKinematics:
                 raise NotPlanar(f"slide {m.joint(j).name!r} leaves the {plane} plane")
         self.nv = m.nv
         self._path = [self._joint_path(b) for b in range(m.nbody)]
+        self._body_paths: dict[int, tuple[int, np.ndarray]] = {}  # _body_path's
         # cumulative hinge-sign rows: C[h] . q is the in-plane angle of h's body
         self.C = np.zeros((len(self.hinges), m.nv))
         for b in range(m.nbody):
@@ -286,12 +287,11 @@ class PlanarKinematics:
     def _body_path(self, body: int) -> tuple[int, np.ndarray]:
         """(the last hinge on ``body``'s path (-1: none), the (2, nv) slides on it), cached
         per body (a lattice's corner and face point sets ask for each body's again)."""
-        cache = self.__dict__.setdefault("_body_paths", {})
-        if body not in cache:
+        if body not in self._body_paths:
             path = self._path[body]
             hinges = [self._hinge_index[j] for j in path if j in self._hinge_index]
-            cache[body] = (hinges[-1] if hinges else -1, self._slides(path))
-        return cache[body]
+            self._body_paths[body] = (hinges[-1] if hinges else -1, self._slides(path))
+        return self._body_paths[body]
 
     def points(self, bodies: np.ndarray, reference_world: np.ndarray) -> PointSet:
         """A set of material points: ``bodies[i]`` carries the point at world position
