@@ -293,7 +293,7 @@ class _Eval:
     def __init__(self, problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
                  rho: float, free: np.ndarray, derivatives: bool = True,
                  memo: _Memo | None = None):
-        self._sparse = sparse = _on_sparse_path(free)
+        self._sparse = sparse = on_sparse_path(free)
         memo = _Memo() if memo is None else memo
         if derivatives:
             e, grad, hess = memo.get("derivatives", q,
@@ -386,7 +386,7 @@ def _upper_mirrored(matrix: scipy.sparse.spmatrix) -> scipy.sparse.csr_matrix:
         shape=matrix.shape)
 
 
-def _on_sparse_path(free: np.ndarray) -> bool:
+def on_sparse_path(free: np.ndarray) -> bool:
     """Whether a solve over the ``free`` coordinates takes the sparse algebra (a lattice:
     SPARSE_MIN_COLUMNS free coordinates and more; a chain or a ring: dense)."""
     return int(np.count_nonzero(free)) >= SPARSE_MIN_COLUMNS
@@ -794,7 +794,7 @@ def reduced_stability(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu
     SPARSE_MIN_COLUMNS free coordinates) first tries _penalized_definite; where that proves
     the margin, the eigenvalue returned is the margin, EIG_FLOOR (a lower bound)."""
     free, scale = settings.free, settings.scale[settings.free]
-    if _on_sparse_path(free) and _penalized_definite(problem, q, lam, mu, settings):
+    if on_sparse_path(free) and _penalized_definite(problem, q, lam, mu, settings):
         return True, EIG_FLOOR, None
     _, _, hess = problem.energy_derivatives(q)
     active = np.flatnonzero(lam > 0.0)
@@ -878,7 +878,7 @@ def _escape(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarr
 def _finish(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.ndarray,
             settings: Settings, iterations: int, outer: int, escapes: int, converged: bool,
             reason: str, stability: tuple[bool, float] | None = None) -> Solution:
-    sparse = _on_sparse_path(settings.free)
+    sparse = on_sparse_path(settings.free)
     _, grad, _ = _energy_derivatives(problem, q, sparse)  # its Hessian is not needed
     g = problem.inequalities(q)
     active = np.flatnonzero(lam > 0.0)

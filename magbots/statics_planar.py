@@ -52,7 +52,6 @@ from magbots.errors import InputError
 from magbots.physics import cell_contact
 from magbots.physics.model import BuiltModel
 from magbots.statics import CONTACT_PENALTY_FACTOR, METHODS, StaticResult, StaticSolver
-from magbots.statics_algebra import SPARSE_MIN_COLUMNS
 from magbots.statics_problem import (
     BoxOutlines,
     CellContact,
@@ -398,7 +397,7 @@ class _EnergyNewton:
             force_tol_Nm=tol * load, gap_tol_m=GAP_TOLERANCE_M,
             penalty_N_per_m=CONTACT_PENALTY_FACTOR * stiffest / self.shortest_m**2,
             scale=self.scale, free=free, blocking_cut_min=BLOCKING_CUT_MIN,
-            inexact_factor=INEXACT_INNER_FACTOR if int(np.sum(free)) >= SPARSE_MIN_COLUMNS else 1.0)
+            inexact_factor=INEXACT_INNER_FACTOR if statics_contact.on_sparse_path(free) else 1.0)
 
     def interaction_force(self, q: np.ndarray) -> np.ndarray:
         """The magnetic interaction's generalized force (nv,) at q."""

@@ -308,11 +308,16 @@ def test_sparse_sums_equal_the_dense_problem_parts(lattice_2x2):
     np.testing.assert_array_equal(problem.inequality_jacobian(q, rows, sparse=True).toarray(), dense)
 
 
-def _solved_2x2(built, monkeypatch, energy_solves, **constants):
+def _solved_2x2(built, monkeypatch, energy_solves, sparse: bool = False, **constants):
     """A new newton solver of the 2 x 2 lattice solved at LATTICE_FIELD_T from rest, with
-    statics_planar's ``constants`` set; (solver, the energy solves' turn arguments)."""
+    statics_planar's ``constants`` set (``sparse``: on the lattices' sparse path, its
+    threshold lowered to 100 coordinates, with the inexact inner solves it takes); (solver,
+    the energy solves' turn arguments)."""
     from magbots import statics_planar
 
+    if sparse:
+        monkeypatch.setattr(statics_contact, "SPARSE_MIN_COLUMNS", 100)
+        monkeypatch.setattr(statics_algebra, "SPARSE_MIN_COLUMNS", 100)
     for name, value in constants.items():
         monkeypatch.setattr(statics_planar, name, value)
     solver = statics_planar.PlanarStaticSolver(built, "newton")
@@ -331,9 +336,9 @@ def test_inexact_inner_solves_reach_the_exact_solution(monkeypatch, energy_solve
     from magbots import measure, measure_2d
 
     built, _ = lattice_2x2
-    exact, _ = _solved_2x2(built, monkeypatch, energy_solves, SPARSE_MIN_COLUMNS=100,
+    exact, _ = _solved_2x2(built, monkeypatch, energy_solves, sparse=True,
                            INEXACT_INNER_FACTOR=1.0)
-    loose, _ = _solved_2x2(built, monkeypatch, energy_solves, SPARSE_MIN_COLUMNS=100,
+    loose, _ = _solved_2x2(built, monkeypatch, energy_solves, sparse=True,
                            INEXACT_INNER_FACTOR=1e4)
     a, b = exact.energy_newton.last, loose.energy_newton.last
     assert a.converged and b.converged and b.stable
@@ -369,17 +374,18 @@ def test_remembered_points_leave_the_iterates_unchanged(monkeypatch, energy_solv
     counts, real = {}, statics_contact._energy_derivatives
 
     def counted(label):
-        def wrapper(*args, **kwargs):
+        def wrapper(problem, q, sparse):
+            assert sparse  # the sparse path: a SparseSum Hessian
             counts[label] = counts.get(label, 0) + 1
-            return real(*args, **kwargs)
+            return real(problem, q, sparse)
 
         return wrapper
 
     monkeypatch.setattr(statics_contact, "_energy_derivatives", counted("memo"))
-    remembered, _ = _solved_2x2(built, monkeypatch, energy_solves, SPARSE_MIN_COLUMNS=100)
+    remembered, _ = _solved_2x2(built, monkeypatch, energy_solves, sparse=True)
     monkeypatch.setattr(statics_contact, "_energy_derivatives", counted("none"))
     monkeypatch.setattr(statics_contact._Memo, "get", lambda self, name, q, compute: compute())
-    forgetful, _ = _solved_2x2(built, monkeypatch, energy_solves, SPARSE_MIN_COLUMNS=100)
+    forgetful, _ = _solved_2x2(built, monkeypatch, energy_solves, sparse=True)
     a, b = remembered.energy_newton.last, forgetful.energy_newton.last
     assert a.iterations == b.iterations and a.outer == b.outer
     np.testing.assert_array_equal(remembered.data.qpos, forgetful.data.qpos)
