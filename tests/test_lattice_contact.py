@@ -278,6 +278,26 @@ def test_packed_lattice_reaches_10_mT_in_one_sub_step_with_damped_passes(energy_
     assert solver.energy_newton.last.stable
 
 
+def test_packed_lattice_from_rest_to_minus_40_mT(energy_solves):
+    """The slowest of the headline solves (README; docs/metamaterials.md "Speed", the issue's
+    10 s for one solve from rest): the 4 x 4 packed lattice on its FE joints from rest to
+    -40 mT at balanced. Converged by the energy Newton, stable, at the sweep's state (area
+    ratio 0.65151, strain energy 13.072 mJ; to 0.03 % and 0.1 %, room for a neighbouring
+    contact state), only the last field step turning, in 188 Newton iterations over its
+    field steps as measured (250 allowed: 261 with the jump restarted from its start,
+    358 at 4ac4d47; the 10 mT path fails at -30 mT and 2.5 mT steps go on from -20 mT)."""
+    from magbots import measure, measure_2d
+
+    solver, attempts = _packed_solver_counting_solves(energy_solves)
+    result = solver.solve(np.array([0.0, -0.04, 0.0]))
+    assert result.converged and result.method == "newton", result.warnings
+    assert solver.energy_newton.last.stable
+    assert measure_2d.area_ratio(solver.built, solver.data) == pytest.approx(0.65151, abs=2e-4)
+    assert measure.energies(solver.built, solver.data).strain_J == pytest.approx(13.072e-3, rel=1e-3)
+    assert [turn for _, _, _, turn in attempts] == [False] * (len(attempts) - 1) + [True]
+    assert sum(its for _, _, its, _ in attempts) <= 250, attempts
+
+
 def test_bond_excluded_overlap_is_measured_between_rings_only():
     """bench planar_statics' bond-excluded overlap: 0 for a ring (its own joint neighbours
     overlap by construction and are left out) and for the flat 2 x 2 lattice; positive once
