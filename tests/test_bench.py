@@ -91,3 +91,24 @@ def test_a_failing_plot_leaves_no_file(tmp_path):
     with pytest.raises(KeyError):
         speed.plot({"scenes": [{"scene": "x"}], "envs": []}, out)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_speed_goal_rows_measure_the_work_they_name():
+    """bench speed's goals_2d rows (issue 10's speed goals): a sweep row times api.sweep's
+    points and a solve row one solve from rest after its setup; ``met`` is converged and
+    under the goal (a goal of 0 s is never met), and the table names every row. Cheap
+    stand-ins: ring-outside, 2 steps and a -10 mT solve, at the fast preset."""
+    from magbots.bench import speed
+
+    sweep = speed.goal_2d("2-step sweep", "sweep", "ring-outside", 2, 30.0, preset="fast")
+    solve = speed.goal_2d("a solve", "solve", "ring-outside", -10.0, 0.0, preset="fast")
+    assert sweep["points"] == 3 and sweep["converged"] and "setup_cpu_s" not in sweep
+    assert sweep["met"] == (sweep["cpu_s"] < 30.0)
+    assert solve["converged"] and solve["method"] == "newton" and solve["setup_cpu_s"] > 0.0
+    assert solve["met"] is False  # under 0 s: never
+    for row in (sweep, solve):
+        assert row["cpu_s"] > 0.0 and row["wall_s"] > 0.0 and row["preset"] == "fast"
+    text = speed.goals_table([sweep, solve])
+    assert "2-step sweep" in text and "a solve" in text
+    assert len(speed.GOALS_2D) == 4
+    assert {g[2] for g in speed.GOALS_2D} == {"ring-outside", "metamaterial-packed"}

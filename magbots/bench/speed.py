@@ -10,6 +10,12 @@ every scene, and the Gymnasium envs' overhead over bare physics.
   ``statics``, newton against relaxation solve for solve on the 1D chains, the crawler,
   the rings and the lattices (magbots.bench.statics_speed; a lattice's relaxation runs at
   the fast preset with a step cap, see there).
+- goals_2d: issue 10's speed goals at the balanced preset, each measured as the process
+  CPU time of that work alone (one core) with its wall time beside it: ring-outside's
+  17-point sweep -40..+40 mT (goal 30 s), metamaterial-packed's 9-point sweep (2 min) and
+  one metamaterial-packed solve from rest at -40 and +40 mT, its slowest (10 s; the
+  build and contact geometry before it, ~1 s, are reported apart as ``setup_cpu_s``).
+  ``met``: converged at every point and under the goal.
 - envs (``magbots.gym``, ids magbots/*): ``env.step`` with a fixed in-range action
   against ``frame_skip`` x ``mj_step`` on the same model and data, each run from the same
   saved state (so both follow one trajectory), measured alternately in one run; the ratio
@@ -137,6 +143,44 @@ def _bare(m: mujoco.MjModel, d: mujoco.MjData, skip: int, n: int) -> None:
         mujoco.mj_step(m, d, skip)
 
 
+#: issue 10's speed goals (goals_2d): (goal, kind, scene, sweep steps or solve field in mT,
+#: goal in CPU s)
+GOALS_2D = (
+    ("17-point sweep -40..+40 mT", "sweep", "ring-outside", 16, 30.0),
+    ("9-point sweep -40..+40 mT", "sweep", "metamaterial-packed", 8, 120.0),
+    ("one solve from rest at -40 mT", "solve", "metamaterial-packed", -40.0, 10.0),
+    ("one solve from rest at +40 mT", "solve", "metamaterial-packed", 40.0, 10.0),
+)
+
+
+def goal_2d(goal: str, kind: str, scene: str, value: float, goal_s: float,
+            preset: str = "balanced") -> dict:
+    """One of GOALS_2D measured (see the module docstring): a sweep's ``value`` is its
+    steps, a solve's its field (mT)."""
+    import time
+
+    from magbots import api
+    from magbots.reports_2d import field_vector_T
+
+    row = {"goal": goal, "kind": kind, "scene": scene, "preset": preset, "goal_s": goal_s}
+    if kind == "sweep":
+        t_cpu, t_wall = time.process_time(), time.perf_counter()
+        points = api.sweep(scene, -40.0, 40.0, int(value), preset=preset).points
+        row["cpu_s"], row["wall_s"] = time.process_time() - t_cpu, time.perf_counter() - t_wall
+        row["points"], row["converged"] = len(points), all(p["converged"] for p in points)
+    else:
+        t_cpu = time.process_time()
+        built = build(load_scene(scene), preset)
+        solver = make_solver(built)
+        row["setup_cpu_s"] = time.process_time() - t_cpu
+        t_cpu, t_wall = time.process_time(), time.perf_counter()
+        result = solver.solve(field_vector_T(built.scene, value))
+        row["cpu_s"], row["wall_s"] = time.process_time() - t_cpu, time.perf_counter() - t_wall
+        row["converged"], row["method"] = bool(result.converged), result.method
+    row["met"] = bool(row["converged"] and row["cpu_s"] < goal_s)
+    return row
+
+
 def run_speed(quick: bool = False, progress: Callable[[str], None] = lambda _m: None) -> dict:
     steps = 500 if quick else 3000
     notes = []
@@ -166,12 +210,16 @@ def run_speed(quick: bool = False, progress: Callable[[str], None] = lambda _m: 
         except Exception as e:
             notes.append(f"env {env_id} {kwargs or ''}: {type(e).__name__}: {e}")
     statics: list[dict] = []
+    goals: list[dict] = []
     if not quick:
         from magbots.bench import statics_speed
 
         statics, static_notes = statics_speed.run(progress=progress)
         notes += static_notes
-    return {"scenes": scenes, "envs": envs, "statics": statics, "notes": notes}
+        for spec in GOALS_2D:
+            progress(f"goal {spec[2]}: {spec[0]}")
+            goals.append(goal_2d(*spec))
+    return {"scenes": scenes, "envs": envs, "statics": statics, "goals_2d": goals, "notes": notes}
 
 
 def table(result: dict) -> str:
@@ -210,7 +258,25 @@ def table(result: dict) -> str:
 
         compared = ["", "static solve, newton against relaxation (same run):",
                     statics_speed.table(result["statics"])]
-    return "\n".join([s, *statics, *compared, "", e, *(f"note: {n}" for n in result["notes"])])
+    goals = []
+    if result.get("goals_2d"):
+        goals = ["", "issue 10's speed goals (balanced; CPU s of that work alone, one core):",
+                 goals_table(result["goals_2d"])]
+    return "\n".join([s, *statics, *compared, *goals, "", e,
+                      *(f"note: {n}" for n in result["notes"])])
+
+
+def goals_table(rows: list[dict]) -> str:
+    return format_table(rows, [
+        ("scene", "scene", "s"),
+        ("goal", "goal", "s"),
+        ("cpu_s", "CPU s", ".1f"),
+        ("wall_s", "wall s", ".1f"),
+        ("setup_cpu_s", "setup CPU s", ".1f"),
+        ("goal_s", "goal s", ".0f"),
+        ("converged", "converged", ""),
+        ("met", "met", ""),
+    ])
 
 
 #: The issue's target for env.step / (frame_skip x mj_step).
