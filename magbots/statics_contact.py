@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 import scipy.linalg
@@ -188,12 +188,6 @@ class _Progress:
     #: the lowest eigenvalue _lowest_eigenpair last found (where its next shift is tried
     #: first; None: none yet in this solve)
     lowest: float | None = None
-    #: the diagonal shift of the last _direction's matrix (zeros: none; None: its step
-    #: is not a shifted Newton step, the absolute-eigenvalue one)
-    shift: np.ndarray | None = None
-    #: that shifted matrix's sparse factor (a lattice's; None: a dense step), which
-    #: _model_passes reuses for the passes that join few contacts
-    factor: BorderedFactor | None = None
     #: the q-only parts of the last points evaluated (the problem is fixed within a solve)
     memo: _Memo | None = None
 
@@ -485,15 +479,16 @@ def _contact_aware_direction(problem: StaticProblem, q: np.ndarray, ev: _Eval, l
     progress = _Progress() if progress is None else progress
     free, scale = settings.free, settings.scale[settings.free]
     candidates = np.flatnonzero(~ev.active)
-    base, definite, _ = _direction(hs, gs, progress)
+    plain = _direction(hs, gs, progress)
+    base, definite = plain.step, plain.definite
     step, joined = base, np.zeros(0, dtype=int)
     passes = len(candidates) > 0 and bool(np.all(np.isfinite(base)))
     if passes and not isinstance(hs, SparseLowRank):
         step, joined = _undamped_passes(problem, q, ev, lam, rho, settings, hs, gs, progress,
                                         candidates, base)
-    elif passes and progress.shift is not None:  # a lattice whose plain step has a definite matrix
-        step, joined = _model_passes(problem, q, ev, lam, rho, settings, hs, gs, progress.shift,
-                                     candidates, base, progress.factor)
+    elif passes and plain.shift is not None:  # a lattice whose plain step has a definite matrix
+        step, joined = _model_passes(problem, q, ev, lam, rho, settings, hs, gs, plain.shift,
+                                     candidates, base, plain.factor)
     if not (np.all(np.isfinite(step)) and float(gs @ step) < 0.0):
         step, joined = base, np.zeros(0, dtype=int)
     largest = float(np.max(np.abs(step), initial=0.0))
@@ -542,8 +537,8 @@ def _undamped_passes(problem: StaticProblem, q: np.ndarray, ev: _Eval, lam: np.n
         if rows_all is None:
             rows_all = problem.inequality_jacobian(q, candidates)[:, free] * scale
         rows = rows_all[np.searchsorted(candidates, joined)]
-        step, _, _ = _direction(add_gram(hs.copy(), rows, scale=rho),
-                                gs - rows.T @ (lam - rho * ev.g)[joined], progress)
+        step = _direction(add_gram(hs.copy(), rows, scale=rho),
+                          gs - rows.T @ (lam - rho * ev.g)[joined], progress).step
         if not np.all(np.isfinite(step)):
             return step, joined
     return base, joined  # the passes cycled: the plain step (the blocking contact then
@@ -633,32 +628,37 @@ def _woodbury_solve(plain: BorderedFactor, hs: SparseLowRank, shift: np.ndarray,
     return x if np.all(np.isfinite(x)) else None
 
 
-def _record(progress: _Progress | None, shift: np.ndarray | None,
-            factor: BorderedFactor | None = None) -> None:
-    """Keep the diagonal shift of the matrix _direction's step solved with (None: not a
-    shifted Newton step) and its sparse factor (None: a dense one) for _model_passes."""
-    if progress is not None:
-        progress.shift, progress.factor = shift, factor
+class Direction(NamedTuple):
+    """_direction's result."""
+
+    step: np.ndarray
+    definite: bool
+    #: the smallest eigenvalue where it was computed, else 0
+    lowest: float
+    #: the diagonal shift of the matrix the step was solved with (zeros: none; None: not a
+    #: shifted Newton step, the absolute-eigenvalue one)
+    shift: np.ndarray | None = None
+    #: that matrix's sparse factor (a lattice's; None: a dense one), which _model_passes
+    #: reuses for the passes that join few contacts
+    factor: BorderedFactor | None = None
 
 
-def _direction(hs: np.ndarray, gs: np.ndarray, progress: _Progress | None = None
-               ) -> tuple[np.ndarray, bool, float]:
+def _direction(hs: np.ndarray, gs: np.ndarray, progress: _Progress | None = None) -> Direction:
     """A descent direction for the scaled Hessian and gradient: Newton's when the Hessian is
     positive definite (Cholesky). Otherwise, away from a stationary point, Newton's on the
     Hessian shifted by delta x its diagonal's magnitudes, delta raised tenfold until the
     Cholesky factorization succeeds (cheap, and each coordinate is shifted in its own
     units); near a stationary point (|step| under SADDLE_STEP), the absolute-eigenvalue
     Newton step plus the most negative curvature direction, which leaves a saddle.
-    Returns (step, definite, the smallest eigenvalue where it was computed, else 0).
-    A SparseLowRank matrix (a lattice) takes the same branches by sparse factorizations
-    (_sparse_direction)."""
+    Returns a Direction (the step, definite, the smallest eigenvalue where it was computed,
+    the shift of the matrix solved). A SparseLowRank matrix (a lattice) takes the same
+    branches by sparse factorizations (_sparse_direction)."""
     if isinstance(hs, SparseLowRank):
         return _sparse_direction(hs, gs, progress)
-    _record(progress, None)
     try:
         factor = scipy.linalg.cho_factor(hs, check_finite=False)
-        _record(progress, np.zeros(len(gs)))
-        return scipy.linalg.cho_solve(factor, -gs, check_finite=False), True, 0.0
+        return Direction(scipy.linalg.cho_solve(factor, -gs, check_finite=False), True, 0.0,
+                         np.zeros(len(gs)))
     except np.linalg.LinAlgError:
         pass
     diagonal = np.maximum(np.abs(np.diag(hs)), EIG_FLOOR * float(np.max(np.abs(hs))) + 1e-300)
@@ -668,11 +668,10 @@ def _direction(hs: np.ndarray, gs: np.ndarray, progress: _Progress | None = None
         except np.linalg.LinAlgError:
             continue
         step = scipy.linalg.cho_solve(factor, -gs, check_finite=False)
-        _record(progress, delta * diagonal)
         if float(np.max(np.abs(step), initial=0.0)) >= SADDLE_STEP:
-            return step, False, 0.0
+            return Direction(step, False, 0.0, delta * diagonal)
         if len(gs) > QR_NULL_SPACE_MIN:
-            return _large_saddle_step(hs, gs, step, progress=progress)
+            return _large_saddle_step(hs, gs, step, progress=progress, shift=delta * diagonal)
         break
     w, v = scipy.linalg.eigh(hs, check_finite=False)
     top = float(np.max(np.abs(w), initial=0.0))
@@ -686,18 +685,19 @@ def _direction(hs: np.ndarray, gs: np.ndarray, progress: _Progress | None = None
         size = float(np.max(np.abs(step), initial=0.0))
         if size < SADDLE_STEP:  # near a saddle the gradient step is small: leave along the curvature
             step = step + SADDLE_STEP * direction / float(np.max(np.abs(direction)))
-    return step, False, float(w[0])
+    return Direction(step, False, float(w[0]))
 
 
 def _large_saddle_step(hs, gs: np.ndarray, step: np.ndarray, below: float | None = None,
-                       progress: _Progress | None = None) -> tuple[np.ndarray, bool, float]:
+                       progress: _Progress | None = None, shift: np.ndarray | None = None,
+                       factor: BorderedFactor | None = None) -> Direction:
     """_direction's saddle treatment for a large problem (more than QR_NULL_SPACE_MIN
     coordinates, a lattice): the shifted Newton step stands for the absolute-eigenvalue one
     and only the lowest eigenpair is computed (a full eigendecomposition of a 1000-square
     matrix cost seconds per iteration); the most negative curvature direction is added as
     in _direction. A SparseLowRank ``hs`` (with ``below``, a bound under its spectrum) gets
     the eigenpair by shift-invert Lanczos (_lowest_eigenpair), the dense eigh where that
-    fails."""
+    fails. ``shift`` and ``factor``: those of the shifted step ``step`` (the Direction's)."""
     pair = None
     if isinstance(hs, SparseLowRank):
         start = step if np.any(step) else np.ones(len(step))
@@ -716,32 +716,30 @@ def _large_saddle_step(hs, gs: np.ndarray, step: np.ndarray, below: float | None
         if float(direction @ gs) > 0.0:
             direction = -direction
         step = step + SADDLE_STEP * direction / float(np.max(np.abs(direction)))
-    return step, False, float(w[0])
+    return Direction(step, False, float(w[0]), shift, factor)
 
 
 def _sparse_direction(hs: SparseLowRank, gs: np.ndarray, progress: _Progress | None = None
-                      ) -> tuple[np.ndarray, bool, float]:
+                      ) -> Direction:
     """_direction's branches for a lattice's SparseLowRank Newton matrix: a sparse
     factorization (BorderedFactor) stands for each dense Cholesky (the plain one, then the
     shift ladder), its inertia deciding definiteness; a small shifted step goes to
     _large_saddle_step with the lower bound on the spectrum that the successful shift
     gives. Where no shift succeeds, the dense matrix takes _direction's full treatment."""
     factor = BorderedFactor(hs)
-    _record(progress, np.zeros(len(gs)), factor)
     if factor.definite:
-        return factor.solve(-gs), True, 0.0
+        return Direction(factor.solve(-gs), True, 0.0, np.zeros(len(gs)), factor)
     diagonal = np.maximum(np.abs(hs.diagonal()), EIG_FLOOR * hs.max_abs() + 1e-300)
     for delta in SHIFTS:
         factor = BorderedFactor(hs, delta * diagonal)
         if not factor.definite:
             continue
         step = factor.solve(-gs)
-        _record(progress, delta * diagonal, factor)
         if float(np.max(np.abs(step), initial=0.0)) >= SADDLE_STEP:
-            return step, False, 0.0
+            return Direction(step, False, 0.0, delta * diagonal, factor)
         # hs + delta diag(diagonal) > 0, so every eigenvalue of hs exceeds -delta max(diagonal)
-        return _large_saddle_step(hs, gs, step, -delta * float(np.max(diagonal)), progress)
-    _record(progress, None)
+        return _large_saddle_step(hs, gs, step, -delta * float(np.max(diagonal)), progress,
+                                  delta * diagonal, factor)
     return _direction(hs.dense(), gs, progress)
 
 

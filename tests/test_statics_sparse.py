@@ -117,8 +117,8 @@ def test_sparse_direction_equals_dense(seed):
     rng = np.random.default_rng(seed + 50)
     gs = rng.normal(size=n) * (1e-4 if seed % 2 else 1.0)  # small: near-stationary (saddle)
     dense = m.dense()
-    step_s, definite_s, w_s = statics_contact._sparse_direction(m, gs)
-    step_d, definite_d, w_d = statics_contact._direction(dense, gs)
+    step_s, definite_s, w_s = statics_contact._sparse_direction(m, gs)[:3]
+    step_d, definite_d, w_d = statics_contact._direction(dense, gs)[:3]
     assert definite_s == definite_d
     assert w_s == pytest.approx(w_d, rel=1e-8, abs=1e-14)
     np.testing.assert_allclose(step_s, step_d, rtol=0, atol=1e-7 * np.max(np.abs(step_d)))
@@ -133,7 +133,7 @@ def test_sparse_direction_branches_are_covered():
         shift = [10.0, -0.3, -1e-3, -0.05][seed % 4]
         m, *_ = _random_case(seed, n=n, rank=1 + seed % 2, shift=shift)
         gs = np.random.default_rng(seed + 50).normal(size=n) * (1e-4 if seed % 2 else 1.0)
-        _, definite, w0 = statics_contact._sparse_direction(m, gs)
+        _, definite, w0 = statics_contact._sparse_direction(m, gs)[:3]
         seen.add("plain" if definite else ("saddle" if w0 != 0.0 else "shifted"))
     assert seen == {"plain", "shifted", "saddle"}
 
@@ -182,15 +182,16 @@ def test_small_lattice_sparse_directions_equal_dense(monkeypatch, lattice_2x2):
     compared = []
 
     def checked(hs, gs, progress=None):
-        step, definite, w0 = sparse_direction(hs, gs, progress)
-        step_d, definite_d, w0_d = statics_contact._direction(hs.dense(), gs)
+        found = sparse_direction(hs, gs, progress)
+        step, definite, w0 = found[:3]
+        step_d, definite_d, w0_d = statics_contact._direction(hs.dense(), gs)[:3]
         difference = float(np.max(np.abs(step - step_d)) / max(np.max(np.abs(step_d)), 1e-300))
         # a linear solve's forward error is bounded by ~cond x eps (both sides backward
         # stable): the allowance where 1e-6 is not met (cond up to 2.7e11 measured)
         allowed = 1e-6 if difference < 1e-6 else LINEAR_SOLVE_ERROR_FACTOR * float(
             np.linalg.cond(hs.dense())) * np.finfo(float).eps
         compared.append((definite, definite_d, w0, w0_d, difference, hs.max_abs(), allowed))
-        return step, definite, w0
+        return found
 
     monkeypatch.setattr(statics_contact, "_sparse_direction", checked)
     solver = PlanarStaticSolver(built, "newton")

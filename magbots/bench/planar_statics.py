@@ -172,18 +172,18 @@ def cost(scene: str, preset: str, fields: list[float]) -> list[dict]:
 
     def counted_direction(hs, gs, progress=None):
         before = branches["lowest_eigenpair"]
-        step, definite, w0 = direction(hs, gs, progress)
-        if definite:
+        found = direction(hs, gs, progress)
+        if found.definite:
             branches["plain_cholesky"] += 1
-        elif branches["lowest_eigenpair"] == before and w0 == 0.0:
+        elif branches["lowest_eigenpair"] == before and found.lowest == 0.0:
             branches["shifted_cholesky"] += 1
         elif branches["lowest_eigenpair"] == before:  # the small problem's full eigh
             branches["lowest_eigenpair"] += 1
-        return step, definite, w0
+        return found
 
-    def counted_saddle(hs, gs, step, below=None, progress=None):
+    def counted_saddle(hs, gs, step, *args, **kwargs):
         branches["lowest_eigenpair"] += 1
-        return saddle(hs, gs, step, below, progress)
+        return saddle(hs, gs, step, *args, **kwargs)
 
     statics_contact.solve, statics_contact._direction = counted_solve, counted_direction
     statics_contact._large_saddle_step = counted_saddle
