@@ -72,6 +72,14 @@ CONTINUATION_STEPS = (4, 16)
 #: before, which for the packed lattice with the FE joints at -40 mT from rest redid -10
 #: and -20 mT in 2.5 mT steps after its -30 mT sub-step failed)
 CONTINUATION_FROM_LAST = True
+#: method "auto" falls back to the finite-difference Newton and relaxation path only for
+#: structures under this many coordinates (the rings, 2 x 2 lattices): its Hessian costs one
+#: force evaluation per coordinate per iteration (about 1 s an iteration on a 4 x 4
+#: lattice's 1056, with up to 21 continuation attempts of 40 iterations) and a 4 x 4
+#: lattice's relaxation tens of thousands of steps; a failed packed 0 mT compression spent
+#: over 15 minutes there. A larger structure's failed energy Newton is reported as such,
+#: its state left where the solve started (``--method relaxation`` runs the relaxation).
+FALLBACK_MAX_COORDINATES = 300
 LINE_SEARCH_HALVINGS = 8
 #: closure gap (m) weighing like one load scale of residual force in the line search
 GAP_SCALE_M = 1e-6
@@ -598,7 +606,8 @@ class PlanarStaticSolver:
     ``method``: "newton" (the exact-Hessian energy solve, _EnergyNewton; a failure is
     reported), "relaxation" (MuJoCo's dynamic relaxation, the reference), "auto" (newton,
     falling back to the finite-difference Newton and relaxation path, _fallback_solve, with
-    ``StaticResult.fallback`` saying why)."""
+    ``StaticResult.fallback`` saying why; under FALLBACK_MAX_COORDINATES coordinates only,
+    a larger structure's failure is reported as newton's is)."""
 
     def __init__(self, built: BuiltModel, method: str = "auto"):
         if method not in METHODS:
@@ -984,6 +993,12 @@ class PlanarStaticSolver:
         t0 = time.perf_counter()
         result = self._energy_solve(field_T, tolerance, max_steps)
         if result.converged or self.method == "newton":
+            return result
+        if self.model.nv >= FALLBACK_MAX_COORDINATES:
+            result.warnings.append(
+                f"no fallback to the finite-difference Newton and relaxation: minutes to hours "
+                f"for {self.model.nv} coordinates (statics_planar.FALLBACK_MAX_COORDINATES = "
+                f"{FALLBACK_MAX_COORDINATES}); --method relaxation runs the relaxation alone")
             return result
         fallback = f"the energy Newton solve failed ({'; '.join(result.warnings)})"
         out = self._fallback_solve(field_T, tolerance, max_steps)

@@ -243,6 +243,27 @@ def _packed_solver_counting_solves(energy_solves) -> tuple[PlanarStaticSolver, l
     return solver, energy_solves(solver)
 
 
+def test_a_lattice_failure_is_reported_without_the_slow_fallback():
+    """method "auto" on the 4 x 4 packed lattice (1056 coordinates, over
+    statics_planar.FALLBACK_MAX_COORDINATES): an energy Newton stopped early (3 iterations
+    from rest at +30 mT) is reported as not converged, with the reason and a warning that
+    names the fallback left out, and the state is where the solve started; the
+    finite-difference Newton and relaxation path (minutes to hours at this size) is not
+    entered."""
+    from magbots import statics_planar
+
+    solver = PlanarStaticSolver(build(load_scene("metamaterial-packed"), "fast"), "auto")
+    assert solver.model.nv >= statics_planar.FALLBACK_MAX_COORDINATES
+    start = solver.data.qpos.copy()
+    entered = []
+    solver._fallback_solve = lambda *a, **k: entered.append(a)  # would take minutes
+    result = solver.solve(np.array([0.0, 0.03, 0.0]), max_steps=3)
+    assert not result.converged and result.method == "newton" and result.fallback is None
+    assert not entered
+    assert any("FALLBACK_MAX_COORDINATES" in w for w in result.warnings), result.warnings
+    np.testing.assert_array_equal(solver.data.qpos, start)
+
+
 def test_packed_lattice_presses_into_its_neighbours_in_one_sub_step(energy_solves):
     """From rest to +5 mT (one 5 mT field step) the 4 x 4 packed rings press into each
     other at 2400 candidate corners. With the blocking contact cutting each Newton step to
