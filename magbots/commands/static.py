@@ -32,7 +32,8 @@ def add_method(parser: argparse.ArgumentParser) -> None:
         default="auto",
         help="static solver: newton (energy minimization with unilateral floor contact, "
         "stable equilibria only), relaxation (dynamic relaxation in MuJoCo, the reference), "
-        "auto (newton, falling back to relaxation; default). See docs/statics.md",
+        "auto (newton, falling back to relaxation, but on a 4 x 4 lattice; default). "
+        "See docs/statics.md",
     )
 
 
