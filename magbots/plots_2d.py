@@ -8,9 +8,14 @@ import numpy as np
 from magbots.io import atomic_path
 
 SNAPSHOTS = 5
+#: the stiffness panel is drawn on a log scale where its readings span more than this ratio
+#: (a lattice's flat 0 mT reading is 100-1000x its folded ones)
+LOG_STIFFNESS_SPAN = 30.0
 
 
-def write_sweep_plot(path: str, points: list[dict], title: str) -> None:
+def write_sweep_plot(path: str, points: list[dict], title: str, rings: int = 1) -> None:
+    """The figure at ``path``; ``rings``: the structure's ring count (a lattice's
+    snapshots show its first ring, the points' ``shape_mm``, and say so)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -50,10 +55,16 @@ def write_sweep_plot(path: str, points: list[dict], title: str) -> None:
         axes[0].plot(
             [p["field_mT"] for p in snapped], [p["area_ratio"] for p in snapped], "r*", ms=10, label="snapped"
         )
-    axes[0].set(xlabel="field (mT)", ylabel="area ratio (deformed / initial)", title=title)
+    fig.suptitle(title)
+    axes[0].set(xlabel="field (mT)", ylabel="area ratio (deformed / initial)")
     axes[1].set(xlabel="field (mT)", ylabel="strain energy (mJ)")
     if has_k:
         axes[2].set(xlabel="field (mT)", ylabel="effective stiffness (kPa)")
+        k = np.array([p["effective_stiffness_kPa"] for p in points
+                      if p.get("effective_stiffness_kPa") is not None], dtype=float)
+        k = k[np.isfinite(k) & (k > 0.0)]
+        if len(k) and k.max() > LOG_STIFFNESS_SPAN * k.min():
+            axes[2].set_yscale("log")
     for ax in axes:
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
@@ -66,7 +77,9 @@ def write_sweep_plot(path: str, points: list[dict], title: str) -> None:
             closed = np.vstack([shape, shape[:1]])
             ax.plot(closed[:, 0], closed[:, 1], "-", color="C3", lw=1.2)
         ax.set_aspect("equal")
-        ax.set_title(f"{p['field_mT']:+.0f} mT: {p['mode']}\narea {p['area_ratio']:.2f}", fontsize=8)
+        which = f" (ring 1 of {rings})" if rings > 1 else ""
+        ax.set_title(f"{p['field_mT']:+.0f} mT: {p['mode']}{which}\narea {p['area_ratio']:.2f}",
+                     fontsize=8)
         ax.tick_params(labelsize=6)
     fig.tight_layout()
     with atomic_path(path) as tmp:

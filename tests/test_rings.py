@@ -227,3 +227,29 @@ def test_ring_inside_folds_shut_face_on_face_with_the_fe_joints():
     q = newton.last.q
     assert int(np.sum(newton.last.lam > 0.0)) >= 8  # the X's contacts, the folds among them
     assert _deepest_box_overlap_m(newton, q) < 1e-8
+
+
+def test_sweep_plot_of_a_lattice(tmp_path, monkeypatch):
+    """plots_2d.write_sweep_plot: the stiffness panel goes to a log scale where the readings
+    span more than LOG_STIFFNESS_SPAN (a lattice's flat 0 mT reading against its folded
+    ones), the snapshots of a lattice say they show its first ring, and the title is the
+    figure's; a ring's stays linear."""
+    import matplotlib.pyplot as plt
+
+    from magbots import plots_2d
+
+    square = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
+    points = [{"field_mT": b, "area_ratio": 1.0 - abs(b) / 100.0, "strain_energy_mJ": {"total": abs(b)},
+               "effective_stiffness_kPa": k, "shape_mm": square, "mode": "flat", "direction": "up"}
+              for b, k in ((-40.0, 0.004), (0.0, 0.7), (40.0, 0.004))]
+    figures = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: figures.append(fig))
+    plots_2d.write_sweep_plot(str(tmp_path / "lattice.png"), points, "a lattice", rings=16)
+    ring = [dict(p, effective_stiffness_kPa=1.0 + i) for i, p in enumerate(points)]
+    plots_2d.write_sweep_plot(str(tmp_path / "ring.png"), ring, "a ring")
+    lattice_fig, ring_fig = figures
+    assert lattice_fig.axes[2].get_yscale() == "log" and ring_fig.axes[2].get_yscale() == "linear"
+    assert all("ring 1 of 16" in ax.get_title() for ax in lattice_fig.axes[3:])
+    assert not any("ring 1 of" in ax.get_title() for ax in ring_fig.axes[3:])
+    assert lattice_fig._suptitle.get_text() == "a lattice"
+    assert (tmp_path / "lattice.png").read_bytes()[:4] == b"\x89PNG"
