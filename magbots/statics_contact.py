@@ -462,7 +462,7 @@ def _minimize(problem: StaticProblem, q: np.ndarray, lam: np.ndarray, mu: np.nda
             progress.indefinite += 1
         if verdict == WATCH_RECHOOSE:
             return q, it, None
-    ev = _Eval(problem, q, lam, mu, rho, free)
+    ev = _Eval(problem, q, lam, mu, rho, free, memo=progress.memo)
     return q, max(budget, 0), float(np.max(np.abs(ev.grad * scale), initial=0.0)) <= tol
 
 

@@ -99,7 +99,7 @@ def _ring_count(scene) -> int:
     from magbots.scene import load_scene
 
     lattice = load_scene(scene).structure.lattice
-    return 1 if lattice is None else lattice.rows * lattice.cols
+    return 1 if lattice is None else lattice.n_rings
 
 
 def write_plot(path: str, points: list[dict], title: str, rings: int = 1) -> None:
