@@ -20,6 +20,13 @@ stress = reaction / (W x side), side = the structure's outer size at rest across
 stiffness = stress / strain. The compression is applied in ``RAMP_STEPS`` increments.
 The same measurement at half the strain is returned beside it: a small-strain (linear)
 reading agrees with it (``strain_check``).
+
+The segments are rigid along their axis (they bend at their hinges only), so a straight
+side in line with the platens reads as rigid here, and a flat structure's reading comes
+from its hinges alone. ``axial_limit_kPa`` is the stiffness the cells' own axial
+compliance allows the structure's sides along the axis (E A / L in series and parallel,
+checked against the FE reference's straight bar in magbots.reference.axial); a reading
+above ``AXIAL_LIMIT_FRACTION`` of it is flagged (docs/metamaterials.md, "Axial compliance").
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ import numpy as np
 
 from magbots import measure_2d
 from magbots.errors import InputError
+from magbots.materials import get_material
 from magbots.physics.model import BuiltModel
 from magbots.reports_2d import AXIS_INDEX, field_vector_T
 from magbots.statics_planar import PlanarStaticSolver
@@ -260,6 +268,27 @@ def _rest_side_m(built: BuiltModel, axis: int) -> float:
     return hi - lo
 
 
+def axial_limit_kPa(built: BuiltModel, axis: str) -> float:
+    """The effective stiffness (kPa, SPEC's stress over strain) that the cells' own axial
+    compliance allows a structure whose sides along ``axis`` carry the load as straight
+    bars: per ring two sides of ``cells_per_side`` cells, each E W T_c / L_side with
+    E = 3 G_c (the uniaxial modulus of an incompressible neo-Hookean cell with free
+    sides); a lattice's rings across the axis in parallel, along it in series; over the
+    structure's rest extents along and across the axis. Corners, bridges and the rings'
+    contacts only add compliance, so no structure of these cells is stiffer than this."""
+    st = built.scene.structure
+    cell = st.cells[0]
+    modulus = 3.0 * get_material(cell.material).shear_modulus_Pa
+    side = sum(c.length_m for c in st.cells[: st.cells_per_side])
+    rows, cols = (st.lattice.rows, st.lattice.cols) if st.lattice is not None else (1, 1)
+    along, across = (cols, rows) if axis == "x" else (rows, cols)
+    k = 2 * across * modulus * cell.width_m * cell.thickness_m / (along * side)
+    rest = measure_2d.rest_data(built)
+    lo, hi = _Platens(built, AXIS_INDEX[axis]).extent(rest)
+    lo2, hi2 = _Platens(built, 1 - AXIS_INDEX[axis]).extent(rest)
+    return k * (hi - lo) / (cell.width_m * (hi2 - lo2)) / 1e3
+
+
 def stiffness_report(built: BuiltModel, field_mT: float, axis: str, strain: float) -> dict:
     """The `magbots stiffness --json` object."""
     solver = PlanarStaticSolver(built)  # one solver: the second test starts at the equilibrium
@@ -288,6 +317,14 @@ def stiffness_report(built: BuiltModel, field_mT: float, axis: str, strain: floa
             f"stiffness at strain {strain:g} and {strain / 2:g} differ by {spread:.1%}: "
             "not in the linear (small-strain) range"
         )
+    limit = axial_limit_kPa(built, axis)
+    if main.stiffness_kPa > AXIAL_LIMIT_FRACTION * limit:
+        series = 1.0 / (1.0 / main.stiffness_kPa + 1.0 / limit)
+        warnings.append(
+            f"the reading is {main.stiffness_kPa / limit:.0%} of the stiffness the cells' own axial "
+            f"compliance allows ({limit:.3g} kPa): the segments are rigid along their axis, so the "
+            f"reading is outside the model's range (in series with it, {series:.3g} kPa)"
+        )
     scale = max(abs(main.work_J), abs(main.energy_change_J), 1e-300)
     mismatch = abs(main.work_J - main.energy_change_J) / scale
     if mismatch > WORK_AGREEMENT:
@@ -312,6 +349,7 @@ def stiffness_report(built: BuiltModel, field_mT: float, axis: str, strain: floa
             "effective_stiffness_kPa": half.stiffness_kPa,
             "relative_difference": spread,
         },
+        "axial_limit_kPa": limit,
         "work_mJ": main.work_J * 1e3,
         "energy_change_mJ": main.energy_change_J * 1e3,
         "converged": bool(main.converged and half.converged),
@@ -324,5 +362,8 @@ STRAIN_AGREEMENT = 0.1
 #: the platens' work (trapezoid over the ramp) and the stored energy change must agree to
 #: this, or the reading is flagged (the identity tests/test_stiffness.py checks to 2 %)
 WORK_AGREEMENT = 0.1
+#: a reading above this fraction of axial_limit_kPa is flagged: the cells' axial compliance,
+#: in series, would lower it by 9 % or more
+AXIAL_LIMIT_FRACTION = 0.1
 #: how many times a metastable start is replaced by the state the compression released it into
 SETTLE_PASSES = 2

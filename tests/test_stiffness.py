@@ -150,3 +150,30 @@ def test_a_metastable_start_is_replaced_by_the_state_the_compression_finds(fast_
     assert report["converged"], report["warnings"]
     assert any("metastable" in w for w in report["warnings"])
     assert report["work_mJ"] == pytest.approx(report["energy_change_mJ"], rel=0.05)
+
+
+def test_axial_limit_is_the_cells_sides_in_series_and_parallel(fast_ring):
+    """2 E T_c / side for a square ring (E = 3 G_c, side 2 x 15 mm; tests/test_reference_axial.py
+    checks the FE bar against E A / L), and the same for a 4 x 4 lattice (4 rows of 2 sides in
+    parallel, 4 rings in series over 4 x the extent)."""
+    from magbots.stiffness import axial_limit_kPa
+
+    limit = 2 * 3 * 164e3 * 2e-3 / 30e-3 / 1e3
+    assert axial_limit_kPa(fast_ring, "x") == pytest.approx(limit, rel=1e-9)
+    assert axial_limit_kPa(fast_ring, "y") == pytest.approx(limit, rel=1e-9)
+    lattice = build(load_scene("metamaterial-packed"), "fast")
+    assert axial_limit_kPa(lattice, "x") == pytest.approx(limit, rel=1e-6)
+
+
+def test_a_reading_beyond_the_cells_axial_stiffness_is_flagged(fast_ring):
+    """The flat square at 0 mT reads as stiff as its hinges (its sides stand in line with the
+    platens, rigid along their axis): above 10 % of the axial limit, so it is flagged; the
+    star at -10 mT (a few kPa) is not."""
+    from magbots.stiffness import stiffness_report
+
+    flat = stiffness_report(fast_ring, 0.0, "x", 0.0025)
+    assert flat["effective_stiffness_kPa"] > 0.1 * flat["axial_limit_kPa"]
+    assert any("axial compliance" in w for w in flat["warnings"]), flat["warnings"]
+    star = stiffness_report(fast_ring, -10.0, "x", 0.0025)
+    assert star["effective_stiffness_kPa"] < 0.1 * star["axial_limit_kPa"]
+    assert not any("axial compliance" in w for w in star["warnings"]), star["warnings"]

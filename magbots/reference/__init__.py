@@ -11,5 +11,6 @@ faces of neighbouring cells, and solved by load-stepped Newton with a line searc
 Modules: :mod:`.material` (energy densities), :mod:`.mesh` (the chain mesh of a Structure),
 :mod:`.assembly` (energy, residual and tangent), :mod:`.contact` (substrate and cell-cell
 penalties), :mod:`.solver` (Newton, line search, load stepping), :mod:`.model` (a scene at a
-field, the ``magbots reference`` result). Never imported by the envs or the core.
+field, the ``magbots reference`` result), :mod:`.axial` (a straight bar compressed along
+its axis against E A / L). Never imported by the envs or the core.
 """
