@@ -100,7 +100,7 @@ def build(scene: Scene, preset: Preset | str | None = None, max_field_T: float |
         else:
             substrate.add(spec, scene.arena, chain.segment_geoms)
     if scene.has("cell-contact"):
-        cell_contact.add(chain.segment_geoms)
+        cell_contact.add(chain.segment_geoms, scene.arena)
         cell_contact.exclude(spec, getattr(chain, "contact_exclusions", []))
     added_mass = fluid.add(spec, chain.segment_geoms, scene.arena, preset.segments_per_cell,
                            structure.cells[0].length_m) if scene.has("fluid") else {}
