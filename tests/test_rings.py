@@ -116,6 +116,28 @@ def test_spec_shapes_outside_and_inside():
     assert [m for m in pos["joint_modes"][0::2]] == ["out-fold"] * 4  # the side middles fold out
 
 
+@pytest.mark.parametrize("preset", ["fast", "balanced"])
+def test_cells_do_not_pass_through_each_other_in_the_dynamics(preset):
+    """Cell contact in MuJoCo's dynamics (the relaxation method, `magbots view`, an exported
+    model): the flat ring stepped to -40 mT folds into the close-packed X and, 1.5 s later,
+    rests with its cells less than 0.1 mm inside each other at the statics' area within
+    10 % (measured 12 / 24 um, area 0.0308 / 0.0526 against 0.0314 / 0.0551). With MuJoCo's
+    default contact (solref 0.02 s) the cells ended 2.5 / 2.3 mm deep (a cell is 2 mm thick),
+    area 0.28 / 0.071 (physics/cell_contact.py)."""
+    built = build(load_scene("ring-outside"), preset)
+    m, d = built.model, mujoco.MjData(built.model)
+    mujoco.mj_forward(m, d)
+    built.set_field(d, np.array([0.0, -40e-3, 0.0]))
+    for _ in range(int(1.5 / m.opt.timestep)):
+        mujoco.mj_step(m, d)
+    assert np.isfinite(d.qpos).all()
+    deepest = min((d.contact[k].dist for k in range(d.ncon)), default=0.0)
+    assert d.ncon > 0 and deepest > -1e-4, f"cells {-deepest * 1e3:.3f} mm inside each other"
+    solver = make_solver(built, "newton")
+    static = point(built, solver, solver.solve(np.array([0.0, -40e-3, 0.0])))
+    assert measure_2d.area_ratio(built, d) == pytest.approx(static["area_ratio"], rel=0.1)
+
+
 def test_effects_only_when_named():
     bare = build(scene_from_dict(RING), "fast")
     assert bare.interaction is None
