@@ -53,6 +53,9 @@ WATCH_OK, WATCH_INFEASIBLE, WATCH_RECHOOSE = 0, 1, 2
 MAX_INNER = 60
 MAX_OUTER = 25
 MAX_ESCAPES = 3
+#: exact inner solves at the final penalty before a violation that falls too slowly to reach
+#: the gap tolerance within MAX_OUTER updates ends the solve (_creeps)
+CREEP_UPDATES = 3
 #: Largest step of any coordinate per Newton iteration, in units of its scale (rad for a
 #: hinge; the length scale for a slide).
 MAX_STEP = 0.5
@@ -231,11 +234,13 @@ def _solve(problem: StaticProblem, q0: np.ndarray, settings: Settings, lam0: np.
     mu = np.zeros(k) if mu0 is None or len(mu0) != k else np.array(mu0, dtype=float)
     rho = settings.penalty_N_per_m / (settings.penalty_start or PENALTY_START)
     iterations, escapes, previous_violation = 0, 0, math.inf
+    exact_final = 0  # updates after an exact inner solve at the final penalty
     # an inexact augmented Lagrangian: the inner solves loose until the violation says the
     # multipliers are near their values, then exact (the solution is an exact one's)
     inner_tol = settings.force_tol_Nm * max(settings.inexact_factor, 1.0)
     for outer in range(1, MAX_OUTER + 1):
         budget = min(MAX_INNER, settings.max_iterations - iterations)
+        exact_final += rho >= settings.penalty_N_per_m and inner_tol <= settings.force_tol_Nm
         q, n_inner, ok = _minimize(problem, q, lam, mu, rho, settings, budget, progress,
                                    inner_tol)
         iterations += n_inner
@@ -275,10 +280,36 @@ def _solve(problem: StaticProblem, q0: np.ndarray, settings: Settings, lam0: np.
         # the violation tenfold, stiffen towards the final penalty (a soft start keeps the
         # first, far-from-contact Newton steps long)
         if violation > PENALTY_RATE * previous_violation:
+            if rho >= settings.penalty_N_per_m:
+                # at the final penalty: either loose inner solves that no longer move q (0-1
+                # Newton iterations while the multipliers change; the packed lattice from -30
+                # to -40 mT at the fast preset stalled at 7e-8 m for 17 updates and failed),
+                # so solve exactly from here; or, solved exactly, the multipliers' linear
+                # rate (~ stiffness / rho, slow where contacts press against stiff stops):
+                # where it cannot reach the gap tolerance in the updates left, end now and
+                # let the caller take finer field steps (balanced, -20 to -30 mT: 90 -> 58
+                # Newton iterations before it does)
+                if inner_tol > settings.force_tol_Nm:
+                    inner_tol = settings.force_tol_Nm
+                elif exact_final >= CREEP_UPDATES and \
+                        _creeps(violation, previous_violation, settings.gap_tol_m, MAX_OUTER - outer):
+                    return _finish(problem, q, lam, mu, settings, iterations, outer, escapes, False,
+                                   f"the contact multipliers would not converge in {MAX_OUTER} "
+                                   f"updates (the violation {violation:.2e} m fell "
+                                   f"{violation / previous_violation:.3f}x in the last one)")
             rho = min(rho * PENALTY_GROWTH, settings.penalty_N_per_m)
         previous_violation = violation
     return _finish(problem, q, lam, mu, settings, iterations, MAX_OUTER, escapes, False,
                    f"the contact multipliers did not converge in {MAX_OUTER} updates")
+
+
+def _creeps(violation: float, previous: float, target: float, updates_left: int) -> bool:
+    """Whether the violation, falling as it did in the last update (a geometric rate), would
+    still be above ``target`` after ``updates_left`` more updates."""
+    if not (0.0 < violation < previous) or not math.isfinite(previous):
+        return violation >= previous
+    rate = violation / previous
+    return violation * rate ** updates_left > target
 
 
 class _Eval:

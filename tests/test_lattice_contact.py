@@ -8,6 +8,7 @@ cells apart, where without contact they pass through each other."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import mujoco
 import numpy as np
@@ -304,9 +305,11 @@ def test_packed_lattice_from_rest_to_minus_40_mT(energy_solves):
     10 s for one solve from rest): the 4 x 4 packed lattice on its FE joints from rest to
     -40 mT at balanced. Converged by the energy Newton, stable, at the sweep's state (area
     ratio 0.65151, strain energy 13.072 mJ; to 0.03 % and 0.1 %, room for a neighbouring
-    contact state), only the last field step turning, in 188 Newton iterations over its
-    field steps as measured (250 allowed: 261 with the jump restarted from its start,
-    358 at 4ac4d47; the 10 mT path fails at -30 mT and 2.5 mT steps go on from -20 mT)."""
+    contact state), only the last field step turning, in 156 Newton iterations over its
+    field steps as measured (175 allowed: 188 when the failing -30 mT step ran its 25
+    multiplier updates to the end instead of stopping where their rate could not reach the
+    gap tolerance, statics_contact._creeps; 261 with the jump restarted from its start, 358
+    at 4ac4d47; the 10 mT path fails at -30 mT and 2.5 mT steps go on from -20 mT)."""
     from magbots import measure, measure_2d
 
     solver, attempts = _packed_solver_counting_solves(energy_solves)
@@ -316,7 +319,35 @@ def test_packed_lattice_from_rest_to_minus_40_mT(energy_solves):
     assert measure_2d.area_ratio(solver.built, solver.data) == pytest.approx(0.65151, abs=2e-4)
     assert measure.energies(solver.built, solver.data).strain_J == pytest.approx(13.072e-3, rel=1e-3)
     assert [turn for _, _, _, turn in attempts] == [False] * (len(attempts) - 1) + [True]
-    assert sum(its for _, _, its, _ in attempts) <= 250, attempts
+    assert sum(its for _, _, its, _ in attempts) <= 175, attempts
+
+
+def test_packed_lattice_at_the_fast_preset_from_rest_to_minus_40_mT():
+    """At the fast preset the last 10 mT step (-30 to -40 mT) stalled: its inner solves at the
+    loose (inexact) tolerance took 0-1 Newton iterations while the multipliers changed, the
+    violation stayed at 7e-8 m (gap tolerance 1e-9 m) for 17 updates, and the solve was
+    reported not converged (area 1.0, the start). At the final penalty a stalled update now
+    makes the inner solves exact: converged, at the close-packed X (area 0.650)."""
+    from magbots import api, measure_2d
+
+    built, solver = api._solver("metamaterial-packed", "fast")
+    result = solver.solve(np.array([0.0, -0.04, 0.0]))
+    assert result.converged and result.method == "newton", result.warnings
+    assert measure_2d.area_ratio(built, solver.data) == pytest.approx(0.650, abs=2e-3)
+
+
+@pytest.mark.parametrize(("violation", "previous", "left", "creeps"), [
+    (5e-7, 1e-6, 25, False),  # halving: 5e-7 x 2^-25 = 1.5e-14 m
+    (9.5e-8, 1e-7, 20, True),  # 0.95 a update: 9.5e-8 x 0.95^20 = 3.4e-8 m
+    (9.5e-8, 1e-7, 0, True),  # no update left
+    (1e-10, 1e-7, 0, False),  # already below the tolerance
+    (1.1e-7, 1e-7, 25, True),  # rising
+    (1e-7, math.inf, 25, False),  # the first update: no rate yet
+])
+def test_the_multipliers_creep_test(violation, previous, left, creeps):
+    from magbots.statics_contact import _creeps
+
+    assert _creeps(violation, previous, 1e-9, left) is creeps
 
 
 def test_bond_excluded_overlap_is_measured_between_rings_only():
