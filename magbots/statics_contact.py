@@ -53,8 +53,9 @@ WATCH_OK, WATCH_INFEASIBLE, WATCH_RECHOOSE = 0, 1, 2
 MAX_INNER = 60
 MAX_OUTER = 25
 MAX_ESCAPES = 3
-#: exact inner solves at the final penalty before a violation that falls too slowly to reach
-#: the gap tolerance within MAX_OUTER updates ends the solve (_creeps)
+#: consecutive exact inner solves at the final penalty, each moving q, before a violation
+#: that falls too slowly to reach the gap tolerance within MAX_OUTER updates ends the solve
+#: (_creeps)
 CREEP_UPDATES = 3
 #: Largest step of any coordinate per Newton iteration, in units of its scale (rad for a
 #: hinge; the length scale for a slide).
@@ -234,15 +235,19 @@ def _solve(problem: StaticProblem, q0: np.ndarray, settings: Settings, lam0: np.
     mu = np.zeros(k) if mu0 is None or len(mu0) != k else np.array(mu0, dtype=float)
     rho = settings.penalty_N_per_m / (settings.penalty_start or PENALTY_START)
     iterations, escapes, previous_violation = 0, 0, math.inf
-    exact_final = 0  # updates after an exact inner solve at the final penalty
+    # consecutive updates after an exact inner solve at the final penalty that moved q (one
+    # that took no Newton iteration leaves the gaps, and so the violation, as they were: no
+    # rate to read, and a stall that more updates resolve, as on a chain at 200 mT)
+    exact_final = 0
     # an inexact augmented Lagrangian: the inner solves loose until the violation says the
     # multipliers are near their values, then exact (the solution is an exact one's)
     inner_tol = settings.force_tol_Nm * max(settings.inexact_factor, 1.0)
     for outer in range(1, MAX_OUTER + 1):
         budget = min(MAX_INNER, settings.max_iterations - iterations)
-        exact_final += rho >= settings.penalty_N_per_m and inner_tol <= settings.force_tol_Nm
+        exact = rho >= settings.penalty_N_per_m and inner_tol <= settings.force_tol_Nm
         q, n_inner, ok = _minimize(problem, q, lam, mu, rho, settings, budget, progress,
                                    inner_tol)
+        exact_final = exact_final + 1 if exact and n_inner > 0 else 0
         iterations += n_inner
         if ok is None:
             sol = _finish(problem, q, lam, mu, settings, iterations, outer, escapes, False,
