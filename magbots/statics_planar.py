@@ -67,6 +67,12 @@ NEWTON_MAX_STEP_RAD = 0.2
 #: contact penalty per contact point (N/m): 0.05 N through one point overlaps 5 um
 CONTACT_PENALTY_N_PER_M = 1e4
 CONTINUATION_STEPS = (4, 16)
+#: a relaxed or finite-difference state whose cells MuJoCo's contact finds deeper than this
+#: inside each other (m) is not an equilibrium of the model and is reported not converged:
+#: 5 % of a 2 mm cell. The cell contact's stiffness (physics/cell_contact.py) rests 0.002 -
+#: 0.021 mm deep in ring-outside's X; MuJoCo's default one let relaxed cells sit 0.4-2.4 mm
+#: inside each other and called ring-inside's points converged (docs/metamaterials.md)
+CELL_OVERLAP_MAX_M = 1e-4
 #: where a sub-step of the energy solve's path fails, take it again in finer steps from
 #: the last converged sub-step (True) or from the start of the jump (False: the path
 #: before, which for the packed lattice with the FE joints at -40 mT from rest redid -10
@@ -985,9 +991,9 @@ class PlanarStaticSolver:
         """The stable equilibrium at ``field_T`` (world, tesla) from the current state, by
         ``self.method`` (class docstring)."""
         if self.method == "relaxation":
-            return self._relaxation_solve(field_T, tolerance, max_steps)
+            return self._overlap_checked(self._relaxation_solve(field_T, tolerance, max_steps))
         if self.energy_newton is None:
-            result = self._fallback_solve(field_T, tolerance, max_steps)
+            result = self._overlap_checked(self._fallback_solve(field_T, tolerance, max_steps))
             result.fallback = f"no energy solver for this scene ({self.energy_reason})"
             return result
         t0 = time.perf_counter()
@@ -1001,11 +1007,26 @@ class PlanarStaticSolver:
                 f"{FALLBACK_MAX_COORDINATES}); --method relaxation runs the relaxation alone")
             return result
         fallback = f"the energy Newton solve failed ({'; '.join(result.warnings)})"
-        out = self._fallback_solve(field_T, tolerance, max_steps)
+        out = self._overlap_checked(self._fallback_solve(field_T, tolerance, max_steps))
         out.fallback = fallback
         out.warnings.insert(0, f"fell back to the finite-difference Newton and relaxation: {fallback}")
         out.wall_s = time.perf_counter() - t0
         return out
+
+    def _overlap_checked(self, result: PlanarResult) -> PlanarResult:
+        """A relaxed or finite-difference state (MuJoCo's soft contact) whose cells lie more
+        than CELL_OVERLAP_MAX_M inside each other is reported not converged (the energy
+        Newton's contact is exact and needs no such check)."""
+        d = self.data
+        if not self.contact or not d.ncon:
+            return result
+        deepest = -min(float(d.contact[k].dist) for k in range(d.ncon))
+        if deepest > CELL_OVERLAP_MAX_M:
+            result.converged = False
+            result.warnings.append(
+                f"cells {deepest * 1e3:.3g} mm inside each other (MuJoCo's contact; more than "
+                f"{CELL_OVERLAP_MAX_M * 1e3:g} mm): not an equilibrium of the model")
+        return result
 
     def _prepare(self, field_T: np.ndarray) -> np.ndarray:
         field_T = np.asarray(field_T, dtype=float)

@@ -138,6 +138,22 @@ def test_cells_do_not_pass_through_each_other_in_the_dynamics(preset):
     assert measure_2d.area_ratio(built, d) == pytest.approx(static["area_ratio"], rel=0.1)
 
 
+def test_a_relaxed_state_with_cells_inside_each_other_is_not_converged():
+    """The relaxation's contact is MuJoCo's: a state whose cells it leaves more than 0.1 mm
+    inside each other is no equilibrium of the model and is reported not converged, with the
+    depth. At the cell contact's stiffness the X at -40 mT passes (0.021 mm at balanced);
+    at MuJoCo's default solref (0.02 s, the contact before) the same solve is flagged."""
+    field = np.array([0.0, -40e-3, 0.0])
+    built = build(load_scene("ring-outside"), "fast")
+    ok = PlanarStaticSolver(built, "relaxation").solve(field)
+    assert ok.converged and not any("inside each other" in w for w in ok.warnings), ok.warnings
+    soft = build(load_scene("ring-outside"), "fast")
+    soft.model.geom_solref[:] = [0.02, 1.0]
+    bad = PlanarStaticSolver(soft, "relaxation").solve(field)
+    assert not bad.converged
+    assert any("inside each other" in w for w in bad.warnings), bad.warnings
+
+
 def test_effects_only_when_named():
     bare = build(scene_from_dict(RING), "fast")
     assert bare.interaction is None
