@@ -172,12 +172,19 @@ class Lattice:
             middle. A small gap keeps cell contact well posed: at zero gap every corner of
             the touching sides lies on a face of the neighbour (docs/metamaterials.md, "Cell
             contact in the lattices").
+        bond_contact: a packed lattice's cells of different rings near a bond touch each
+            other too (True) or not (False, the default: the bond is read as a joint, as a
+            ring's own corner is, and no contact is built within JOINT_CONTACT_REACH of it;
+            the boxes there then turn up to 0.23 mm into each other, measured by MuJoCo's
+            distance). True resists that overlap, at 2-2.3x the solve time
+            (docs/metamaterials.md, "Overlap").
     """
 
     rows: int
     cols: int
     spacing: Literal["packed", "spaced"] = "packed"
     ring_gap_m: float = PACKED_RING_GAP_M
+    bond_contact: bool = False
 
     def __post_init__(self) -> None:
         for name in ("rows", "cols"):
@@ -189,6 +196,11 @@ class Lattice:
         gap = self.ring_gap_m
         if not (isinstance(gap, (int, float)) and math.isfinite(gap) and 0.0 <= gap <= MAX_RING_GAP_M):
             raise InputError("lattice.ring_gap_m", gap, f"a number of metres in [0, {MAX_RING_GAP_M}]")
+        if not isinstance(self.bond_contact, bool):
+            raise InputError("lattice.bond_contact", self.bond_contact, "true or false")
+        if self.bond_contact and self.spacing != "packed":
+            raise InputError("lattice.bond_contact", self.bond_contact,
+                             'only with spacing = "packed" (spaced rings are joined by bars)')
 
     @property
     def n_rings(self) -> int:

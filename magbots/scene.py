@@ -291,7 +291,7 @@ def _joint_model(t: _Table) -> str:
 
 
 def _lattice(t: _Table) -> Lattice:
-    t.check_keys({"shape", "spacing", "ring_gap_mm"})
+    t.check_keys({"shape", "spacing", "ring_gap_mm", "bond_contact"})
     shape = t.data.get("shape")
     ok = (isinstance(shape, list) and len(shape) == 2
           and all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 8 for v in shape))
@@ -311,8 +311,12 @@ def _lattice(t: _Table) -> Lattice:
         if not ok:
             raise t.fail("ring_gap_mm", gap_mm, f"a number of mm in [0, {MAX_RING_GAP_M * 1e3:g}]")
         gap_m = float(gap_mm) * 1e-3
+    bond_contact = t.get("bond_contact", False, bool)
+    if bond_contact and spacing != "packed":
+        raise t.fail("bond_contact", bond_contact,
+                     'only with spacing = "packed" (spaced rings are joined by bars)')
     return Lattice(rows=shape[0], cols=shape[1], spacing=spacing,  # type: ignore[arg-type]
-                   ring_gap_m=gap_m)
+                   ring_gap_m=gap_m, bond_contact=bond_contact)
 
 
 def _per_joint(t: _Table, key: str, n_joints: int) -> list[float | None]:

@@ -368,3 +368,38 @@ def test_bond_excluded_overlap_is_measured_between_rings_only():
     assert solver.solve(np.array([0.0, -0.02, 0.0])).converged
     depth = _bond_excluded_depth_mm(solver.model, solver.data)
     assert 0.2 < depth < 0.3, depth
+
+
+def test_bond_contact_keeps_the_rings_apart_at_their_bonds():
+    """``lattice.bond_contact = true``: no exclusions at the bonds, so the 2 x 2's boxes that
+    turned 0.2554 mm into each other at -20 mT (above) meet in contact instead: converged,
+    MuJoCo's deepest distance between any two cells of different rings under 1 um, and the
+    area larger (the bonded corners no longer pass through each other; measured 0.6890 ->
+    0.7015, strain energy 2.865 -> 2.987 mJ)."""
+    import mujoco
+
+    from magbots import measure_2d
+
+    results = {}
+    for contact in (False, True):
+        built = build(_small(load_scene("metamaterial-packed"), bond_contact=contact), "balanced")
+        assert (built.model.nexclude > 0) if not contact else True
+        solver = PlanarStaticSolver(built, "newton")
+        result = solver.solve(np.array([0.0, -0.02, 0.0]))
+        assert result.converged, result.warnings
+        mujoco.mj_forward(solver.model, solver.data)
+        d = solver.data
+        results[contact] = (measure_2d.area_ratio(built, d),
+                            -min([d.contact[k].dist for k in range(d.ncon)] + [0.0]))
+    assert results[True][1] < 1e-6
+    assert results[True][0] > results[False][0]
+
+
+def test_bond_contact_is_for_packed_lattices():
+    from magbots.design import Lattice
+    from magbots.errors import InputError
+
+    with pytest.raises(InputError, match=r"lattice\.bond_contact"):
+        Lattice(rows=2, cols=2, spacing="spaced", bond_contact=True)
+    with pytest.raises(InputError, match=r"lattice\.bond_contact"):
+        Lattice(rows=2, cols=2, bond_contact=1)

@@ -146,3 +146,20 @@ def test_contact_softer_than_two_timesteps_is_refused():
         build(stiff, "fast")  # 2 x 1 ms
     bare = dataclasses.replace(stiff, effects=frozenset({"magnetic-torque"}))
     build(bare, "fast")  # no contact: the time constant is not used
+
+
+def test_lattice_bond_contact_key(tmp_path):
+    """``[structure.lattice] bond_contact``: read from the scene file (metamaterial-packed
+    states false), true where set; refused with one line on a spaced lattice."""
+    from magbots.scene import resolve_scene_path
+
+    text = resolve_scene_path("metamaterial-packed").read_text()
+    assert load_scene("metamaterial-packed").structure.lattice.bond_contact is False
+    p = tmp_path / "bonded.toml"
+    p.write_text(text.replace("bond_contact = false", "bond_contact = true"))
+    assert load_scene(str(p)).structure.lattice.bond_contact is True
+    p.write_text(text.replace("bond_contact = false", "bond_contact = true")
+                 .replace('spacing = "packed"', 'spacing = "spaced"').replace("ring_gap_mm = 0.1\n", ""))
+    with pytest.raises(SceneError, match="bond_contact") as e:
+        load_scene(str(p))
+    assert "\n" not in str(e.value)

@@ -756,7 +756,7 @@ def lattice_links(spec: mujoco.MjSpec, rings: list[_Ring], lattice
         centre = {key: np.mean([rings[r].corner_point(j) for r, j in nodes], axis=0)
                   for key, nodes in groups.items()}
         pairs = kept
-        exclusions = _bond_exclusions(rings, groups.values())
+        exclusions = [] if lattice.bond_contact else _bond_exclusions(rings, groups.values())
     for k, (a, ja, b, jb, direction) in enumerate(pairs):
         if lattice.spacing == "spaced":
             sa, pa = a.corner_site(ja, f"link{k}")
