@@ -131,23 +131,6 @@ def test_malformed_toml_and_unknown_scene(tmp_path):
         load_scene("nope")
 
 
-def test_contact_softer_than_two_timesteps_is_refused():
-    """MuJoCo's refsafe would soften a contact time constant under 2 timesteps without a
-    word: the build refuses it, naming the field, the value and the preset's bound."""
-    import dataclasses
-
-    from magbots.errors import InputError
-    from magbots.physics import build
-
-    scene = load_scene("ring-outside")
-    stiff = dataclasses.replace(scene, arena=dataclasses.replace(scene.arena, contact_timeconst_s=1e-3))
-    build(stiff, "balanced")  # 2 x 0.5 ms: allowed
-    with pytest.raises(InputError, match=r"arena.contact_timeconst_s.*0.002 s"):
-        build(stiff, "fast")  # 2 x 1 ms
-    bare = dataclasses.replace(stiff, effects=frozenset({"magnetic-torque"}))
-    build(bare, "fast")  # no contact: the time constant is not used
-
-
 def test_lattice_bond_contact_key(tmp_path):
     """``[structure.lattice] bond_contact``: read from the scene file (metamaterial-packed
     states false), true where set; refused with one line on a spaced lattice."""

@@ -76,12 +76,6 @@ def build(scene: Scene, preset: Preset | str | None = None, max_field_T: float |
     if isinstance(preset, str):
         preset = get_preset(preset)
     structure = scene.structure
-    tc = scene.arena.contact_timeconst_s
-    if (scene.has("substrate") or scene.has("cell-contact")) and tc < 2.0 * preset.timestep_s:
-        # MuJoCo's refsafe would silently soften the contact to 2 timesteps
-        raise InputError("arena.contact_timeconst_s", tc,
-                         f"at least 2 x the {preset.name} preset's timestep ({2.0 * preset.timestep_s:g} s)"
-                         " with contact (substrate, cell-contact)")
 
     spec = mujoco.MjSpec()
     spec.modelname = scene.name
