@@ -57,6 +57,8 @@ MAX_ESCAPES = 3
 #: that falls too slowly to reach the gap tolerance within MAX_OUTER updates ends the solve
 #: (_creeps)
 CREEP_UPDATES = 3
+#: ... and only where the violation is above this many gap tolerances
+CREEP_MIN_FACTOR = 10.0
 #: Largest step of any coordinate per Newton iteration, in units of its scale (rad for a
 #: hinge; the length scale for a slide).
 MAX_STEP = 0.5
@@ -310,7 +312,12 @@ def _solve(problem: StaticProblem, q0: np.ndarray, settings: Settings, lam0: np.
 
 def _creeps(violation: float, previous: float, target: float, updates_left: int) -> bool:
     """Whether the violation, falling as it did in the last update (a geometric rate), would
-    still be above ``target`` after ``updates_left`` more updates."""
+    still be above ``target`` after ``updates_left`` more updates. Never within
+    CREEP_MIN_FACTOR of the target: a stall there may still resolve (ring-inside at -40 mT,
+    fast preset, under the platens: 1.02e-9 m against 1e-9, unchanged for updates, then
+    converged)."""
+    if violation <= CREEP_MIN_FACTOR * target:
+        return False
     if not (0.0 < violation < previous) or not math.isfinite(previous):
         return violation >= previous
     rate = violation / previous

@@ -710,7 +710,7 @@ class PlanarStaticSolver:
                 mujoco.mj_jac(model, data, jac, None, point, body)
                 values.append(point[axis] - target)
                 rows.append(jac[axis].copy())
-            return np.array(values), np.array(rows)
+            return np.array(values, dtype=float), np.array(rows, dtype=float).reshape(-1, model.nv)
 
         self.extra_constraints = constraints
         if self.energy_newton is not None:

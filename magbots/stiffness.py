@@ -31,6 +31,7 @@ above ``AXIAL_LIMIT_FRACTION`` of it is flagged (docs/metamaterials.md, "Axial c
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -112,12 +113,27 @@ def s_thickness(built: BuiltModel, seg) -> float:
     return built.scene.structure.cells[seg.cell % built.scene.structure.n_cells].thickness_m
 
 
-def _total_energy(built: BuiltModel, solver: PlanarStaticSolver) -> float:
+def _total_energy(built: BuiltModel, solver: PlanarStaticSolver, interaction: bool = True) -> float:
+    """Strain + magnetic energy (J), and the interaction's energy_J unless ``interaction``
+    is False."""
     from magbots import measure
 
     e = measure.energies(built, solver.data)
-    inter = built.interaction.energy_J(solver.data) if built.interaction is not None else 0.0
+    inter = built.interaction.energy_J(solver.data) if built.interaction is not None and interaction else 0.0
     return e.strain_J + e.magnetic_J + inter
+
+
+def _interaction_load(built: BuiltModel, solver: PlanarStaticSolver) -> np.ndarray | None:
+    """The magnetic interaction's generalized force (nv,) at the solver's state where the
+    solve takes it as a load refreshed to a fixed point (statics_planar.INTERACTION_MODEL
+    "fixed-point"), else None. That force (the surface charges') is not the gradient of
+    energy_J (a volume quadrature), so the stored energy's change counts the interaction as
+    the work done against its force along the compression, as the platens' work is
+    counted: the identity then checks the balance itself, not the two quadratures' gap."""
+    newton = getattr(solver, "energy_newton", None)
+    if built.interaction is None or newton is None or newton.interaction_model != "fixed-point":
+        return None
+    return newton.interaction_force(solver.data.qpos.copy())
 
 
 def compress(
@@ -147,6 +163,10 @@ def compress(
     lo, hi = platens.extent(solver.data)
     extent = hi - lo
     energy0 = _total_energy(built, solver)
+    load0 = _interaction_load(built, solver)
+    by_load = load0 is not None  # the interaction's energy as the work against its force
+    stored0 = _total_energy(built, solver, interaction=not by_load)
+    q_prev, load_prev, against = solver.data.qpos.copy(), load0, 0.0
     # the structure may slide along the compression axis between the platens
     slide = built.root_dofs[0] if ax == 0 else built.root_dofs[1]
     solver.release_dofs([int(slide)])
@@ -177,6 +197,11 @@ def compress(
                                                    push[len(left) :], left_at, right_at)
                 if not changed:
                     break
+                if not left or not right:  # a platen let go of every corner: no compression
+                    balanced = False
+                    warnings.append("a platen lost contact with the structure (every corner it held "
+                                    "pulled on it)")
+                    break
                 solver.hold_points(left + right, ax, _targets(left, right, left_at, right_at))
             else:
                 converged = False
@@ -190,7 +215,11 @@ def compress(
             force = 0.5 * float(np.sum(push))
             work += 0.5 * (force + previous_force) * (delta - previous_delta)
             previous_force, previous_delta = force, delta
-        energy1 = _total_energy(built, solver)
+            if by_load:
+                q, load = solver.data.qpos.copy(), _interaction_load(built, solver)
+                against -= 0.5 * float((load + load_prev) @ (q - q_prev))
+                q_prev, load_prev = q, load
+        stored1 = _total_energy(built, solver, interaction=not by_load)
         unloaded_qpos, drop = None, 0.0
         if unload:  # withdraw the platens: does the structure return to where it started?
             solver.release_points()
@@ -212,12 +241,12 @@ def compress(
         strain,
         previous_force,
         stress,
-        stress / reached * 1e-3 if reached > 0.0 else 0.0,
+        stress / reached * 1e-3 if reached > 0.0 else math.nan,  # no balanced step: none
         bool(converged),
         warnings,
         extent,
         work,
-        energy1 - energy0,
+        stored1 - stored0 + against,
         unloaded_qpos,
         drop,
     )
@@ -289,6 +318,11 @@ def axial_limit_kPa(built: BuiltModel, axis: str) -> float:
     return k * (hi - lo) / (cell.width_m * (hi2 - lo2)) / 1e3
 
 
+def _finite(value: float) -> float | None:
+    """A reading as JSON: None where no compression step balanced (never NaN)."""
+    return float(value) if math.isfinite(value) else None
+
+
 def stiffness_report(built: BuiltModel, field_mT: float, axis: str, strain: float) -> dict:
     """The `magbots stiffness --json` object."""
     solver = PlanarStaticSolver(built)  # one solver: the second test starts at the equilibrium
@@ -304,7 +338,9 @@ def stiffness_report(built: BuiltModel, field_mT: float, axis: str, strain: floa
         mujoco.mj_forward(solver.model, solver.data)
         main = compress(built, field_mT, axis, strain, solver, unload=True)
     half = compress(built, field_mT, axis, strain / 2.0, solver)
-    spread = abs(main.stiffness_kPa - half.stiffness_kPa) / max(abs(main.stiffness_kPa), 1e-300)
+    readable = math.isfinite(main.stiffness_kPa) and math.isfinite(half.stiffness_kPa)
+    spread = (abs(main.stiffness_kPa - half.stiffness_kPa) / max(abs(main.stiffness_kPa), 1e-300)
+              if readable else None)
     warnings = list(dict.fromkeys(main.warnings + half.warnings))
     if settled:
         warnings.append(
@@ -312,13 +348,13 @@ def stiffness_report(built: BuiltModel, field_mT: float, axis: str, strain: floa
             + ", then ".join(f"{d * 1e3:.2e} mJ" for d in settled)
             + " lower, and the reading is that state's"
         )
-    if spread > STRAIN_AGREEMENT:
+    if spread is not None and spread > STRAIN_AGREEMENT:
         warnings.append(
             f"stiffness at strain {strain:g} and {strain / 2:g} differ by {spread:.1%}: "
             "not in the linear (small-strain) range"
         )
     limit = axial_limit_kPa(built, axis)
-    if main.stiffness_kPa > AXIAL_LIMIT_FRACTION * limit:
+    if math.isfinite(main.stiffness_kPa) and main.stiffness_kPa > AXIAL_LIMIT_FRACTION * limit:
         series = 1.0 / (1.0 / main.stiffness_kPa + 1.0 / limit)
         warnings.append(
             f"the reading is {main.stiffness_kPa / limit:.0%} of the stiffness the cells' own axial "
@@ -327,26 +363,24 @@ def stiffness_report(built: BuiltModel, field_mT: float, axis: str, strain: floa
         )
     scale = max(abs(main.work_J), abs(main.energy_change_J), 1e-300)
     mismatch = abs(main.work_J - main.energy_change_J) / scale
-    if mismatch > WORK_AGREEMENT:
-        why = ("; the magnetic interaction's force and energy are separate quadratures"
-               if built.interaction is not None else "")
+    if math.isfinite(main.stiffness_kPa) and mismatch > WORK_AGREEMENT:
         warnings.append(
             f"the platens' work and the energy stored differ by {mismatch:.0%}: the compression "
             f"did not follow one smooth balance (a jump to another state, or a contact or platen "
-            f"set that changed within a ramp step){why}"
+            f"set that changed within a ramp step)"
         )
     return {
         "scene": built.scene.name,
         "field_mT": field_mT,
         "axis": axis,
-        "effective_stiffness_kPa": main.stiffness_kPa,
+        "effective_stiffness_kPa": _finite(main.stiffness_kPa),
         "strain": strain,
         "force_N": main.force_N,
         "stress_Pa": main.stress_Pa,
         "extent_mm": main.extent_m * 1e3,
         "strain_check": {
             "strain": strain / 2.0,
-            "effective_stiffness_kPa": half.stiffness_kPa,
+            "effective_stiffness_kPa": _finite(half.stiffness_kPa),
             "relative_difference": spread,
         },
         "axial_limit_kPa": limit,

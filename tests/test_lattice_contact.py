@@ -343,6 +343,7 @@ def test_packed_lattice_at_the_fast_preset_from_rest_to_minus_40_mT():
     (1e-10, 1e-7, 0, False),  # already below the tolerance
     (1.1e-7, 1e-7, 25, True),  # rising
     (1e-7, math.inf, 25, False),  # the first update: no rate yet
+    (1.02e-9, 1.02e-9, 20, False),  # stalled, but within 10 x the tolerance: may resolve
 ])
 def test_the_multipliers_creep_test(violation, previous, left, creeps):
     from magbots.statics_contact import _creeps

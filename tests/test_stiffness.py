@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 
+import numpy as np
 import pytest
 
 from magbots.errors import InputError
@@ -177,3 +178,47 @@ def test_a_reading_beyond_the_cells_axial_stiffness_is_flagged(fast_ring):
     star = stiffness_report(fast_ring, -10.0, "x", 0.0025)
     assert star["effective_stiffness_kPa"] < 0.1 * star["axial_limit_kPa"]
     assert not any("axial compliance" in w for w in star["warnings"]), star["warnings"]
+
+
+def test_the_work_identity_holds_with_the_fixed_point_interaction():
+    """ring-inside's X at -40 mT (fast): the interaction is a load refreshed to a fixed point
+    (the surface-charge force, not the gradient of energy_J's volume quadrature), so the
+    stored energy counts it as the work done against that force along the compression.
+    The platens' work and that energy change agree within 2 % (measured 0.16 %); counted
+    by energy_J, as before, they differed by 104 % and the reading was flagged."""
+    pytest.importorskip("magpylib")
+    from magbots.stiffness import stiffness_report
+
+    built = build(load_scene("ring-inside"), "fast")
+    report = stiffness_report(built, -40.0, "x", 0.0025)
+    assert report["converged"], report["warnings"]
+    assert report["work_mJ"] == pytest.approx(report["energy_change_mJ"], rel=0.02)
+    assert not any("work and the energy stored differ" in w for w in report["warnings"])
+
+
+def test_a_reading_with_no_balanced_step_is_null(fast_ring, monkeypatch):
+    """A compression whose first ramp step fails has no reading: null in the JSON (never
+    NaN or a 0 kPa that looks like one), and no strain-check ratio."""
+    import json
+    import math
+
+    from magbots import stiffness
+
+    monkeypatch.setattr(stiffness, "compress", lambda b, f, a, s, solver=None, unload=False:
+                        stiffness.Compression(s, 0.0, 0.0, math.nan, False, ["failed"], 0.03, 0.0, 1e-9))
+    report = stiffness.stiffness_report(fast_ring, -10.0, "x", 0.0025)
+    assert report["effective_stiffness_kPa"] is None and not report["converged"]
+    assert report["strain_check"]["effective_stiffness_kPa"] is None
+    assert report["strain_check"]["relative_difference"] is None
+    json.dumps(report, allow_nan=False)
+
+
+def test_holding_no_points_leaves_a_closure_jacobian_of_the_right_shape(fast_ring):
+    """A platen that let go of every corner holds an empty set: the finite-difference path's
+    constraint Jacobian is (closures, nv), not a crash (it raised in numpy's vstack)."""
+    from magbots.statics_planar import PlanarStaticSolver
+
+    solver = PlanarStaticSolver(fast_ring)
+    solver.hold_points([], 0, np.zeros(0))
+    gaps, jac = solver._closure()
+    assert jac.shape == (len(gaps), solver.model.nv)

@@ -50,11 +50,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     built = build(api.with_joint_model(args.scene, args.joints), args.preset)
     report = stiffness_report(built, args.field_mt, args.axis, args.strain)
+    def kpa(value: float | None) -> str:
+        return "none (no compression step balanced)" if value is None else f"{value:.4g} kPa"
+
     human = (
         f"{report['scene']} at {report['field_mT']:+.3g} mT, compressed along {report['axis']} by "
-        f"{report['strain']:.3g}: effective stiffness {report['effective_stiffness_kPa']:.4g} kPa "
+        f"{report['strain']:.3g}: effective stiffness {kpa(report['effective_stiffness_kPa'])} "
         f"(force {report['force_N']:.3e} N; at half the strain "
-        f"{report['strain_check']['effective_stiffness_kPa']:.4g} kPa), converged: {report['converged']}"
+        f"{kpa(report['strain_check']['effective_stiffness_kPa'])}), converged: {report['converged']}"
         + "".join(f"\n  warning: {w}" for w in report["warnings"])
     )
     emit(report, args.json, human)
