@@ -17,3 +17,19 @@ STATIC_KEYS = frozenset(
         "wall_s",
     }
 )
+
+#: `magbots stiffness --json` (issue 10's keys, then the check readings and the axial limit)
+STIFFNESS_KEYS = frozenset(
+    {
+        "effective_stiffness_kPa",
+        "strain",
+        "force_N",
+        "field_mT",
+        "converged",
+        "warnings",
+        "strain_check",
+        "axial_limit_kPa",
+        "work_mJ",
+        "energy_change_mJ",
+    }
+)

@@ -7,7 +7,7 @@ import json
 
 import mujoco
 import numpy as np
-from contracts import STATIC_KEYS
+from contracts import STATIC_KEYS, STIFFNESS_KEYS
 
 from magbots.cli import main
 from magbots.physics import build
@@ -128,3 +128,11 @@ def test_bad_input_one_line_no_traceback(capsys, tmp_path):
         assert code != 0, argv
         assert fragment in err, (argv, err)
         assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+
+
+def test_stiffness_json_contract(capsys):
+    out = run_json(capsys, ["stiffness", "ring-outside", "--field-mt", "-10", "--preset", "fast", "--json"])
+    assert STIFFNESS_KEYS <= set(out)
+    assert set(out["strain_check"]) == {"strain", "effective_stiffness_kPa", "relative_difference"}
+    assert out["converged"] is True and out["effective_stiffness_kPa"] > 0.0
+    assert out["axial_limit_kPa"] > 10.0 * out["effective_stiffness_kPa"]
