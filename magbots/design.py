@@ -287,6 +287,11 @@ class Structure:
         return len(self.cells)
 
     @property
+    def n_rings(self) -> int:
+        """The rings of the structure: a lattice's rows x cols, else 1 (a ring, or a chain)."""
+        return 1 if self.lattice is None else self.lattice.n_rings
+
+    @property
     def length_m(self) -> float:
         """Undeformed length along the chain, gaps included (m)."""
         return sum(c.length_m for c in self.cells) + sum(j.gap_m or 0.0 for j in self.joints)

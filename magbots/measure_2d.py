@@ -29,9 +29,7 @@ def polygon_area_m2(points: np.ndarray) -> float:
 def _rings(built: BuiltModel) -> list[list[list]]:
     """Per ring, per cell, its segments in order (cells are numbered ring by ring)."""
     n = built.scene.structure.n_cells
-    lattice = built.scene.structure.lattice
-    n_rings = 1 if lattice is None else lattice.n_rings
-    out: list[list[list]] = [[[] for _ in range(n)] for _ in range(n_rings)]
+    out: list[list[list]] = [[[] for _ in range(n)] for _ in range(built.scene.structure.n_rings)]
     for seg in built.segments:
         out[seg.cell // n][seg.cell % n].append(seg)
     return out

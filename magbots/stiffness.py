@@ -165,7 +165,7 @@ def compress(
     energy0 = _total_energy(built, solver)
     load0 = _interaction_load(built, solver)
     by_load = load0 is not None  # the interaction's energy as the work against its force
-    stored0 = _total_energy(built, solver, interaction=not by_load)
+    stored0 = _total_energy(built, solver, interaction=False) if by_load else energy0
     q_prev, load_prev, against = solver.data.qpos.copy(), load0, 0.0
     # the structure may slide along the compression axis between the platens
     slide = built.root_dofs[0] if ax == 0 else built.root_dofs[1]
@@ -312,10 +312,8 @@ def axial_limit_kPa(built: BuiltModel, axis: str) -> float:
     rows, cols = (st.lattice.rows, st.lattice.cols) if st.lattice is not None else (1, 1)
     along, across = (cols, rows) if axis == "x" else (rows, cols)
     k = 2 * across * modulus * cell.width_m * cell.thickness_m / (along * side)
-    rest = measure_2d.rest_data(built)
-    lo, hi = _Platens(built, AXIS_INDEX[axis]).extent(rest)
-    lo2, hi2 = _Platens(built, 1 - AXIS_INDEX[axis]).extent(rest)
-    return k * (hi - lo) / (cell.width_m * (hi2 - lo2)) / 1e3
+    along_m, across_m = _rest_side_m(built, AXIS_INDEX[axis]), _rest_side_m(built, 1 - AXIS_INDEX[axis])
+    return k * along_m / (cell.width_m * across_m) / 1e3
 
 
 def _finite(value: float) -> float | None:

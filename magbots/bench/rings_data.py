@@ -68,10 +68,9 @@ def main(argv: list[str] | None = None) -> int:
             if args.plots and joints == own:
                 from magbots.plots_2d import write_sweep_plot
 
-                lattice = load_scene(scene).structure.lattice
                 write_sweep_plot(f"{args.plots}/{scene}.png", full,
                                  f"{scene} ({joints} joints), balanced",
-                                 1 if lattice is None else lattice.n_rings)
+                                 load_scene(scene).structure.n_rings)
     atomic_write_text(args.output, json.dumps(out, indent=1) + "\n")  # whole or not at all
     return 0
 

@@ -94,14 +94,6 @@ def write_csv(path: str, points: list[dict]) -> None:
             )
 
 
-def _ring_count(scene) -> int:
-    """The rings of a 2D scene's structure (a lattice's rows x cols; 1 otherwise)."""
-    from magbots.scene import load_scene
-
-    lattice = load_scene(scene).structure.lattice
-    return 1 if lattice is None else lattice.n_rings
-
-
 def write_plot(path: str, points: list[dict], title: str, rings: int = 1) -> None:
     if points and points[0].get("area_ratio") is not None:
         from magbots.plots_2d import write_sweep_plot
@@ -139,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
     if args.csv:
         write_csv(args.csv, points)
     if args.plot:
-        write_plot(args.plot, points, points[0]["scene"], _ring_count(args.scene))
+        write_plot(args.plot, points, points[0]["scene"], api.load_scene(args.scene).structure.n_rings)
     human = "\n".join(
         f"{p['field_mT']:+9.3f} mT  amplitude {p['amplitude_mm']:8.3f} mm  "
         f"strain {p['strain_energy_mJ']['total']:8.4f} mJ  {p['mode']}"

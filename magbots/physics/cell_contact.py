@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import mujoco
 
-from magbots.physics.substrate import CONTACT_SOLIMP
+from magbots.physics.substrate import stiffen
 from magbots.scene import Arena
 
 CELL_BIT = 2
@@ -26,8 +26,7 @@ def add(geoms: list[mujoco.MjsGeom], arena: Arena) -> None:
     for geom in geoms:
         geom.contype |= CELL_BIT
         geom.conaffinity |= CELL_BIT
-        geom.solref = [arena.contact_timeconst_s, 1.0]
-        geom.solimp = list(CONTACT_SOLIMP)
+        stiffen(geom, arena)
 
 
 def exclude(spec: mujoco.MjSpec, pairs: list[tuple[str, str]]) -> None:

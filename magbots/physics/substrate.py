@@ -23,8 +23,14 @@ def add(spec: mujoco.MjSpec, arena: Arena, geoms: list[mujoco.MjsGeom]) -> None:
     _add_floor(spec, arena)
     for geom in geoms:
         geom.conaffinity |= FLOOR_BIT
-        geom.solref = [arena.contact_timeconst_s, 1.0]
-        geom.solimp = list(CONTACT_SOLIMP)
+        stiffen(geom, arena)
+
+
+def stiffen(geom: mujoco.MjsGeom, arena: Arena) -> None:
+    """The contact stiffness of the module docstring on one geom (the floor's segments and
+    the cell-contact effect's alike)."""
+    geom.solref = [arena.contact_timeconst_s, 1.0]
+    geom.solimp = list(CONTACT_SOLIMP)
 
 
 def floor_friction(arena: Arena) -> float:

@@ -111,8 +111,7 @@ def compress(
     for k in range(1, RAMP_STEPS + 1):
         target = -strain * k / RAMP_STEPS * length
         guess = U.copy()
-        shift = target / length - (U[2 * right[0]] / length if k > 1 else 0.0)
-        guess[0::2] += shift * (X[0] - x_lo)  # the increment, stretched homogeneously
+        guess[0::2] -= strain / RAMP_STEPS * (X[0] - x_lo)  # the increment, stretched homogeneously
         guess[2 * left] = 0.0
         guess[2 * right] = target
         res = newton(energy, guess, free, load)
