@@ -87,7 +87,8 @@ class ChainMesh:
     shear_Pa: NDArray
     density: NDArray
     magnetization: NDArray  # (2, E)
-    layout: Layout
+    #: the chain's Layout (build_mesh); None for a block mesh (build_block_mesh)
+    layout: Layout | None
     extra: dict = field(default_factory=dict)
 
 
@@ -184,3 +185,74 @@ def build_mesh(layout: Layout, params: MeshParams) -> ChainMesh:
         magnetization=np.array(mag).T,
         layout=layout,
     )
+
+
+@dataclass(frozen=True)
+class Block:
+    """One structured patch of a :func:`build_block_mesh`: the bilinear image of the unit
+    square through ``corners`` (4, 2), counter-clockwise from (s, t) = (0, 0), (1, 0),
+    (1, 1), (0, 1), its vertices at the given ``s`` and ``t`` fractions (each from 0 to 1).
+    ``body``: a cell index or FILM_BODY."""
+
+    corners: NDArray
+    s: NDArray
+    t: NDArray
+    body: int
+    shear_Pa: float
+    density_kg_per_m3: float
+    magnetization_A_per_m: tuple[float, float] = (0.0, 0.0)
+
+    def points(self) -> NDArray:
+        """Vertices (len(s), len(t), 2)."""
+        p00, p10, p11, p01 = (np.asarray(c, dtype=float) for c in self.corners)
+        s, t = np.asarray(self.s)[:, None, None], np.asarray(self.t)[None, :, None]
+        return (1 - t) * ((1 - s) * p00 + s * p10) + t * ((1 - s) * p01 + s * p11)
+
+
+#: Vertices closer than this (m) are one point of a block mesh.
+MERGE_TOLERANCE_M = 1e-9
+
+
+def build_block_mesh(blocks: tuple[Block, ...]) -> ChainMesh:
+    """The conforming quad mesh of ``blocks`` (any 2D layout of structured patches: a ring's
+    cells and films). Bonding follows :func:`build_mesh`'s rule: wherever a film vertex
+    lies, every block's vertex at that point is the film's; two cells' coincident vertices
+    stay separate nodes (the cells of a joint are separate bodies, held apart by contact).
+    Blocks that meet must have coincident vertices along their common edge."""
+    keys: dict[tuple[int, int, int], int] = {}
+    pts: list[NDArray] = []
+    owners: dict[tuple[int, int], dict[int, int]] = {}
+
+    def node(body: int, xy: NDArray) -> int:
+        point = (round(float(xy[0]) / MERGE_TOLERANCE_M), round(float(xy[1]) / MERGE_TOLERANCE_M))
+        key = (body, *point)
+        if key not in keys:
+            keys[key] = len(pts)
+            pts.append(xy)
+            owners.setdefault(point, {})[body] = keys[key]
+        return keys[key]
+
+    elems, body, shear, dens, mag = [], [], [], [], []
+    for b in blocks:
+        grid = b.points()
+        ids = np.array([[node(b.body, grid[i, j]) for j in range(grid.shape[1])]
+                        for i in range(grid.shape[0])])
+        for i in range(grid.shape[0] - 1):
+            for j in range(grid.shape[1] - 1):
+                elems.append((ids[i, j], ids[i + 1, j], ids[i + 1, j + 1], ids[i, j + 1]))
+                body.append(b.body)
+                shear.append(b.shear_Pa)
+                dens.append(b.density_kg_per_m3)
+                mag.append(b.magnetization_A_per_m)
+    remap = np.arange(len(pts))
+    for at_point in owners.values():
+        if FILM_BODY in at_point:
+            for nid in at_point.values():
+                remap[nid] = at_point[FILM_BODY]
+    used = np.unique(remap)
+    renum = -np.ones(len(pts), dtype=int)
+    renum[used] = np.arange(len(used))
+    p = np.array(pts)[used].T
+    t = renum[remap[np.array(elems)]].T
+    return ChainMesh(p=p, t=t, body=np.array(body), shear_Pa=np.array(shear), density=np.array(dens),
+                     magnetization=np.array(mag).T, layout=None)
