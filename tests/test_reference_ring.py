@@ -119,3 +119,37 @@ def test_the_comparison_command_refuses_bad_fields(capsys):
     assert ring_main(["--fields", "a,b"]) == 2
     assert "--fields" in capsys.readouterr().err
     assert ring_main(["--refine", "0"]) == 2
+
+
+def test_the_reduced_shape_is_aligned_onto_the_fe_ring():
+    """The figure's alignment (least squares over the cells' centres) undoes a turn and a
+    drift of the free reduced ring exactly."""
+    from magbots.reference.ring import _aligned
+
+    rng = np.random.default_rng(0)
+    shape = rng.normal(size=(64, 2))
+    centres = np.array([c.mean(axis=0) for c in np.array_split(shape, 8)])
+    a = 0.7
+    rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    moved = shape @ rot.T + np.array([3.0, -2.0])
+    assert np.allclose(_aligned(moved, centres), shape, atol=1e-12)
+
+
+def test_the_comparison_plot_is_written_whole(tmp_path, capsys):
+    """--plot draws the FE and reduced shapes (a rest ring here, no solve) to a .png, written
+    atomically; a bad file name is refused before any solve."""
+    from magbots.reference.ring import plot
+
+    model = RingReference(load_scene("ring-outside").structure)
+    U = np.zeros(model.asm.n_dofs)
+    reduced = magbots.static("ring-outside", 0.0, preset="fast").to_dict()
+    row = {"field_mT": 0.0,
+           "fe": {"converged": True, "area_ratio": 1.0, "shape_mm": (model.centerline(U) * 1e3).tolist(),
+                  "cell_centres_mm": (model.cell_centres(U) * 1e3).tolist()},
+           "reduced": {"area_ratio": reduced["area_ratio"], "shape_mm": reduced["shape_mm"]}}
+    out = tmp_path / "ring.png"
+    plot([{"scene": "ring-outside", "rows": [row]}], str(out))
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["ring.png"]
+    assert ring_main(["--fields", "5", "--plot", str(tmp_path / "ring.svg")]) == 2
+    assert "--plot" in capsys.readouterr().err

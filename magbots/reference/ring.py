@@ -310,6 +310,15 @@ class RingReference(ReferenceModel):
             pts.append(x[:, self._edge(c.index, a, b)].T)
         return np.concatenate(pts)
 
+    def cell_centres(self, U: NDArray) -> NDArray:
+        """Each cell's mean mid-line position (n_cells, 2), deformed (m)."""
+        x = self.X + U.reshape(-1, 2).T
+        out = []
+        for c in self.cells:
+            a, b = 0.5 * (c.corners[0] + c.corners[3]), 0.5 * (c.corners[1] + c.corners[2])
+            out.append(x[:, self._edge(c.index, a, b)].mean(axis=1))
+        return np.array(out)
+
     def cell_overlap_m(self, U: NDArray) -> float:
         """The deepest a node of one cell lies inside another cell (m), over every pair."""
         from matplotlib.path import Path as Polygon
@@ -410,6 +419,7 @@ def ring_point(model: RingReference, sol: Solution, field_mT: float,
         "magnetic_energy_mJ": e["magnetic"] * 1e3 if good else None,
         "joint_turning_deg": [math.degrees(a) for a in model.joint_turning(U)] if good else [],
         "shape_mm": (model.centerline(U) * 1e3).round(4).tolist() if good else [],
+        "cell_centres_mm": (model.cell_centres(U) * 1e3).round(4).tolist() if good else [],
         "converged": bool(good),
         "stable": sol.path.stable,
         "load_steps": sol.path.steps,
@@ -449,7 +459,7 @@ def compare(scene_name: str, fields_mT: tuple[float, ...], refine: float = 1.0, 
         red = magbots.static(reduced_scene, b, preset=preset).to_dict()
         rows.append({"field_mT": b, "fe": fe, "reduced": {
             "area_ratio": red["area_ratio"], "strain_energy_mJ": red["strain_energy_mJ"],
-            "mode": red["mode"], "converged": red["converged"]}})
+            "mode": red["mode"], "converged": red["converged"], "shape_mm": red["shape_mm"]}})
     return {"scene": scene_name, "preset": preset, "refine": refine, "plane": plane,
             "inside_corner": inside_corner,
             "mesh": rows[0]["fe"]["mesh"] if rows else None, "rows": rows}
@@ -475,10 +485,60 @@ def _table(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _aligned(reduced_mm: NDArray, fe_centres_mm: NDArray) -> NDArray:
+    """The reduced model's shape (N, 2) turned and shifted onto the FE ring (least squares
+    over the cells' centres, Kabsch in 2D): the free reduced ring may turn and drift, the FE
+    ring is held at two nodes."""
+    n = len(fe_centres_mm)
+    centres = np.array([chunk.mean(axis=0) for chunk in np.array_split(reduced_mm, n)])
+    a, b = centres - centres.mean(axis=0), fe_centres_mm - fe_centres_mm.mean(axis=0)
+    u, _, vt = np.linalg.svd(a.T @ b)
+    d = np.sign(np.linalg.det(u @ vt))
+    rot = u @ np.diag([1.0, d]) @ vt
+    return (reduced_mm - centres.mean(axis=0)) @ rot + fe_centres_mm.mean(axis=0)
+
+
+def plot(results: list[dict[str, Any]], path: str) -> None:
+    """One panel per scene and field: the FE ring's cell mid-lines and the reduced model's
+    (aligned), with both area ratios; written atomically to ``path`` (.png)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from magbots.io import atomic_path
+
+    cols = max(1, max(len(res["rows"]) for res in results))
+    fig, axes = plt.subplots(len(results), cols, figsize=(2.6 * cols, 2.8 * len(results)), squeeze=False)
+    for ax in axes.ravel():
+        ax.set_axis_off()
+    for i, res in enumerate(results):
+        for j, row in enumerate(r for r in res["rows"] if r["fe"]["converged"]):
+            ax = axes[i, j]
+            fe, red = row["fe"], row["reduced"]
+            shape = np.array(fe["shape_mm"])
+            ax.plot(shape[:, 0], shape[:, 1], ".", ms=1.2, color="C0", label=f"FE {fe['area_ratio']:.3f}")
+            if red["shape_mm"]:
+                r = _aligned(np.array(red["shape_mm"]), np.array(fe["cell_centres_mm"]))
+                ax.plot(r[:, 0], r[:, 1], "-", lw=0.8, color="C3", label=f"reduced {red['area_ratio']:.3f}")
+            ax.set_aspect("equal")
+            ax.set_axis_on()
+            ax.set_xticks([])
+            ax.set_yticks([])
+            ax.set_title(f"{res['scene']} {row['field_mT']:+g} mT", fontsize=8)
+            ax.legend(fontsize=6, loc="lower center", frameon=False)
+    fig.suptitle("FE ring (dots, cell mid-lines) against the reduced model (line; area ratios)", fontsize=9)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m magbots.reference.ring",
                                  description=__doc__.split("\n\n")[0])
-    ap.add_argument("--scene", default="ring-outside", help="a ring scene (default ring-outside)")
+    ap.add_argument("--scene", default="ring-outside",
+                    help="a ring scene, or several separated by commas (default ring-outside)")
     ap.add_argument("--fields", default="-5,-10,5,10,20",
                     help="fields in mT, comma-separated (default -5,-10,5,10,20)")
     ap.add_argument("--refine", type=float, default=1.0, help="mesh refinement factor (default 1)")
@@ -486,6 +546,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--inside-corner", choices=INSIDE_CORNERS, default="mitre",
                     help="how an inside-film corner is read (default mitre)")
     ap.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    ap.add_argument("--plot", metavar="F.png", default=None,
+                    help="also draw the shapes, FE against reduced (several scenes: --scene a,b)")
     args = ap.parse_args(argv)
     try:
         fields = tuple(float(f) for f in args.fields.split(","))
@@ -496,8 +558,15 @@ def main(argv: list[str] | None = None) -> int:
     if not (0 < args.refine <= 8):
         print(f"--refine {args.refine!r} is invalid; allowed: a number in (0, 8]", file=sys.stderr)
         return 2
-    result = compare(args.scene, fields, args.refine, args.preset, inside_corner=args.inside_corner)
-    print(json.dumps(result, indent=1) if args.json else _table(result))
+    if args.plot is not None and not args.plot.endswith(".png"):
+        print(f"--plot {args.plot!r} is invalid; allowed: a file name ending in .png", file=sys.stderr)
+        return 2
+    results = [compare(name, fields, args.refine, args.preset, inside_corner=args.inside_corner)
+               for name in args.scene.split(",")]
+    print(json.dumps(results if len(results) > 1 else results[0], indent=1) if args.json
+          else "\n\n".join(_table(r) for r in results))
+    if args.plot:
+        plot(results, args.plot)
     return 0
 
 
