@@ -153,3 +153,24 @@ def test_the_comparison_plot_is_written_whole(tmp_path, capsys):
     assert [p.name for p in tmp_path.iterdir()] == ["ring.png"]
     assert ring_main(["--fields", "5", "--plot", str(tmp_path / "ring.svg")]) == 2
     assert "--plot" in capsys.readouterr().err
+
+
+def test_the_flowers_stiffness_agrees_with_the_reduced_model():
+    """Protects magbots stiffness against the continuum where both hold: ring-outside's
+    flower at +10 mT compressed along x by 0.25 % between frictionless platens (FE: penalty
+    walls on every node) reads 0.463 kPa in the FE and 0.461 kPa reduced (-0.4 %); both
+    linear (the FE's half-strain reading within 0.2 %). Either side's platens, reaction or
+    normalization (W x the rest side across) going wrong moves it far outside 3 %."""
+    from magbots.reference.ring import compress
+    from magbots.stiffness import stiffness_report
+
+    sc = load_scene("ring-outside")
+    model = RingReference(sc.structure)
+    sol = model.solve(field_T("y", 10.0))
+    fe = [compress(model, sol, e) for e in (0.0025, 0.00125)]
+    assert all(c.converged and not c.warnings for c in fe)
+    assert fe[1].stiffness_kPa == pytest.approx(fe[0].stiffness_kPa, rel=0.01)
+    assert fe[0].side_m == pytest.approx(2 * L, rel=1e-12)
+    reduced = stiffness_report(build(sc, "balanced"), 10.0, "x", 0.0025)
+    assert reduced["converged"]
+    assert fe[0].stiffness_kPa == pytest.approx(reduced["effective_stiffness_kPa"], rel=0.03)

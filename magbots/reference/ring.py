@@ -1,8 +1,10 @@
 """The FE continuum reference of a closed square ring (issue 10; the paper's method, SPEC.md
 section 5): the continuum judge of the reduced 2D model's ring shapes, areas and energies.
 
-``python -m magbots.reference.ring [--scene ring-outside] [--fields=-10,-5,5,10] [--json]``
-prints the FE ring beside the reduced model (``magbots static``) at each field.
+``python -m magbots.reference.ring [--scene ring-outside[,ring-inside]] [--fields=-10,-5,5,10]
+[--strain 0.0025] [--refine R] [--inside-corner mitre|notch] [--plot F.png] [--json]`` prints
+the FE ring beside the reduced model (``magbots static``; with ``--strain`` the effective
+stiffness too: :func:`compress` against ``magbots stiffness``) at each field.
 
 Geometry (the reduced model's rest outlines, without its overlaps; docs/metamaterials.md
 "The continuum ring"). The ring is traversed as the reduced model does (magbots.physics.
@@ -381,6 +383,92 @@ class RingReference(ReferenceModel):
         return [wrap(ang[(j + 1) % n] - ang[j]) for j in range(n)]
 
 
+#: Compression increments of the FE platen test (as magbots.stiffness.RAMP_STEPS).
+COMPRESSION_STEPS = 4
+
+
+@dataclass
+class FECompression:
+    """The FE ring's platen compression (SPEC's stress over nominal strain)."""
+
+    strain: float
+    force_N: float
+    stiffness_kPa: float | None
+    converged: bool
+    warnings: list[str]
+    extent_m: float
+    side_m: float
+
+
+def _holds_across(model: RingReference, axis: int) -> NDArray:
+    """The across-axis dofs of the two ends of the mid-line along the first side parallel
+    to the axis: they fix the ring's drift across the platens and its turn, and carry no
+    load along the axis (the platens carry all of it)."""
+    e = np.eye(2)[axis]
+    side = [c for c in model.cells if c.heading @ e > 0.99]
+    mids = np.concatenate([model._edge(c.index, 0.5 * (c.corners[0] + c.corners[3]),
+                                       0.5 * (c.corners[1] + c.corners[2])) for c in side])
+    along = model.X[axis, mids]
+    a, b = int(mids[np.argmin(along)]), int(mids[np.argmax(along)])
+    return np.array([2 * a + 1 - axis, 2 * b + 1 - axis])
+
+
+def compress(model: RingReference, sol: Solution, strain: float, axis: str = "x") -> FECompression:
+    """Compress the FE equilibrium ``sol`` between two rigid frictionless platens normal to
+    ``axis`` (penalty walls on every node, the contact's k_node), moved in by half of strain
+    x extent each in COMPRESSION_STEPS increments at the fixed field; stiffness = the mean
+    platen reaction / (W x side) / strain, side = the cells' outer size at rest across the
+    axis (magbots.stiffness's definitions; the extent here includes the film, which the
+    reduced model's boxes do not: 2 T_f of ~40 mm)."""
+    from magbots.reference.solver import load_path
+
+    ax = {"x": 0, "y": 1}[axis]
+    U0 = sol.U.copy()
+    x0 = model.X + U0.reshape(-1, 2).T
+    lo, hi = float(x0[ax].min()), float(x0[ax].max())
+    extent = hi - lo
+    cell_nodes = np.unique(np.concatenate(model._cell_dofs))
+    side = float(np.ptp(model.X[1 - ax, cell_nodes]))
+    delta = strain * extent
+    fixed = _holds_across(model, ax)
+    free = np.setdiff1d(np.arange(model.asm.n_dofs), fixed)
+    base, load_norm = model.energy_fn(sol.field_T)
+    k = model.k_node
+    dof = 2 * np.arange(model.asm.n_nodes) + ax
+
+    def platens(s: float):
+        left, right = lo + s * delta / 2, hi - s * delta / 2
+
+        def fn(U: NDArray, tangent: bool):
+            E, g, K = base(U, tangent)
+            if not np.isfinite(E):
+                return E, g, K
+            xa = x0[ax] - U0[dof] + U[dof]
+            pl, pr = np.minimum(xa - left, 0.0), np.maximum(xa - right, 0.0)
+            E += 0.5 * k * float(pl @ pl + pr @ pr)
+            g = g.copy()
+            g[dof] += k * (pl + pr)
+            if tangent:
+                import scipy.sparse as sp
+
+                on = dof[(pl < 0) | (pr > 0)]
+                K = (K + sp.coo_matrix((np.full(on.size, k), (on, on)), shape=K.shape)).tocoo()
+            return E, g, K
+
+        return fn, load_norm
+
+    path = load_path(lambda s: platens(s), U0, free, first_fraction=1.0 / COMPRESSION_STEPS,
+                     max_fraction_step=1.0 / COMPRESSION_STEPS, snap="off", metric=model.asm.lumped_mass)
+    warnings = list(path.warnings)
+    if not path.converged:
+        return FECompression(strain, math.nan, None, False, warnings, extent, side)
+    x1 = (model.X + path.U.reshape(-1, 2).T)[ax]
+    left, right = lo + delta / 2, hi - delta / 2
+    force = 0.5 * k * (float(np.maximum(left - x1, 0.0).sum()) + float(np.maximum(x1 - right, 0.0).sum()))
+    stress = force / (model.width_m * side)
+    return FECompression(strain, force, stress / strain * 1e-3, True, warnings, extent, side)
+
+
 def field_T(structure_field_axis: str, field_mT: float) -> tuple[float, float]:
     """The in-plane field (Bx, By) in T of a ring driven along ``structure_field_axis``."""
     b = field_mT * 1e-3
@@ -439,17 +527,22 @@ def without_interaction(scene: Scene) -> Scene:
 
 
 def compare(scene_name: str, fields_mT: tuple[float, ...], refine: float = 1.0, preset: str = "balanced",
-            plane: Plane = "plane-stress", inside_corner: str = "mitre") -> dict[str, Any]:
+            plane: Plane = "plane-stress", inside_corner: str = "mitre",
+            strain: float | None = None) -> dict[str, Any]:
     """The FE ring and the reduced model (its magnetic interaction off) along a field path
-    (each FE point continues from the last, as a sweep)."""
+    (each FE point continues from the last, as a sweep); with ``strain``, each point's
+    effective stiffness along x too (FE: :func:`compress`; reduced: magbots.stiffness),
+    at the strain and at half of it."""
     import magbots
+    from magbots.physics import build
     from magbots.scene import load_scene
+    from magbots.stiffness import stiffness_report
 
     scene = load_scene(scene_name)
     model = RingReference(scene.structure, plane=plane, mesh=MeshParams().refined(refine),
                           inside_corner=inside_corner)
     reduced_scene = without_interaction(scene)
-    rows, start, prev = [], None, None
+    rows, start, prev, built = [], None, None, None
     for b in fields_mT:
         t0 = time.perf_counter()
         same_sign = prev is not None and prev * b > 0 and abs(b) > abs(prev)
@@ -457,11 +550,24 @@ def compare(scene_name: str, fields_mT: tuple[float, ...], refine: float = 1.0, 
         fe = ring_point(model, sol, b, t0)
         start, prev = (sol if fe["converged"] else None), b
         red = magbots.static(reduced_scene, b, preset=preset).to_dict()
-        rows.append({"field_mT": b, "fe": fe, "reduced": {
+        row = {"field_mT": b, "fe": fe, "reduced": {
             "area_ratio": red["area_ratio"], "strain_energy_mJ": red["strain_energy_mJ"],
-            "mode": red["mode"], "converged": red["converged"], "shape_mm": red["shape_mm"]}})
+            "mode": red["mode"], "converged": red["converged"], "shape_mm": red["shape_mm"]}}
+        if strain is not None:
+            if fe["converged"]:
+                readings = [compress(model, sol, e) for e in (strain, strain / 2)]
+                fe["effective_stiffness_kPa"] = [c.stiffness_kPa for c in readings]
+                fe["warnings"] += [w for c in readings for w in c.warnings]
+            else:
+                fe["effective_stiffness_kPa"] = [None, None]
+            if built is None:
+                built = build(reduced_scene, preset)
+            rep = stiffness_report(built, b, "x", strain)
+            row["reduced"]["effective_stiffness_kPa"] = [rep["effective_stiffness_kPa"],
+                                                         rep["strain_check"]["effective_stiffness_kPa"]]
+        rows.append(row)
     return {"scene": scene_name, "preset": preset, "refine": refine, "plane": plane,
-            "inside_corner": inside_corner,
+            "inside_corner": inside_corner, "strain": strain,
             "mesh": rows[0]["fe"]["mesh"] if rows else None, "rows": rows}
 
 
@@ -470,17 +576,27 @@ def _table(result: dict[str, Any]) -> str:
              f"{result['mesh']['dofs']} dofs, inside corners {result['inside_corner']}) against the "
              f"reduced model ({result['preset']}, interaction off)",
              "| field mT | area FE | area reduced | diff | energy FE mJ (film / cells / total) | "
-             "reduced total | diff | FE wall s |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "reduced total | diff | stiffness kPa FE (half strain) | reduced (half strain) | FE wall s |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+
+    def kpa(pair: list | None) -> str:
+        if not pair:
+            return ""
+        return " (".join("-" if v is None else f"{v:.3g}" for v in pair) + ")"
+
     for r in result["rows"]:
         fe, red = r["fe"], r["reduced"]
         if not fe["converged"]:
-            lines.append(f"| {r['field_mT']:+g} | not converged | {red['area_ratio']:.4f} | | | | | |")
+            lines.append(f"| {r['field_mT']:+g} | not converged | {red['area_ratio']:.4f} | | | | | | "
+                         f"{kpa(red.get('effective_stiffness_kPa'))} | |")
             continue
         e, er = fe["strain_energy_mJ"], red["strain_energy_mJ"]["total"]
         lines.append(
             f"| {r['field_mT']:+g} | {fe['area_ratio']:.4f} | {red['area_ratio']:.4f} | "
             f"{red['area_ratio'] / fe['area_ratio'] - 1:+.1%} | {e['film']:.4f} / {e['cells']:.4f} / "
-            f"{e['total']:.4f} | {er:.4f} | {er / e['total'] - 1:+.1%} | {fe['wall_s']:.1f} |"
+            f"{e['total']:.4f} | {er:.4f} | {er / e['total'] - 1:+.1%} | "
+            f"{kpa(fe.get('effective_stiffness_kPa'))} | {kpa(red.get('effective_stiffness_kPa'))} | "
+            f"{fe['wall_s']:.1f} |"
             + ("".join(f" {w}" for w in fe["warnings"]) if fe["warnings"] else ""))
     return "\n".join(lines)
 
@@ -545,6 +661,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--preset", default="balanced", help="the reduced model's preset (default balanced)")
     ap.add_argument("--inside-corner", choices=INSIDE_CORNERS, default="mitre",
                     help="how an inside-film corner is read (default mitre)")
+    ap.add_argument("--strain", type=float, default=None,
+                    help="also the effective stiffness along x at this compression strain (e.g. 0.0025)")
     ap.add_argument("--json", action="store_true", help="print JSON instead of the table")
     ap.add_argument("--plot", metavar="F.png", default=None,
                     help="also draw the shapes, FE against reduced (several scenes: --scene a,b)")
@@ -558,11 +676,15 @@ def main(argv: list[str] | None = None) -> int:
     if not (0 < args.refine <= 8):
         print(f"--refine {args.refine!r} is invalid; allowed: a number in (0, 8]", file=sys.stderr)
         return 2
+    if args.strain is not None and not (0.0 < args.strain <= 0.1):
+        print(f"--strain {args.strain!r} is invalid; allowed: a compression strain in (0, 0.1]",
+              file=sys.stderr)
+        return 2
     if args.plot is not None and not args.plot.endswith(".png"):
         print(f"--plot {args.plot!r} is invalid; allowed: a file name ending in .png", file=sys.stderr)
         return 2
-    results = [compare(name, fields, args.refine, args.preset, inside_corner=args.inside_corner)
-               for name in args.scene.split(",")]
+    results = [compare(name, fields, args.refine, args.preset, inside_corner=args.inside_corner,
+                       strain=args.strain) for name in args.scene.split(",")]
     print(json.dumps(results if len(results) > 1 else results[0], indent=1) if args.json
           else "\n\n".join(_table(r) for r in results))
     if args.plot:
