@@ -165,7 +165,14 @@ def build_mesh(layout: Layout, params: MeshParams) -> ChainMesh:
                 first = 0 if f.side < 0 else iz_cell0 + params.n_thick
                 for k in range(params.n_film):
                     add(FILM_BODY, ix, first + k, f.shear_Pa, f.density_kg_per_m3, (0.0, 0.0))
-    # merge: wherever the film has a node, every body's node at that point is the film's
+    return _bonded(pts, by_point, elems, body, shear, dens, mag, layout)
+
+
+def _bonded(pts: list, by_point: dict, elems: list, body: list, shear: list, dens: list, mag: list,
+            layout: Layout | None) -> ChainMesh:
+    """The mesh with the bonding rule applied: wherever the film has a node, every body's
+    node at that point (``by_point``: point -> {body: node}) is the film's; unused nodes
+    dropped and the rest renumbered."""
     remap = np.arange(len(pts))
     for owners in by_point.values():
         if FILM_BODY in owners:
@@ -174,17 +181,9 @@ def build_mesh(layout: Layout, params: MeshParams) -> ChainMesh:
     used = np.unique(remap)
     renum = -np.ones(len(pts), dtype=int)
     renum[used] = np.arange(len(used))
-    p = np.array(pts)[used].T
-    t = renum[remap[np.array(elems)]].T
-    return ChainMesh(
-        p=p,
-        t=t,
-        body=np.array(body),
-        shear_Pa=np.array(shear),
-        density=np.array(dens),
-        magnetization=np.array(mag).T,
-        layout=layout,
-    )
+    return ChainMesh(p=np.array(pts)[used].T, t=renum[remap[np.array(elems)]].T, body=np.array(body),
+                     shear_Pa=np.array(shear), density=np.array(dens), magnetization=np.array(mag).T,
+                     layout=layout)
 
 
 @dataclass(frozen=True)
@@ -244,15 +243,4 @@ def build_block_mesh(blocks: tuple[Block, ...]) -> ChainMesh:
                 shear.append(b.shear_Pa)
                 dens.append(b.density_kg_per_m3)
                 mag.append(b.magnetization_A_per_m)
-    remap = np.arange(len(pts))
-    for at_point in owners.values():
-        if FILM_BODY in at_point:
-            for nid in at_point.values():
-                remap[nid] = at_point[FILM_BODY]
-    used = np.unique(remap)
-    renum = -np.ones(len(pts), dtype=int)
-    renum[used] = np.arange(len(used))
-    p = np.array(pts)[used].T
-    t = renum[remap[np.array(elems)]].T
-    return ChainMesh(p=p, t=t, body=np.array(body), shear_Pa=np.array(shear), density=np.array(dens),
-                     magnetization=np.array(mag).T, layout=None)
+    return _bonded(pts, owners, elems, body, shear, dens, mag, None)

@@ -385,6 +385,21 @@ def _chord_angle(p: np.ndarray, a: int, b: int) -> float:
     return math.atan2(p[1, b] - p[1, a], p[0, b] - p[0, a])
 
 
+def overlaps(model: ReferenceModel, U: np.ndarray, good: bool, warnings: list[str],
+             cell_message: str) -> tuple[float | None, float | None]:
+    """The cell and film overlaps of a converged state (m; None where not ``good``), each
+    past OVERLAP_WARN_M appended to ``warnings`` (``cell_message`` takes the depth in mm)."""
+    if not good:
+        return None, None
+    cell, film = model.cell_overlap_m(U), model.film_overlap_m(U)
+    if cell > OVERLAP_WARN_M:
+        warnings.append(cell_message.format(f"{cell * 1e3:.3g}"))
+    if film > OVERLAP_WARN_M:
+        warnings.append(f"the films of a folded joint pass {film * 1e3:.3g} mm through each other "
+                        "(film self-contact is not modelled)")
+    return cell, film
+
+
 def reference_point(
     model: ReferenceModel, sol: Solution, scene_name: str, t0: float | None = None
 ) -> dict[str, Any]:
@@ -399,14 +414,8 @@ def reference_point(
     if not finite:
         warnings.append("non-finite displacement")
     good = ok and finite
-    overlap = model.cell_overlap_m(U) if good else None
-    if overlap is not None and overlap > OVERLAP_WARN_M:
-        warnings.append(f"the cells of a joint overlap by {overlap * 1e3:.3g} mm (their faces meet beyond "
-                        "the contact zone)")
-    film_overlap = model.film_overlap_m(U) if good else None
-    if film_overlap is not None and film_overlap > OVERLAP_WARN_M:
-        warnings.append(f"the films of a folded joint pass {film_overlap * 1e3:.3g} mm through each other "
-                        "(film self-contact is not modelled)")
+    overlap, film_overlap = overlaps(model, U, good, warnings, "the cells of a joint overlap by {} mm "
+                                     "(their faces meet beyond the contact zone)")
     shape = model.centerline(U) if finite else np.zeros((0, 2))
     e = model.energies_J(sol) if good else None
     modes = model.joint_modes(U) if good else []

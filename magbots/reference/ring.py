@@ -59,7 +59,7 @@ from magbots.reference.assembly import Assembly
 from magbots.reference.contact import PENALTY
 from magbots.reference.material import Plane
 from magbots.reference.mesh import FILM_BODY, Block, MeshParams, _graded, build_block_mesh
-from magbots.reference.model import CONTACT_REACH, OVERLAP_WARN_M, ReferenceModel, Solution
+from magbots.reference.model import CONTACT_REACH, ReferenceModel, Solution, overlaps
 from magbots.scene import Scene
 
 #: A reaction at the rigid-motion fixes above this (N) carries a warning (a cell's weight is
@@ -274,6 +274,11 @@ class RingReference(ReferenceModel):
         bottom, top = near(bottom, ref_b), near(top, ref_t)
         return np.concatenate([bottom, right, top] if right_end else [top, left, bottom])
 
+    def midline(self, ci: int) -> NDArray:
+        """Cell ci's nodes on its mid-line (the middles of its start and end faces), in order."""
+        c = self.cells[ci]
+        return self._edge(ci, 0.5 * (c.corners[0] + c.corners[3]), 0.5 * (c.corners[1] + c.corners[2]))
+
     def _outline(self, ci: int) -> NDArray:
         return np.concatenate(self._sides(ci))
 
@@ -306,20 +311,12 @@ class RingReference(ReferenceModel):
     def centerline(self, U: NDArray) -> NDArray:
         """Deformed cell mid-lines (N, 2) (m), cell after cell."""
         x = self.X + U.reshape(-1, 2).T
-        pts = []
-        for c in self.cells:
-            a, b = 0.5 * (c.corners[0] + c.corners[3]), 0.5 * (c.corners[1] + c.corners[2])
-            pts.append(x[:, self._edge(c.index, a, b)].T)
-        return np.concatenate(pts)
+        return np.concatenate([x[:, self.midline(c.index)].T for c in self.cells])
 
     def cell_centres(self, U: NDArray) -> NDArray:
         """Each cell's mean mid-line position (n_cells, 2), deformed (m)."""
         x = self.X + U.reshape(-1, 2).T
-        out = []
-        for c in self.cells:
-            a, b = 0.5 * (c.corners[0] + c.corners[3]), 0.5 * (c.corners[1] + c.corners[2])
-            out.append(x[:, self._edge(c.index, a, b)].mean(axis=1))
-        return np.array(out)
+        return np.array([x[:, self.midline(c.index)].mean(axis=1) for c in self.cells])
 
     def cell_overlap_m(self, U: NDArray) -> float:
         """The deepest a node of one cell lies inside another cell (m), over every pair."""
@@ -372,8 +369,7 @@ class RingReference(ReferenceModel):
         x = self.X + U.reshape(-1, 2).T
         ang = []
         for c in self.cells:
-            a, b = 0.5 * (c.corners[0] + c.corners[3]), 0.5 * (c.corners[1] + c.corners[2])
-            mid = self._edge(c.index, a, b)
+            mid = self.midline(c.index)
             k = len(mid)
             p, q = x[:, mid[k // 3]], x[:, mid[(2 * k) // 3]]
             p0, q0 = self.X[:, mid[k // 3]], self.X[:, mid[(2 * k) // 3]]
@@ -406,8 +402,7 @@ def _holds_across(model: RingReference, axis: int) -> NDArray:
     load along the axis (the platens carry all of it)."""
     e = np.eye(2)[axis]
     side = [c for c in model.cells if c.heading @ e > 0.99]
-    mids = np.concatenate([model._edge(c.index, 0.5 * (c.corners[0] + c.corners[3]),
-                                       0.5 * (c.corners[1] + c.corners[2])) for c in side])
+    mids = np.concatenate([model.midline(c.index) for c in side])
     along = model.X[axis, mids]
     a, b = int(mids[np.argmin(along)]), int(mids[np.argmax(along)])
     return np.array([2 * a + 1 - axis, 2 * b + 1 - axis])
@@ -483,14 +478,8 @@ def ring_point(model: RingReference, sol: Solution, field_mT: float,
     finite = bool(np.all(np.isfinite(U)))
     good = sol.path.converged and finite
     warnings = list(sol.path.warnings) + ([] if finite else ["non-finite displacement"])
-    overlap = model.cell_overlap_m(U) if good else None
-    if overlap is not None and overlap > OVERLAP_WARN_M:
-        warnings.append(f"cells overlap by {overlap * 1e3:.3g} mm "
-                        "(contact away from a joint is not modelled)")
-    film = model.film_overlap_m(U) if good else None
-    if film is not None and film > OVERLAP_WARN_M:
-        warnings.append(f"the films of a folded joint pass {film * 1e3:.3g} mm through each other "
-                        "(film self-contact is not modelled)")
+    overlap, film = overlaps(model, U, good, warnings,
+                             "cells overlap by {} mm (contact away from a joint is not modelled)")
     e = model.energies_J(sol) if good else None
     reaction = None
     if good:
