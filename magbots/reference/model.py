@@ -145,28 +145,29 @@ class ReferenceModel:
         self.params = mesh or MeshParams()
         self.layout = layout_of(structure, full_film)
         self.mesh = build_mesh(self.layout, self.params)
-        self.width_m = min(c.width_m for c in structure.cells)
-        self.asm = Assembly(self.mesh, self.width_m, plane, bulk_ratio)
-        self.plane = plane
         self.gravity, self.substrate, self.clamped = gravity, substrate, clamped
-        X = self.asm.X
-        self.X = X
-        self.z_floor = float(X[1].min())
-        e_c = 3.0 * float(self.mesh.shear_Pa[self.mesh.body != FILM_BODY].max())
-        self.k_node = penalty * e_c * self.width_m
-        self.t_c = self.layout.cells[0].thickness_m
-        self.contact_reach_m = contact_reach * min(c.length_m for c in self.layout.cells)
-        self._cell_dofs = self._nodes_by_cell()
+        self._assemble(plane, bulk_ratio, penalty, contact_reach)
         self.faces = [self._faces(j) for j in self.layout.joints]
         self.fixed = self._fixed_dofs()
         self.free = np.setdiff1d(np.arange(self.asm.n_dofs), self.fixed)
 
+    def _assemble(self, plane: Plane, bulk_ratio: float, penalty: float, contact_reach: float) -> None:
+        """What every reference derives from ``self.structure`` and ``self.mesh``: the
+        assembly, the reference positions, the contact stiffness per node and reach, each
+        cell's nodes (a chain's here, a ring's in magbots.reference.ring)."""
+        self.width_m = min(c.width_m for c in self.structure.cells)
+        self.asm = Assembly(self.mesh, self.width_m, plane, bulk_ratio)
+        self.plane = plane
+        self.X = self.asm.X
+        self.z_floor = float(self.X[1].min())
+        e_c = 3.0 * float(self.mesh.shear_Pa[self.mesh.body != FILM_BODY].max())
+        self.k_node = penalty * e_c * self.width_m
+        self.t_c = self.structure.cells[0].thickness_m
+        self.contact_reach_m = contact_reach * min(c.length_m for c in self.structure.cells)
+        self._cell_dofs = [np.unique(self.asm.edofs[:, self.mesh.body == ci])
+                           for ci in range(self.structure.n_cells)]
+
     # ------------------------------------------------------------------ geometry helpers
-    def _nodes_by_cell(self) -> list[np.ndarray]:
-        out = []
-        for ci in range(len(self.layout.cells)):
-            out.append(np.unique(self.asm.edofs[:, self.mesh.body == ci]))
-        return out
 
     def _sides(self, ci: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Boundary nodes of cell ci, each side counter-clockwise: bottom (+x), right end (up),
@@ -200,25 +201,27 @@ class ReferenceModel:
         ``contact_reach_m`` of the joint: a fold that brings the cells' faces together beyond
         it (an S joint folded far with its film outside) is not held apart there, and shows
         here."""
-        from matplotlib.path import Path as Polygon
 
         x = self.X + U.reshape(-1, 2).T
-        deepest = 0.0
-        for j in self.layout.joints:
-            for a, b in ((j, j + 1), (j + 1, j)):
-                ring = self._outline(a)
-                pts = np.setdiff1d(self._outline(b), ring)
-                poly = x[:, ring].T
-                inside = pts[Polygon(poly).contains_points(x[:, pts].T)]
-                if inside.size == 0:
-                    continue
-                p0, p1 = poly, np.roll(poly, -1, axis=0)
-                t = p1 - p0
-                q = x[:, inside].T[:, None, :] - p0[None]
-                xi = np.clip(np.sum(q * t, axis=2) / np.sum(t * t, axis=1), 0.0, 1.0)
-                d = np.linalg.norm(q - xi[..., None] * t[None], axis=2).min(axis=1)
-                deepest = max(deepest, float(d.max()))
-        return deepest
+        pairs = [p for j in self.layout.joints for p in ((j, j + 1), (j + 1, j))]
+        return max((self._depth_inside(x, a, b) for a, b in pairs), default=0.0)
+
+    def _depth_inside(self, x: np.ndarray, a: int, b: int) -> float:
+        """How deep cell b's boundary nodes lie inside cell a's outline at positions ``x``
+        (m; 0 when none does): the largest distance to the outline of a node inside it."""
+        from matplotlib.path import Path as Polygon
+
+        ring = self._outline(a)
+        pts = np.setdiff1d(self._outline(b), ring)
+        poly = x[:, ring].T
+        inside = pts[Polygon(poly).contains_points(x[:, pts].T)]
+        if inside.size == 0:
+            return 0.0
+        p0 = poly
+        t = np.roll(poly, -1, axis=0) - p0
+        q = x[:, inside].T[:, None, :] - p0[None]
+        xi = np.clip(np.sum(q * t, axis=2) / np.sum(t * t, axis=1), 0.0, 1.0)
+        return float(np.linalg.norm(q - xi[..., None] * t[None], axis=2).min(axis=1).max())
 
     def film_overlap_m(self, U: np.ndarray) -> float:
         """How far the films of a folded joint pass through each other (m; 0 when they do

@@ -51,15 +51,16 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from magbots.design import Structure
 from magbots.materials import get_material
-from magbots.reference.assembly import Assembly
 from magbots.reference.contact import PENALTY
 from magbots.reference.material import Plane
 from magbots.reference.mesh import FILM_BODY, Block, MeshParams, _graded, build_block_mesh
 from magbots.reference.model import CONTACT_REACH, ReferenceModel, Solution, overlaps
+from magbots.reference.solver import load_path
 from magbots.scene import Scene
 
 #: A reaction at the rigid-motion fixes above this (N) carries a warning (a cell's weight is
@@ -230,17 +231,8 @@ class RingReference(ReferenceModel):
         self.cells = ring_cells(structure, self.params, inside_corner)
         self.layout = None
         self.mesh = build_block_mesh(ring_blocks(structure, self.cells, self.params))
-        self.width_m = min(c.width_m for c in structure.cells)
-        self.asm = Assembly(self.mesh, self.width_m, plane, bulk_ratio)
-        self.plane = plane
         self.gravity = self.substrate = self.clamped = False
-        self.X = self.asm.X
-        self.z_floor = float(self.X[1].min())
-        e_c = 3.0 * float(self.mesh.shear_Pa[self.mesh.body != FILM_BODY].max())
-        self.k_node = penalty * e_c * self.width_m
-        self.t_c = structure.cells[0].thickness_m
-        self.contact_reach_m = contact_reach * min(c.length_m for c in structure.cells)
-        self._cell_dofs = [np.unique(self.asm.edofs[:, self.mesh.body == i]) for i in range(len(self.cells))]
+        self._assemble(plane, bulk_ratio, penalty, contact_reach)
         n = len(self.cells)
         self.faces = [(self._end_boundary(j, True), self._end_boundary((j + 1) % n, False)) for j in range(n)]
         self.fixed = self._fixed_dofs()
@@ -320,27 +312,9 @@ class RingReference(ReferenceModel):
 
     def cell_overlap_m(self, U: NDArray) -> float:
         """The deepest a node of one cell lies inside another cell (m), over every pair."""
-        from matplotlib.path import Path as Polygon
-
         x = self.X + U.reshape(-1, 2).T
-        outlines = [self._outline(i) for i in range(len(self.cells))]
-        deepest = 0.0
-        for a, ring in enumerate(outlines):
-            poly = x[:, ring].T
-            p0, p1 = poly, np.roll(poly, -1, axis=0)
-            t = p1 - p0
-            for b, other in enumerate(outlines):
-                if a == b:
-                    continue
-                pts = np.setdiff1d(other, ring)
-                inside = pts[Polygon(poly).contains_points(x[:, pts].T)]
-                if inside.size == 0:
-                    continue
-                q = x[:, inside].T[:, None, :] - p0[None]
-                xi = np.clip(np.sum(q * t, axis=2) / np.sum(t * t, axis=1), 0.0, 1.0)
-                d = np.linalg.norm(q - xi[..., None] * t[None], axis=2).min(axis=1)
-                deepest = max(deepest, float(d.max()))
-        return deepest
+        n = len(self.cells)
+        return max(self._depth_inside(x, a, b) for a in range(n) for b in range(n) if a != b)
 
     def film_overlap_m(self, U: NDArray) -> float:
         """How far the films of a folded joint pass through each other (m; 0 when they do
@@ -415,8 +389,6 @@ def compress(model: RingReference, sol: Solution, strain: float, axis: str = "x"
     platen reaction / (W x side) / strain, side = the cells' outer size at rest across the
     axis (magbots.stiffness's definitions; the extent here includes the film, which the
     reduced model's boxes do not: 2 T_f of ~40 mm)."""
-    from magbots.reference.solver import load_path
-
     ax = {"x": 0, "y": 1}[axis]
     U0 = sol.U.copy()
     x0 = model.X + U0.reshape(-1, 2).T
@@ -444,15 +416,13 @@ def compress(model: RingReference, sol: Solution, strain: float, axis: str = "x"
             g = g.copy()
             g[dof] += k * (pl + pr)
             if tangent:
-                import scipy.sparse as sp
-
                 on = dof[(pl < 0) | (pr > 0)]
                 K = (K + sp.coo_matrix((np.full(on.size, k), (on, on)), shape=K.shape)).tocoo()
             return E, g, K
 
         return fn, load_norm
 
-    path = load_path(lambda s: platens(s), U0, free, first_fraction=1.0 / COMPRESSION_STEPS,
+    path = load_path(platens, U0, free, first_fraction=1.0 / COMPRESSION_STEPS,
                      max_fraction_step=1.0 / COMPRESSION_STEPS, snap="off", metric=model.asm.lumped_mass)
     warnings = list(path.warnings)
     if not path.converged:
