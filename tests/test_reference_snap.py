@@ -17,7 +17,7 @@ from magbots.cli import main
 from magbots.reference.contact import _node_to_polyline
 from magbots.reference.mesh import MeshParams
 from magbots.reference.model import ReferenceModel
-from magbots.reference.solver import positive_definite
+from magbots.reference.solver import load_path, negative_curvature, positive_definite
 from magbots.scene import load_scene
 
 #: A coarse mesh (1 element through a cell, 0.5 mm at the joint growing to 2 mm): 350 dofs.
@@ -36,6 +36,71 @@ def test_positive_definite_is_the_sign_of_the_smallest_eigenvalue():
             m = (a + shift * sp.identity(60)).tocsc()
             ok, _ = positive_definite(m)
             assert ok == bool(np.linalg.eigvalsh(m.toarray())[0] > 1e-9), (trial, shift)
+
+
+def test_negative_curvature_is_a_certified_direction_of_the_factor():
+    """Protects the instability's direction (no eigen-solver): on matrices just past
+    definiteness and far past it, under a fill-reducing order that permutes, the direction
+    curves down in the matrix itself by exactly the most negative LDL^T pivot; where a zero
+    diagonal made SuperLU swap rows (not an LDL^T) the direction still curves down; a
+    positive definite matrix has none."""
+    rng = np.random.default_rng(5)
+    for trial in range(8):
+        a = sp.random(60, 60, density=0.08, random_state=int(rng.integers(1 << 30)))
+        a = a + a.T
+        lam = np.linalg.eigvalsh(a.toarray())
+        for shift in (-lam[0] - 1e-3, -lam[3], 0.0):
+            m = (a + shift * sp.identity(60)).tocsc()
+            ok, lu = positive_definite(m)
+            assert not ok and not np.array_equal(lu.perm_c, np.arange(60))
+            z = negative_curvature(m, lu)
+            assert z is not None and float(z @ (m @ z)) < 0.0, (trial, shift)
+            if np.array_equal(lu.perm_r, lu.perm_c):  # an LDL^T
+                assert float(z @ (m @ z)) == pytest.approx(lu.U.diagonal().min(), rel=1e-8)
+            else:
+                assert shift == 0.0
+        m = (a + (-lam[0] + 1e-3) * sp.identity(60)).tocsc()
+        ok, lu = positive_definite(m)
+        assert ok and negative_curvature(m, lu) is None
+    assert negative_curvature(sp.identity(3, format="csc"), None) is None
+
+
+def _pitchfork(s: float):
+    """A two-dof buckling problem at load fraction s: u loaded by s (1 N), v's stiffness
+    0.45 - s N/m with a quartic 1e4 v^4 / 4: v = 0 (where Newton from rest stays, the gradient
+    in v being 0 there) loses stability at s = 0.45; the stable branches are v = +-sqrt((s -
+    0.45) / 1e4)."""
+
+    def fn(U: np.ndarray, tangent: bool):
+        u, v = U
+        k_v = 0.45 - s
+        E = 0.5 * 1e3 * u * u - s * u + 0.25 * 1e4 * v**4 + 0.5 * k_v * v * v
+        g = np.array([1e3 * u - s, 1e4 * v**3 + k_v * v])
+        K = sp.diags([1e3, 3e4 * v * v + k_v], format="csc") if tangent else None
+        return E, g, K
+
+    return fn, max(s, 1e-3)
+
+
+def test_load_path_leaves_an_equilibrium_that_lost_stability():
+    """Protects the branch switch: Newton converges onto the unstable v = 0 past the
+    bifurcation at s = 0.45 (nothing stalls); snap="relax" leaves it along the certified
+    direction of negative curvature for the stable buckled branch, flagged as an
+    "instability" with the energy released, and reaches the end on that branch, stable;
+    snap="off" ends on the unstable state and says so, not converged."""
+    off = load_path(_pitchfork, np.zeros(2), np.arange(2), snap="off")
+    assert not off.converged and off.stable is False and off.U[1] == 0.0
+    assert any("not stable" in w for w in off.warnings)
+
+    on = load_path(_pitchfork, np.zeros(2), np.arange(2))
+    assert on.converged and on.stable
+    assert abs(on.U[1]) == pytest.approx(np.sqrt(0.55 / 1e4), rel=1e-6)
+    assert on.U[0] == pytest.approx(1e-3, rel=1e-9)
+    kinds = [s["kind"] for s in on.snaps]
+    assert kinds == ["instability"] and 0.45 < on.snaps[0]["fraction"] <= 0.65
+    s0 = on.snaps[0]["fraction"]
+    assert on.snaps[0]["energy_released_J"] == pytest.approx((s0 - 0.45) ** 2 / (4 * 1e4), rel=1e-3)
+    assert any("unstable equilibrium" in w for w in on.warnings)
 
 
 def _contact(x: np.ndarray, slave: int, master: np.ndarray) -> tuple[float, np.ndarray]:

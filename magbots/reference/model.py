@@ -451,6 +451,7 @@ def reference_point(
         "film_overlap_mm": None if film_overlap is None else max(0.0, film_overlap * 1e3),
         "snap_throughs": [
             {"field_mT": signed_field_mT(sol.field_at(s["fraction"])),
+             "kind": s["kind"],
              "energy_released_mJ": s["energy_released_J"] * 1e3,
              "largest_jump_mm": s["largest_jump_m"] * 1e3,
              "pseudo_steps": s["pseudo_steps"]}

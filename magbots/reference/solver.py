@@ -19,7 +19,11 @@ pseudo time step, ``mu = c/dt``), ``mu`` raised until ``K + mu M`` is positive d
 after full steps (SER), down to 0, where the steps are Newton's. It stops at the
 unregularized residual in the stated norm with a positive definite tangent on the free dofs
 (a stable equilibrium of the original problem); the snap is reported with the potential energy
-it released. ``snap="off"``: no relaxation (the stall is reported).
+it released. Newton also converges onto unstable equilibria (a branch past a bifurcation, where
+nothing stalls): with ``snap="relax"`` every load step's equilibrium is checked, and one whose
+tangent has a certified direction of negative curvature (:func:`negative_curvature`, from the
+same LDL^T) is nudged along it both ways and relaxed to the lower stable state. ``snap="off"``:
+no relaxation (the stall is reported, an unstable end state too).
 """
 
 from __future__ import annotations
@@ -41,6 +45,13 @@ STALL_STEPS = 200
 SNAP_MODES = ("relax", "off")
 #: The warning of a Newton solve stopped by its deadline (load_path's time_limit_s).
 TIME_LIMIT = "time limit"
+#: The first nudge off an unstable equilibrium along its certified negative-curvature
+#: direction (largest node move, m): 1 % of the smallest FE element at refined(3), far above
+#: round-off; the nudge doubles while the energy falls, up to ESCAPE_MAX_MOVE_M (Newton's step
+#: cap). The refined FE star (the squeezed film of an inside corner folds) falls both ways
+#: at 1e-6 m and rises at 1e-5 m (docs/metamaterials.md "The continuum ring").
+ESCAPE_MOVE_M = 1e-6
+ESCAPE_MAX_MOVE_M = 5e-4
 
 #: (U, tangent) -> (energy J, gradient N, Hessian or None, external load N)
 EnergyFn = Callable[[NDArray, bool], tuple[float, NDArray, sp.spmatrix | None]]
@@ -114,6 +125,29 @@ def newton(
         U, E, g, K = Ut, Et, gt, Kt
     rn = float(np.linalg.norm(g[free]))
     return NewtonResult(U, rn <= tol, max_iter, rn, load_norm_N, [] if rn <= tol else ["max iterations"])
+
+
+def negative_curvature(A: sp.spmatrix, lu: spla.SuperLU | None) -> NDArray | None:
+    """A direction ``z`` of negative curvature of the symmetric ``A`` (``z^T A z < 0``) from the
+    LDL^T that :func:`positive_definite` made, or None. For the most negative pivot d_k,
+    ``z = Pc L^-T e_k`` has ``z^T A z = d_k`` (A permuted is L D L^T; where SuperLU had to
+    swap rows it is not, and z is only a candidate); the product with ``A`` itself is the
+    certificate: a direction that does not curve down in ``A`` (the factor's round-off on a
+    nearly singular ``A``) gives None. No eigen-solver: ARPACK's
+    shift-invert near zero does not see a negative eigenvalue farther below zero than the
+    smallest positive one lies above it (the refined FE stars, docs/metamaterials.md)."""
+    if lu is None:
+        return None
+    d = lu.U.diagonal()
+    k = int(np.argmin(d))
+    if not d[k] < 0.0:
+        return None
+    e = np.zeros(d.size)
+    e[k] = 1.0
+    y = spla.spsolve_triangular(lu.L.T.tocsr(), e, lower=False, unit_diagonal=True)
+    z = y[lu.perm_c]  # SuperLU: Pr A Pc = L U with Pc[i, perm_c[i]] = 1 and Pr = Pc^T here
+    curvature = float(z @ (A @ z))
+    return z if curvature < 0.0 else None
 
 
 def positive_definite(A: sp.spmatrix) -> tuple[bool, spla.SuperLU | None]:
@@ -264,10 +298,47 @@ class PathResult:
     reached_fraction: float
     warnings: list[str]
     wall_s: float
-    #: per snap-through crossed by the relaxation: fraction, energy_released_J, largest_jump_m, pseudo_steps
+    #: per snap-through crossed by the relaxation: fraction, kind ("limit point": the Newton
+    #: stalled; "instability": it converged onto an unstable equilibrium), energy_released_J,
+    #: largest_jump_m, pseudo_steps
     snaps: list[dict] = field(default_factory=list)
     #: the final state's tangent is positive definite on the free dofs (None: not checked)
     stable: bool | None = None
+
+
+def _escape(fn: EnergyFn, U: NDArray, free: NDArray, load_norm_N: float, metric: NDArray | None,
+            deadline: float | None) -> tuple[bool, RelaxResult | None]:
+    """Whether the equilibrium ``U`` is stable and, where it is not, the stable state it leaves
+    for. Along its certified negative-curvature direction (:func:`negative_curvature`), both
+    ways, the nudge grows x2 from ESCAPE_MOVE_M while the energy falls (at most
+    ESCAPE_MAX_MOVE_M); each way's lowest point is relaxed (:func:`relax`, the energy released
+    measured from ``U``) and the lower of the stable states kept. Returns (stable, that
+    relaxation or None: an unstable state without a certified direction, or none relaxed)."""
+    E0, _, K = fn(U, True)
+    Kf = K.tocsc()[free][:, free]
+    stable, lu = positive_definite(Kf)
+    if stable:
+        return True, None
+    z = negative_curvature(Kf, lu)
+    if z is None:  # a negative pivot without a direction that curves down: not settled
+        return False, None
+    z = z / float(np.max(np.abs(z)))
+    best = None
+    for sign in (1.0, -1.0):
+        move, E_low, U_low = ESCAPE_MOVE_M, E0, None
+        while move <= ESCAPE_MAX_MOVE_M:
+            Ut = U.copy()
+            Ut[free] += sign * move * z
+            Et = fn(Ut, False)[0]
+            if not (np.isfinite(Et) and Et < E_low):
+                break
+            E_low, U_low, move = Et, Ut, 2.0 * move
+        if U_low is None:
+            continue
+        rel = relax(fn, U_low, free, load_norm_N, metric=metric, deadline=deadline, reference=U)
+        if rel.converged and (best is None or rel.energy_released_J > best.energy_released_J):
+            best = rel
+    return False, best
 
 
 def load_path(
@@ -288,8 +359,10 @@ def load_path(
     budget; a path that runs past it stops there, not converged (said in ``warnings``).
     ``snap``: "relax" (default) continues a step whose Newton stalls by :func:`relax` at that
     step's load (``metric``: its viscous diagonal, the lumped mass), a crossed snap-through
-    recorded in ``snaps`` and ``warnings``; "off" only halves the step. The final state's
-    stability (positive definite tangent on the free dofs) is checked either way.
+    recorded in ``snaps`` and ``warnings``, and leaves every converged step's equilibrium
+    that is unstable for the stable state beside it (:func:`_escape`; ``snaps`` kind
+    "instability"); "off" only halves the step. The final state's stability (positive
+    definite tangent on the free dofs) is checked either way.
     ``newton_max_iter``: Newton iterations per load step before it counts as stalled."""
     if snap not in SNAP_MODES:
         raise ValueError(f"snap={snap!r} is invalid; allowed: {', '.join(SNAP_MODES)}")
@@ -340,7 +413,8 @@ def load_path(
                 return PathResult(U, False, steps, iters, rel.residual_N, s, warnings,
                                   time.perf_counter() - t0, snaps)
             if rel.converged:
-                snaps.append({"fraction": target, "energy_released_J": rel.energy_released_J,
+                snaps.append({"fraction": target, "kind": "limit point",
+                              "energy_released_J": rel.energy_released_J,
                               "largest_jump_m": rel.largest_jump_m, "pseudo_steps": rel.steps,
                               "newton_warnings": list(res.warnings)})
                 warnings.append(
@@ -352,6 +426,23 @@ def load_path(
                 res = NewtonResult(rel.U, True, 0, rel.residual_N, norm)
             else:
                 res = NewtonResult(rel.U, False, 0, rel.residual_N, norm, res.warnings + rel.warnings)
+        elif res.converged and snap == "relax":
+            # Newton converges onto unstable equilibria too (past a bifurcation, on the branch
+            # that lost stability): leave one for the stable state beside it (_escape)
+            stable_here, esc = _escape(fn, res.U, free, norm, metric, deadline)
+            if not stable_here and esc is not None:
+                iters += esc.steps
+                snaps.append({"fraction": target, "kind": "instability",
+                              "energy_released_J": esc.energy_released_J,
+                              "largest_jump_m": esc.largest_jump_m, "pseudo_steps": esc.steps,
+                              "newton_warnings": []})
+                warnings.append(
+                    f"unstable equilibrium at {target:.4f} of the load (a direction of negative "
+                    f"curvature) left by pseudo-transient relaxation ({esc.steps} pseudo-steps; "
+                    f"potential energy released {esc.energy_released_J * 1e3:.4g} mJ, "
+                    f"largest node jump {esc.largest_jump_m * 1e3:.3g} mm)"
+                )
+                res = NewtonResult(esc.U, True, res.iterations, esc.residual_N, norm)
         if res.converged:
             U, s, last = res.U, target, res
             steps += 1
