@@ -219,7 +219,8 @@ def test_snap_field_is_interpolated_on_the_path_fraction_not_on_bz():
     U = np.zeros(model.asm.n_dofs)
 
     def snap_fields(start_T, end_T, fractions):
-        snaps = [{"fraction": f, "energy_released_J": 1e-6, "largest_jump_m": 1e-3, "pseudo_steps": 1}
+        snaps = [{"fraction": f, "kind": "limit point", "energy_released_J": 1e-6, "largest_jump_m": 1e-3,
+                  "pseudo_steps": 1}
                  for f in fractions]
         path = PathResult(U, True, 1, 0, 0.0, 1.0, [], 0.0, snaps, True)
         p = reference_point(model, Solution(U, end_T, path, start_T), "two-cell-a")
