@@ -45,12 +45,14 @@ STALL_STEPS = 200
 SNAP_MODES = ("relax", "off")
 #: The warning of a Newton solve stopped by its deadline (load_path's time_limit_s).
 TIME_LIMIT = "time limit"
-#: The first nudge off an unstable equilibrium along its certified negative-curvature
-#: direction (largest node move, m): 1 % of the smallest FE element at refined(3), far above
-#: round-off; the nudge doubles while the energy falls, up to ESCAPE_MAX_MOVE_M (Newton's step
-#: cap). The refined FE star (the squeezed film of an inside corner folds) falls both ways
-#: at 1e-6 m and rises at 1e-5 m (docs/metamaterials.md "The continuum ring").
-ESCAPE_MOVE_M = 1e-6
+#: The nudge off an unstable equilibrium along its certified negative-curvature direction z
+#: (largest node move h): it starts where the quadratic model's drop |z^T K z| h^2 / 2 is
+#: ESCAPE_ROUNDOFFS round-offs of the energy (eps |E|) and doubles while the energy falls, up to
+#: ESCAPE_MAX_MOVE_M (Newton's step cap). The well can be narrow: the refined FE star's
+#: (ring-outside -10 mT, refined(8): the compressed film surface over a joint creases) falls
+#: only within 1e-7 m and rises at 1e-6 m; ring-inside's at refined(3) (the squeezed film of an
+#: inside corner folds) falls at 1e-6 m (docs/metamaterials.md "The continuum ring").
+ESCAPE_ROUNDOFFS = 1e4
 ESCAPE_MAX_MOVE_M = 5e-4
 
 #: (U, tangent) -> (energy J, gradient N, Hessian or None, external load N)
@@ -307,25 +309,28 @@ class PathResult:
 
 
 def _escape(fn: EnergyFn, U: NDArray, free: NDArray, load_norm_N: float, metric: NDArray | None,
-            deadline: float | None) -> tuple[bool, RelaxResult | None]:
-    """Whether the equilibrium ``U`` is stable and, where it is not, the stable state it leaves
-    for. Along its certified negative-curvature direction (:func:`negative_curvature`), both
-    ways, the nudge grows x2 from ESCAPE_MOVE_M while the energy falls (at most
-    ESCAPE_MAX_MOVE_M); each way's lowest point is relaxed (:func:`relax`, the energy released
-    measured from ``U``) and the lower of the stable states kept. Returns (stable, that
-    relaxation or None: an unstable state without a certified direction, or none relaxed)."""
+            deadline: float | None) -> tuple[RelaxResult | None, str]:
+    """The stable state the equilibrium ``U`` leaves for, where ``U`` is unstable. Along its
+    certified negative-curvature direction (:func:`negative_curvature`), both ways, the nudge
+    grows x2 while the energy falls (from where its fall is above round-off,
+    ESCAPE_ROUNDOFFS; at most ESCAPE_MAX_MOVE_M); each way's lowest point is relaxed
+    (:func:`relax`, the energy released measured from ``U``) and the lower of the stable
+    states kept. Returns (that relaxation or None, why an unstable ``U`` was not left: ""
+    when it is stable or was left)."""
     E0, _, K = fn(U, True)
     Kf = K.tocsc()[free][:, free]
     stable, lu = positive_definite(Kf)
     if stable:
-        return True, None
+        return None, ""
     z = negative_curvature(Kf, lu)
     if z is None:  # a negative pivot without a direction that curves down: not settled
-        return False, None
+        return None, "its negative LDL^T pivot has no direction that curves down in the tangent"
     z = z / float(np.max(np.abs(z)))
-    best = None
+    curvature = -float(z @ (Kf @ z))
+    first = np.sqrt(2.0 * ESCAPE_ROUNDOFFS * np.finfo(float).eps * max(abs(E0), 1e-300) / curvature)
+    best, why = None, "the energy rises both ways along its direction of negative curvature"
     for sign in (1.0, -1.0):
-        move, E_low, U_low = ESCAPE_MOVE_M, E0, None
+        move, E_low, U_low = first, E0, None
         while move <= ESCAPE_MAX_MOVE_M:
             Ut = U.copy()
             Ut[free] += sign * move * z
@@ -338,7 +343,9 @@ def _escape(fn: EnergyFn, U: NDArray, free: NDArray, load_norm_N: float, metric:
         rel = relax(fn, U_low, free, load_norm_N, metric=metric, deadline=deadline, reference=U)
         if rel.converged and (best is None or rel.energy_released_J > best.energy_released_J):
             best = rel
-    return False, best
+        elif best is None:
+            why = "its relaxation did not converge (" + ";".join(rel.warnings) + ")"
+    return best, "" if best is not None else why
 
 
 def load_path(
@@ -429,8 +436,10 @@ def load_path(
         elif res.converged and snap == "relax":
             # Newton converges onto unstable equilibria too (past a bifurcation, on the branch
             # that lost stability): leave one for the stable state beside it (_escape)
-            stable_here, esc = _escape(fn, res.U, free, norm, metric, deadline)
-            if not stable_here and esc is not None:
+            esc, why = _escape(fn, res.U, free, norm, metric, deadline)
+            if why:
+                warnings.append(f"unstable equilibrium at {target:.4f} of the load not left: {why}")
+            if esc is not None:
                 iters += esc.steps
                 snaps.append({"fraction": target, "kind": "instability",
                               "energy_released_J": esc.energy_released_J,
