@@ -75,7 +75,7 @@ def test_the_octagon_agrees_with_the_reduced_model():
     sc = load_scene("ring-inside")
     model = RingReference(sc.structure)
     point = ring_point(model, model.solve(field_T("y", 10.0)), 10.0)
-    assert point["converged"] and point["stable"] and not point["warnings"]
+    assert point["converged"] and point["stable"] and not point["warnings"] and point["snap_throughs"] == []
     reduced = magbots.static(without_interaction(sc), 10.0, preset="balanced").to_dict()
     assert point["area_ratio"] == pytest.approx(reduced["area_ratio"], rel=0.02)
     assert point["strain_energy_mJ"]["total"] == pytest.approx(reduced["strain_energy_mJ"]["total"], rel=0.10)

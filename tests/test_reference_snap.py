@@ -164,6 +164,7 @@ def test_relaxation_crosses_the_snap_where_load_stepped_newton_stalls():
     sol = model.solve(field, newton_max_iter=15)  # snap="relax", the default
     assert sol.path.converged and sol.path.stable
     assert sol.path.snaps and all(s["energy_released_J"] > 0 for s in sol.path.snaps)
+    assert {s["kind"] for s in sol.path.snaps} == {"limit point"}
     assert max(s["largest_jump_m"] for s in sol.path.snaps) > 1e-3
     assert any("snap-through" in w and "energy released" in w for w in sol.path.warnings)
     fn, load_norm = model.energy_fn(field)

@@ -6,7 +6,8 @@ magnetic_energy_mJ, mode, joint_modes, converged, warnings, wall_s) plus ``mesh`
 {elements, nodes, dofs, element, plane}, ``load_steps``, ``newton_iterations``,
 ``force_residual``, ``joint_turning_deg`` and ``fixed_dof_reaction_N``; ``stable`` (the final
 tangent positive definite on the free dofs), ``snap_throughs`` (each snap the pseudo-transient
-relaxation crossed: field_mT, energy_released_mJ, largest_jump_mm, pseudo_steps),
+relaxation crossed, and each unstable balance it left: field_mT, kind "limit point" or
+"instability", energy_released_mJ, largest_jump_mm, pseudo_steps),
 ``cell_overlap_mm`` and ``film_overlap_mm`` (what the contact does not hold apart). A solve
 that does not converge prints nulls for every measure, says why in ``warnings`` and exits
 with status 1.
@@ -15,9 +16,9 @@ A closed ring (ring-outside, ring-inside; issue 10) is meshed by magbots.referen
 field along the scene's drive axis, and prints ``scene``, ``field_mT``, ``area_ratio``,
 ``strain_energy_mJ``, ``magnetic_energy_mJ``, ``joint_turning_deg``, ``shape_mm`` (the cells'
 mid-lines), ``converged``, ``stable``, ``load_steps``, ``newton_iterations``,
-``cell_overlap_mm``, ``film_overlap_mm``, ``fixed_dof_reaction_N``, ``warnings``, ``wall_s``
-and ``mesh`` {elements, dofs, plane}; ``--inside-corner`` reads its inside-film corners. A
-lattice is refused (exit 2).
+``snap_throughs``, ``cell_overlap_mm``, ``film_overlap_mm``, ``fixed_dof_reaction_N``,
+``warnings``, ``wall_s`` and ``mesh`` {elements, dofs, plane}; ``--inside-corner`` reads its
+inside-film corners. A lattice is refused (exit 2).
 """
 
 from __future__ import annotations

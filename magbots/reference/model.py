@@ -388,6 +388,15 @@ def _chord_angle(p: np.ndarray, a: int, b: int) -> float:
     return math.atan2(p[1, b] - p[1, a], p[0, b] - p[0, a])
 
 
+def snap_throughs(sol: Solution) -> list[dict[str, Any]]:
+    """The JSON ``snap_throughs``: each snap the relaxation crossed ("limit point") and each
+    unstable balance it left ("instability"), at the field of its load fraction."""
+    return [{"field_mT": signed_field_mT(sol.field_at(s["fraction"])), "kind": s["kind"],
+             "energy_released_mJ": s["energy_released_J"] * 1e3,
+             "largest_jump_mm": s["largest_jump_m"] * 1e3, "pseudo_steps": s["pseudo_steps"]}
+            for s in sol.path.snaps]
+
+
 def overlaps(model: ReferenceModel, U: np.ndarray, good: bool, warnings: list[str],
              cell_message: str) -> tuple[float | None, float | None]:
     """The cell and film overlaps of a converged state (m; None where not ``good``), each
@@ -449,14 +458,7 @@ def reference_point(
         "stable": sol.path.stable,
         "cell_overlap_mm": None if overlap is None else overlap * 1e3,
         "film_overlap_mm": None if film_overlap is None else max(0.0, film_overlap * 1e3),
-        "snap_throughs": [
-            {"field_mT": signed_field_mT(sol.field_at(s["fraction"])),
-             "kind": s["kind"],
-             "energy_released_mJ": s["energy_released_J"] * 1e3,
-             "largest_jump_mm": s["largest_jump_m"] * 1e3,
-             "pseudo_steps": s["pseudo_steps"]}
-            for s in sol.path.snaps
-        ],
+        "snap_throughs": snap_throughs(sol),
         "fixed_dof_reaction_N": reaction,
         "warnings": warnings,
         "wall_s": float(sol.path.wall_s if t0 is None else time.perf_counter() - t0),

@@ -59,7 +59,7 @@ from magbots.materials import get_material
 from magbots.reference.contact import PENALTY
 from magbots.reference.material import Plane
 from magbots.reference.mesh import FILM_BODY, Block, MeshParams, _graded, build_block_mesh
-from magbots.reference.model import CONTACT_REACH, ReferenceModel, Solution, overlaps
+from magbots.reference.model import CONTACT_REACH, ReferenceModel, Solution, overlaps, snap_throughs
 from magbots.reference.solver import load_path
 from magbots.scene import Scene
 
@@ -469,6 +469,7 @@ def ring_point(model: RingReference, sol: Solution, field_mT: float,
         "cell_centres_mm": (model.cell_centres(U) * 1e3).round(4).tolist() if good else [],
         "converged": bool(good),
         "stable": sol.path.stable,
+        "snap_throughs": snap_throughs(sol),
         "load_steps": sol.path.steps,
         "newton_iterations": sol.path.newton_iterations,
         "cell_overlap_mm": None if overlap is None else overlap * 1e3,
