@@ -28,6 +28,7 @@ no relaxation (the stall is reported, an unstable end state too).
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -67,6 +68,9 @@ class NewtonResult:
     residual_N: float
     load_N: float
     warnings: list[str] = field(default_factory=list)
+    #: the energy and the tangent at U where converged (load_path's stability check uses them)
+    energy_J: float = math.nan
+    tangent: sp.spmatrix | None = None
 
 
 def newton(
@@ -92,7 +96,7 @@ def newton(
         r = g[free]
         rn = float(np.linalg.norm(r))
         if rn <= tol:
-            return NewtonResult(U, True, it - 1, rn, load_norm_N)
+            return NewtonResult(U, True, it - 1, rn, load_norm_N, energy_J=E, tangent=K)
         if deadline is not None and time.perf_counter() > deadline:
             return NewtonResult(U, False, it - 1, rn, load_norm_N, [TIME_LIMIT])
         Kf = K.tocsc()[free][:, free]
@@ -126,7 +130,9 @@ def newton(
             Et, gt, Kt = energy(Ut, True)
         U, E, g, K = Ut, Et, gt, Kt
     rn = float(np.linalg.norm(g[free]))
-    return NewtonResult(U, rn <= tol, max_iter, rn, load_norm_N, [] if rn <= tol else ["max iterations"])
+    if rn <= tol:
+        return NewtonResult(U, True, max_iter, rn, load_norm_N, energy_J=E, tangent=K)
+    return NewtonResult(U, False, max_iter, rn, load_norm_N, ["max iterations"])
 
 
 def negative_curvature(A: sp.spmatrix, lu: spla.SuperLU | None) -> NDArray | None:
@@ -308,16 +314,15 @@ class PathResult:
     stable: bool | None = None
 
 
-def _escape(fn: EnergyFn, U: NDArray, free: NDArray, load_norm_N: float, metric: NDArray | None,
-            deadline: float | None) -> tuple[RelaxResult | None, str]:
+def _escape(fn: EnergyFn, U: NDArray, E0: float, K: sp.spmatrix, free: NDArray, load_norm_N: float,
+            metric: NDArray | None, deadline: float | None) -> tuple[RelaxResult | None, str]:
     """The stable state the equilibrium ``U`` leaves for, where ``U`` is unstable. Along its
     certified negative-curvature direction (:func:`negative_curvature`), both ways, the nudge
     grows x2 while the energy falls (from where its fall is above round-off,
     ESCAPE_ROUNDOFFS; at most ESCAPE_MAX_MOVE_M); each way's lowest point is relaxed
     (:func:`relax`, the energy released measured from ``U``) and the lower of the stable
-    states kept. Returns (that relaxation or None, why an unstable ``U`` was not left: ""
-    when it is stable or was left)."""
-    E0, _, K = fn(U, True)
+    states kept. ``E0``, ``K``: the energy and the tangent at ``U``. Returns (that relaxation
+    or None, why an unstable ``U`` was not left: "" when it is stable or was left)."""
     Kf = K.tocsc()[free][:, free]
     stable, lu = positive_definite(Kf)
     if stable:
@@ -397,7 +402,11 @@ def load_path(
         )
     U = res.U
     last = res
+    # relax mode: whether the last accepted state is stable, as its step found (the end needs no
+    # second check); None where no step checked it (snap="off")
+    last_stable: bool | None = None
     while s < 1.0 - 1e-12:
+        step_stable: bool | None = None
         target = min(1.0, s + ds)
         fn, norm = make_energy(target)
         res = newton(fn, U, free, norm, max_iter=newton_max_iter, deadline=deadline)
@@ -430,13 +439,14 @@ def load_path(
                     f"{rel.energy_released_J * 1e3:.4g} mJ, "
                     f"largest node jump {rel.largest_jump_m * 1e3:.3g} mm; Newton: {';'.join(res.warnings)})"
                 )
-                res = NewtonResult(rel.U, True, 0, rel.residual_N, norm)
+                res, step_stable = NewtonResult(rel.U, True, 0, rel.residual_N, norm), True
             else:
                 res = NewtonResult(rel.U, False, 0, rel.residual_N, norm, res.warnings + rel.warnings)
         elif res.converged and snap == "relax":
             # Newton converges onto unstable equilibria too (past a bifurcation, on the branch
             # that lost stability): leave one for the stable state beside it (_escape)
-            esc, why = _escape(fn, res.U, free, norm, metric, deadline)
+            esc, why = _escape(fn, res.U, res.energy_J, res.tangent, free, norm, metric, deadline)
+            step_stable = esc is not None or not why
             if why:
                 warnings.append(f"unstable equilibrium at {target:.4f} of the load not left: {why}")
             if esc is not None:
@@ -453,7 +463,7 @@ def load_path(
                 )
                 res = NewtonResult(esc.U, True, res.iterations, esc.residual_N, norm)
         if res.converged:
-            U, s, last = res.U, target, res
+            U, s, last, last_stable = res.U, target, res, step_stable
             steps += 1
             if res.iterations <= 6:
                 ds = min(max_fraction_step, 1.5 * ds)
@@ -467,9 +477,12 @@ def load_path(
                 return PathResult(
                     U, False, steps, iters, res.residual_N, s, warnings, time.perf_counter() - t0, snaps
                 )
-    fn, _ = make_energy(1.0)
-    K = fn(U, True)[2]
-    stable = positive_definite(K.tocsc()[free][:, free])[0]
+    if last_stable is None:
+        fn, _ = make_energy(1.0)
+        K = fn(U, True)[2]
+        stable = positive_definite(K.tocsc()[free][:, free])[0]
+    else:
+        stable = last_stable
     if not stable:
         warnings.append("final equilibrium not stable (tangent not positive definite on the free dofs); "
                         "result not converged")
